@@ -1,0 +1,70 @@
+cmake_minimum_required(VERSION 3.25)
+project(coamd VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(COAMD_BUILD_TESTS "Build the test suite" ON)
+option(COAMD_BUILD_BENCHMARKS "Build the benchmarks" ON)
+
+find_package(OpenCLHeaders REQUIRED)
+find_package(OpenCLHeadersCpp REQUIRED)
+find_package(OpenCL REQUIRED)
+find_package(CLBlast REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+
+# --- kernels: every kernels/*.cl and *.clh is embedded into the library as a string -------------
+file(GLOB COAMD_KERNEL_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.cl
+     ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.clh)
+set(COAMD_EMBEDDED_KERNELS ${CMAKE_CURRENT_BINARY_DIR}/generated/kernel_sources.cpp)
+add_custom_command(
+  OUTPUT ${COAMD_EMBEDDED_KERNELS}
+  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${COAMD_EMBEDDED_KERNELS} "-DINPUTS=${COAMD_KERNEL_FILES}"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedKernels.cmake
+  DEPENDS ${COAMD_KERNEL_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedKernels.cmake
+  COMMENT "Embedding OpenCL kernels"
+  VERBATIM)
+
+# --- the library: every src/**/*.cpp -------------------------------------------------------------
+file(GLOB_RECURSE COAMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(coamd ${COAMD_SOURCES} ${COAMD_EMBEDDED_KERNELS})
+target_include_directories(coamd
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_definitions(coamd PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
+                                        CL_HPP_MINIMUM_OPENCL_VERSION=120
+                                        CL_TARGET_OPENCL_VERSION=120)
+target_link_libraries(coamd PUBLIC OpenCL::Headers OpenCL::HeadersCpp OpenCL::OpenCL clblast
+                                    Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_options(coamd PRIVATE -Wall -Wextra -Wno-ignored-attributes)
+set_target_properties(coamd PROPERTIES OUTPUT_NAME coamd)
+
+# Internal headers (src/) are visible to the CLI, tests and benchmarks, which exercise internals.
+add_library(coamd_internal INTERFACE)
+target_include_directories(coamd_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(coamd_internal INTERFACE coamd)
+
+# --- the command-line tool: CLI11 is included by main.cpp only (it is slow to compile) ------------
+file(GLOB COAMD_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/coamd/*.cpp)
+add_executable(coamd_cli ${COAMD_CLI_SOURCES})
+set_target_properties(coamd_cli PROPERTIES OUTPUT_NAME coamd)
+target_link_libraries(coamd_cli PRIVATE coamd_internal CLI11::CLI11)
+
+if(COAMD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(COAMD_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
+
+install(TARGETS coamd coamd_cli)
+install(DIRECTORY include/ DESTINATION include)

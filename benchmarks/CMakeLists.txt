@@ -1,0 +1,10 @@
+find_package(benchmark REQUIRED)
+set(BLA_VENDOR OpenBLAS)
+find_package(BLAS REQUIRED)
+
+# One executable for all op benchmarks: benchmarks/bench_<op>.cpp, named after the op they time.
+file(GLOB COAMD_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(COAMD_BENCH_SOURCES)
+  add_executable(coamd_bench ${COAMD_BENCH_SOURCES})
+  target_link_libraries(coamd_bench PRIVATE coamd_internal benchmark::benchmark ${BLAS_LIBRARIES})
+endif()

@@ -1,0 +1,14 @@
+// A quick check of the ops on one device against the double references, on random inputs, for
+// users to confirm a new device or driver computes correctly (`coamd selftest`).
+#pragma once
+
+#include <ostream>
+
+#include "runtime/context.h"
+
+namespace coamd::ops {
+
+// Prints one line per op (name, shape, NMSE, bound, pass/fail); true when every op passes.
+bool selftest(Context& ctx, std::ostream& out);
+
+}  // namespace coamd::ops

@@ -1,0 +1,177 @@
+#include "runtime/context.h"
+
+#include <cstdlib>
+
+#include "runtime/kernel_sources.h"
+
+namespace coamd {
+namespace {
+
+constexpr const char* kCommonHeader = "common.clh";
+
+std::string build_log(const cl::Program& program, const cl::Device& device) {
+  cl_int err = CL_SUCCESS;
+  std::string log = program.getBuildInfo<CL_PROGRAM_BUILD_LOG>(device, &err);
+  if (err != CL_SUCCESS) return "(build log unavailable: " + std::string(cl_error_name(err)) + ")";
+  return log;
+}
+
+bool env_flag(const char* name) {
+  const char* v = std::getenv(name);
+  return v != nullptr && *v != '\0' && std::string(v) != "0";
+}
+
+// Replaces each `#include "x.clh"` line with the embedded kernels/x.clh, since an installed
+// binary has no kernels/ directory for the OpenCL compiler to search.
+std::string expand_includes(const std::string& source, const std::string& label, int depth) {
+  if (depth > 8) fail(Status::internal, "includes nested too deeply in " + label);
+  std::string out;
+  size_t pos = 0;
+  while (pos < source.size()) {
+    size_t end = source.find('\n', pos);
+    if (end == std::string::npos) end = source.size();
+    const std::string line = source.substr(pos, end - pos);
+    const std::string directive = "#include \"";
+    if (line.rfind(directive, 0) == 0) {
+      const size_t close = line.find('"', directive.size());
+      const std::string file = line.substr(directive.size(), close - directive.size());
+      const char* included = find_kernel_source(file);
+      if (included == nullptr)
+        fail(Status::build_error, label + ": #include \"" + file + "\" is not an embedded kernel file");
+      out += expand_includes(included, file, depth + 1);
+      out += "\n";
+    } else {
+      out += line;
+      out += "\n";
+    }
+    pos = end + 1;
+  }
+  return out;
+}
+
+size_t round_up(size_t n, size_t multiple) { return (n + multiple - 1) / multiple * multiple; }
+
+}  // namespace
+
+Context::Context(const ContextOptions& options) : info_(select_device(options.device)) {
+  profiling_ = options.profiling || env_flag("COAMD_PROFILE");
+  cl_int err = CL_SUCCESS;
+  context_ = cl::Context(info_.device, nullptr, nullptr, nullptr, &err);
+  check_cl(err, "clCreateContext", "device " + info_.name);
+  queue_ = cl::CommandQueue(context_, info_.device,
+                            profiling_ ? CL_QUEUE_PROFILING_ENABLE : cl_command_queue_properties{0},
+                            &err);
+  check_cl(err, "clCreateCommandQueue", "device " + info_.name);
+  // No fast-math: results are checked against double references at tight bounds.
+  build_options_ = "-cl-std=CL1.2";
+}
+
+Context::~Context() {
+  // Errors cannot propagate from a destructor; pending work is simply drained.
+  if (queue_() != nullptr) queue_.finish();
+}
+
+cl::Program Context::build_program(const std::string& label, const std::string& source) {
+  const std::string text = "#include \"" + std::string(kCommonHeader) + "\"\n#line 1\n" + source;
+  cl_int err = CL_SUCCESS;
+  cl::Program program(context_, expand_includes(text, label, 0), false, &err);
+  check_cl(err, "clCreateProgramWithSource", "program " + label);
+  err = program.build(std::vector<cl::Device>{info_.device}, build_options_.c_str());
+  if (err != CL_SUCCESS) {
+    fail(err == CL_BUILD_PROGRAM_FAILURE ? Status::build_error : Status::opencl_error,
+         "clBuildProgram failed with " + std::string(cl_error_name(err)) + " for program '" +
+             label + "' on " + info_.name + ". Build log:\n" + build_log(program, info_.device));
+  }
+  return program;
+}
+
+cl::Kernel& Context::kernel(const std::string& program_name, const std::string& name) {
+  const std::string key = program_name + "." + name;
+  auto found = kernels_.find(key);
+  if (found != kernels_.end()) return found->second;
+
+  auto program = programs_.find(program_name);
+  if (program == programs_.end()) {
+    const char* source = find_kernel_source(program_name + ".cl");
+    if (source == nullptr)
+      fail(Status::internal, "no embedded kernel file kernels/" + program_name + ".cl");
+    program = programs_.emplace(program_name, build_program(program_name + ".cl", source)).first;
+  }
+  cl_int err = CL_SUCCESS;
+  cl::Kernel k(program->second, name.c_str(), &err);
+  check_cl(err, "clCreateKernel", "kernel " + name + " of kernels/" + program_name + ".cl");
+  size_t max_local = k.getWorkGroupInfo<CL_KERNEL_WORK_GROUP_SIZE>(info_.device, &err);
+  check_cl(err, "clGetKernelWorkGroupInfo", key);
+  kernel_max_local_[key] = max_local;
+  return kernels_.emplace(key, std::move(k)).first->second;
+}
+
+void Context::set_arg(cl::Kernel& k, cl_uint& index, const std::string& kernel_name,
+                      const Tensor& t) {
+  if (t.empty())
+    fail(Status::internal, kernel_name + ": tensor '" + t.name + "' has no buffer");
+  check_cl(k.setArg(index, t.buffer), "clSetKernelArg",
+           kernel_name + " argument " + std::to_string(index) + " (tensor " + t.name + ")");
+  ++index;
+  const cl_ulong offset = t.offset;
+  check_cl(k.setArg(index, offset), "clSetKernelArg",
+           kernel_name + " argument " + std::to_string(index) + " (offset of " + t.name + ")");
+  ++index;
+}
+
+void Context::enqueue(cl::Kernel& k, const std::string& label, const Range& range) {
+  size_t max_local = kernel_max_local_.count(label) ? kernel_max_local_[label]
+                                                    : info_.max_work_group_size;
+  if (max_local == 0) max_local = 1;
+  size_t local[2] = {range.local[0], range.local[1]};
+  size_t global[2] = {range.global[0], range.global[1]};
+  if (range.dims == 1) {
+    // 64 keeps PoCL's work-group loops short and fills GPU wavefronts.
+    if (local[0] == 0) local[0] = 64;
+    if (local[0] > max_local) local[0] = max_local;
+    if (global[0] < local[0]) local[0] = global[0] == 0 ? 1 : global[0];
+    global[0] = round_up(global[0] == 0 ? 1 : global[0], local[0]);
+  } else {
+    if (local[0] == 0) local[0] = 16;
+    if (local[1] == 0) local[1] = 4;
+    while (local[0] * local[1] > max_local) (local[0] > 1 ? local[0] : local[1]) /= 2;
+    for (int d = 0; d < 2; ++d) {
+      if (global[d] < local[d]) local[d] = global[d] == 0 ? 1 : global[d];
+      global[d] = round_up(global[d] == 0 ? 1 : global[d], local[d]);
+    }
+  }
+  const cl::NDRange g = range.dims == 1 ? cl::NDRange(global[0]) : cl::NDRange(global[0], global[1]);
+  const cl::NDRange l = range.dims == 1 ? cl::NDRange(local[0]) : cl::NDRange(local[0], local[1]);
+  cl::Event event;
+  cl_int err = queue_.enqueueNDRangeKernel(k, cl::NullRange, g, l, nullptr,
+                                           profiling_ ? &event : nullptr);
+  check_cl(err, "clEnqueueNDRangeKernel",
+           label + " global " + std::to_string(global[0]) + "x" + std::to_string(global[1]) +
+               " local " + std::to_string(local[0]) + "x" + std::to_string(local[1]));
+  ++launch_count_;
+  if (profiling_) record_event(label, event);
+}
+
+void Context::finish() { check_cl(queue_.finish(), "clFinish", "device " + info_.name); }
+
+void Context::record_event(const std::string& label, const cl::Event& event) {
+  events_.emplace_back(label, event);
+}
+
+std::vector<KernelTiming> Context::take_timings() {
+  finish();
+  std::vector<KernelTiming> timings;
+  timings.reserve(events_.size());
+  for (auto& [label, event] : events_) {
+    cl_ulong start = 0, end = 0;
+    check_cl(event.getProfilingInfo(CL_PROFILING_COMMAND_START, &start),
+             "clGetEventProfilingInfo", label);
+    check_cl(event.getProfilingInfo(CL_PROFILING_COMMAND_END, &end), "clGetEventProfilingInfo",
+             label);
+    timings.push_back({label, static_cast<double>(end - start) * 1e-6});
+  }
+  events_.clear();
+  return timings;
+}
+
+}  // namespace coamd

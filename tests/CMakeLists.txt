@@ -1,0 +1,35 @@
+find_package(GTest REQUIRED)
+
+# Shared harness: guarded device tensors, references, finite differences.
+file(GLOB COAMD_TEST_COMMON CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cpp)
+add_library(coamd_test_common STATIC ${COAMD_TEST_COMMON})
+target_include_directories(coamd_test_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
+target_link_libraries(coamd_test_common PUBLIC coamd_internal GTest::gtest GTest::gtest_main)
+
+# Where the shared data lives (../shared beside the checkout); tests skip visibly without it.
+get_filename_component(COAMD_SHARED_DIR ${CMAKE_SOURCE_DIR}/../shared ABSOLUTE)
+set(COAMD_SHARED_DIR ${COAMD_SHARED_DIR} CACHE PATH "The shared data directory")
+
+# One executable per directory: tests/<area>/*.cpp -> test_<area>. OpenCL test processes share one
+# PoCL cache; the "opencl" lock keeps ctest -j from compiling into it concurrently (pocl #1480).
+set(COAMD_POCL_CACHE ${CMAKE_BINARY_DIR}/pocl-cache CACHE PATH "PoCL kernel cache for the tests")
+file(GLOB COAMD_TEST_AREAS LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(dir IN LISTS COAMD_TEST_AREAS)
+  get_filename_component(area ${dir} NAME)
+  if(NOT IS_DIRECTORY ${dir} OR area STREQUAL "common")
+    continue()
+  endif()
+  file(GLOB sources CONFIGURE_DEPENDS ${dir}/*.cpp)
+  if(NOT sources)
+    continue()
+  endif()
+  add_executable(test_${area} ${sources})
+  target_link_libraries(test_${area} PRIVATE coamd_test_common)
+  target_compile_definitions(test_${area} PRIVATE COAMD_SHARED_DIR="${COAMD_SHARED_DIR}"
+                                                  COAMD_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  add_test(NAME ${area} COMMAND test_${area})
+  set_tests_properties(${area} PROPERTIES
+    ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE};OPENBLAS_NUM_THREADS=1;OMP_NUM_THREADS=1"
+    RESOURCE_LOCK opencl
+    TIMEOUT 1200)
+endforeach()
