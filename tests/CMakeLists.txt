@@ -33,3 +33,10 @@ foreach(dir IN LISTS COAMD_TEST_AREAS)
     RESOURCE_LOCK opencl
     TIMEOUT 1200)
 endforeach()
+
+# The C API header compiled as C.
+add_executable(test_capi_c capi/c_header_check.c)
+target_link_libraries(test_capi_c PRIVATE coamd)
+set_target_properties(test_capi_c PROPERTIES LINKER_LANGUAGE CXX)
+add_test(NAME capi_c COMMAND test_capi_c)
+set_tests_properties(capi_c PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" RESOURCE_LOCK opencl)
