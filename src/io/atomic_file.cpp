@@ -1,0 +1,86 @@
+#include "io/atomic_file.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "runtime/error.h"
+
+namespace coamd::io {
+namespace {
+
+[[noreturn]] void io_fail(const std::string& what, const std::string& path) {
+  fail(Status::io_error, what + " '" + path + "': " + std::strerror(errno));
+}
+
+std::string directory_of(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  if (slash == std::string::npos) return ".";
+  return slash == 0 ? "/" : path.substr(0, slash);
+}
+
+// Unique per process and call, so concurrent writers of one path never share a temporary.
+std::string temporary_name(const std::string& path) {
+  static std::random_device device;
+  std::ostringstream name;
+  name << path << ".tmp." << ::getpid() << "." << std::hex << device();
+  return name.str();
+}
+
+}  // namespace
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) io_fail("cannot open", path);
+  std::ostringstream data;
+  data << in.rdbuf();
+  if (in.bad()) io_fail("cannot read", path);
+  return data.str();
+}
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+  const std::string temp = temporary_name(path);
+  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  if (fd < 0) io_fail("cannot create", temp);
+  size_t written = 0;
+  while (written < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int saved = errno;
+      ::close(fd);
+      ::unlink(temp.c_str());
+      errno = saved;
+      io_fail("cannot write", temp);
+    }
+    written += static_cast<size_t>(n);
+  }
+  const bool synced = ::fsync(fd) == 0;
+  const int sync_errno = errno;
+  const bool closed = ::close(fd) == 0;
+  if (!synced || !closed) {
+    const int saved = synced ? errno : sync_errno;
+    ::unlink(temp.c_str());
+    errno = saved;
+    io_fail("cannot flush", temp);
+  }
+  if (::rename(temp.c_str(), path.c_str()) != 0) {
+    const int saved = errno;
+    ::unlink(temp.c_str());
+    errno = saved;
+    io_fail("cannot rename " + temp + " to", path);
+  }
+  const std::string dir = directory_of(path);
+  const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir_fd >= 0) {  // best effort: some file systems refuse fsync on directories
+    ::fsync(dir_fd);
+    ::close(dir_fd);
+  }
+}
+
+}  // namespace coamd::io

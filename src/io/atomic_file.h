@@ -1,0 +1,17 @@
+// Whole-file reads and crash-safe writes. A write goes to a temporary file in the destination's
+// directory, is fsync'ed and then renamed over the destination, so a reader (or a crash) sees
+// either the old file or the complete new one, never a half-written checkpoint.
+#pragma once
+
+#include <string>
+
+namespace coamd::io {
+
+// Throws Status::io_error naming the file.
+std::string read_file(const std::string& path);
+
+// Replaces `path` with `bytes` atomically (POSIX rename within one directory); the directory is
+// fsync'ed too so the rename survives a power loss. Throws Status::io_error naming the file.
+void write_file_atomic(const std::string& path, const std::string& bytes);
+
+}  // namespace coamd::io

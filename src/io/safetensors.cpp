@@ -1,0 +1,196 @@
+#include "io/safetensors.h"
+
+#include <cstring>
+#include <nlohmann/json.hpp>
+
+#include "io/atomic_file.h"
+#include "runtime/error.h"
+
+namespace coamd::io {
+namespace {
+
+using nlohmann::json;
+
+static_assert(sizeof(float) == 4 && sizeof(int32_t) == 4, "4-byte elements");
+
+[[noreturn]] void format_fail(const std::string& source, const std::string& what) {
+  fail(Status::format_error, "safetensors file '" + source + "': " + what);
+}
+
+const char* dtype_tag(DType d) { return d == DType::f32 ? "F32" : "I32"; }
+
+// The host is little-endian (x86, ARM as used here), as the format requires: raw copies suffice.
+void append_raw(std::string& out, const void* data, size_t bytes) {
+  out.append(static_cast<const char*>(data), bytes);
+}
+
+}  // namespace
+
+void Safetensors::put(const std::string& name, const Shape& shape, std::vector<float> values) {
+  require(shape_numel(shape) == static_cast<int64_t>(values.size()),
+          "safetensors: tensor '" + name + "' " + shape_string(shape) + " given " +
+              std::to_string(values.size()) + " values");
+  HostTensor& t = tensors_[name];
+  t = HostTensor{DType::f32, shape, std::move(values), {}};
+}
+
+void Safetensors::put_i32(const std::string& name, const Shape& shape, std::vector<int32_t> values) {
+  require(shape_numel(shape) == static_cast<int64_t>(values.size()),
+          "safetensors: tensor '" + name + "' " + shape_string(shape) + " given " +
+              std::to_string(values.size()) + " values");
+  HostTensor& t = tensors_[name];
+  t = HostTensor{DType::i32, shape, {}, std::move(values)};
+}
+
+const HostTensor& Safetensors::tensor(const std::string& name) const {
+  const auto it = tensors_.find(name);
+  if (it == tensors_.end()) format_fail(source_, "has no tensor '" + name + "'");
+  return it->second;
+}
+
+const HostTensor& Safetensors::checked(const std::string& name, DType dtype,
+                                       const Shape& expected) const {
+  const HostTensor& t = tensor(name);
+  if (t.dtype != dtype)
+    format_fail(source_, "tensor '" + name + "' is " + dtype_tag(t.dtype) + ", expected " +
+                             dtype_tag(dtype));
+  if (!expected.empty() && t.shape != expected)
+    format_fail(source_, "tensor '" + name + "' has shape " + shape_string(t.shape) +
+                             ", expected " + shape_string(expected));
+  return t;
+}
+
+const std::vector<float>& Safetensors::f32(const std::string& name, const Shape& expected) const {
+  return checked(name, DType::f32, expected).f32;
+}
+
+const std::vector<int32_t>& Safetensors::i32(const std::string& name, const Shape& expected) const {
+  return checked(name, DType::i32, expected).i32;
+}
+
+const std::string& Safetensors::meta(const std::string& key) const {
+  const auto it = metadata.find(key);
+  if (it == metadata.end()) format_fail(source_, "has no metadata entry '" + key + "'");
+  return it->second;
+}
+
+std::string Safetensors::serialize() const {
+  json header = json::object();
+  size_t offset = 0;
+  for (const auto& [name, t] : tensors_) {
+    const size_t bytes = static_cast<size_t>(shape_numel(t.shape)) * 4;
+    header[name] = {{"dtype", dtype_tag(t.dtype)}, {"shape", t.shape},
+                    {"data_offsets", {offset, offset + bytes}}};
+    offset += bytes;
+  }
+  if (!metadata.empty()) header["__metadata__"] = metadata;
+  std::string text = header.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');  // keeps the data 8-byte aligned
+  std::string out;
+  out.reserve(8 + text.size() + offset);
+  uint64_t length = text.size();
+  append_raw(out, &length, 8);
+  out += text;
+  for (const auto& entry : tensors_) {
+    const HostTensor& t = entry.second;
+    if (t.dtype == DType::f32)
+      append_raw(out, t.f32.data(), t.f32.size() * 4);
+    else
+      append_raw(out, t.i32.data(), t.i32.size() * 4);
+  }
+  return out;
+}
+
+Safetensors Safetensors::parse(const std::string& bytes, const std::string& source) {
+  Safetensors file;
+  file.source_ = source;
+  if (bytes.size() < 8)
+    format_fail(source, "is truncated: " + std::to_string(bytes.size()) + " bytes, no header");
+  uint64_t length = 0;
+  std::memcpy(&length, bytes.data(), 8);
+  if (length > bytes.size() - 8)
+    format_fail(source, "is truncated or corrupt: header of " + std::to_string(length) +
+                            " bytes but only " + std::to_string(bytes.size() - 8) + " follow");
+  json header;
+  try {
+    header = json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<int64_t>(length));
+  } catch (const json::exception& e) {
+    format_fail(source, std::string("header is not valid JSON: ") + e.what());
+  }
+  if (!header.is_object()) format_fail(source, "header is not a JSON object");
+  const size_t data_start = 8 + length;
+  const size_t data_size = bytes.size() - data_start;
+
+  // Every tensor's byte range, to check that they tile the data section without gaps or overlap.
+  std::map<size_t, std::pair<size_t, std::string>> ranges;
+  for (auto it = header.begin(); it != header.end(); ++it) {
+    const std::string& name = it.key();
+    if (name == "__metadata__") {
+      if (!it->is_object()) format_fail(source, "__metadata__ is not an object");
+      for (auto m = it->begin(); m != it->end(); ++m) {
+        if (!m->is_string()) format_fail(source, "metadata entry '" + m.key() + "' is not a string");
+        file.metadata[m.key()] = m->get<std::string>();
+      }
+      continue;
+    }
+    HostTensor t;
+    size_t begin = 0, end = 0;
+    try {
+      const std::string dtype = it->at("dtype").get<std::string>();
+      if (dtype == "F32")
+        t.dtype = DType::f32;
+      else if (dtype == "I32")
+        t.dtype = DType::i32;
+      else
+        format_fail(source, "tensor '" + name + "' has unsupported dtype " + dtype +
+                                " (only F32 and I32 are read)");
+      t.shape = it->at("shape").get<Shape>();
+      const auto offsets = it->at("data_offsets").get<std::vector<size_t>>();
+      if (offsets.size() != 2) format_fail(source, "tensor '" + name + "': data_offsets needs 2 values");
+      begin = offsets[0];
+      end = offsets[1];
+    } catch (const json::exception& e) {
+      format_fail(source, "tensor '" + name + "' has a malformed entry: " + e.what());
+    }
+    for (auto d : t.shape)
+      if (d < 0) format_fail(source, "tensor '" + name + "' has a negative dimension");
+    const size_t bytes_needed = static_cast<size_t>(shape_numel(t.shape)) * 4;
+    if (end < begin || end - begin != bytes_needed)
+      format_fail(source, "tensor '" + name + "' " + shape_string(t.shape) + " needs " +
+                              std::to_string(bytes_needed) + " bytes but its data_offsets span " +
+                              std::to_string(end - begin));
+    if (end > data_size)
+      format_fail(source, "is truncated: tensor '" + name + "' ends at byte " +
+                              std::to_string(end) + " of a " + std::to_string(data_size) +
+                              "-byte data section");
+    const char* src = bytes.data() + data_start + begin;
+    if (t.dtype == DType::f32) {
+      t.f32.resize(bytes_needed / 4);
+      std::memcpy(t.f32.data(), src, bytes_needed);
+    } else {
+      t.i32.resize(bytes_needed / 4);
+      std::memcpy(t.i32.data(), src, bytes_needed);
+    }
+    if (bytes_needed > 0) ranges[begin] = {end, name};
+    file.tensors_[name] = std::move(t);
+  }
+  size_t cursor = 0;
+  for (const auto& [begin, range] : ranges) {
+    if (begin != cursor)
+      format_fail(source, "tensor '" + range.second + "' starts at byte " + std::to_string(begin) +
+                              ", expected " + std::to_string(cursor) + " (overlap or gap)");
+    cursor = range.first;
+  }
+  if (cursor != data_size)
+    format_fail(source, "has " + std::to_string(data_size - cursor) +
+                            " trailing bytes after the last tensor");
+  return file;
+}
+
+void write_safetensors(const std::string& path, const Safetensors& file) {
+  write_file_atomic(path, file.serialize());
+}
+
+Safetensors read_safetensors(const std::string& path) { return Safetensors::parse(read_file(path), path); }
+
+}  // namespace coamd::io

@@ -1,0 +1,175 @@
+#include "io/safetensors.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "io/atomic_file.h"
+#include "runtime/error.h"
+
+namespace coamd::io {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A fresh directory per test under the build tree.
+fs::path scratch_dir(const std::string& test) {
+  const fs::path dir = fs::path(COAMD_BINARY_DIR) / "test-scratch" /
+                       ("io-" + test + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+Safetensors sample(uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> dist(-3.0f, 3.0f);
+  Safetensors f;
+  std::vector<float> a(2 * 3 * 5);
+  for (auto& v : a) v = dist(rng);
+  f.put("encoder.weight", {2, 3, 5}, a);
+  f.put("scalar", {}, {dist(rng)});
+  f.put("empty", {0, 4}, {});
+  f.put_i32("rng.state", {3}, {int32_t(rng()), -7, 2147483647});
+  f.metadata["config"] = R"({"width": 64, "latent": 64})";
+  f.metadata["note"] = "unicode \xC3\xA9 and \"quotes\"";
+  return f;
+}
+
+void expect_error(const std::function<void()>& f, Status status,
+                  const std::vector<std::string>& needles) {
+  try {
+    f();
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.status(), status) << e.what();
+    for (const auto& n : needles)
+      EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << "'" << n << "' not in: " << e.what();
+  }
+}
+
+TEST(Safetensors, RoundTripKeepsEveryTensorAndMetadataBitExact) {
+  const fs::path dir = scratch_dir("roundtrip");
+  const std::string path = (dir / "a.safetensors").string();
+  const Safetensors f = sample(::testing::UnitTest::GetInstance()->random_seed());
+  write_safetensors(path, f);
+  const Safetensors g = read_safetensors(path);
+  EXPECT_EQ(g.metadata, f.metadata);
+  ASSERT_EQ(g.tensors().size(), f.tensors().size());
+  for (const auto& [name, t] : f.tensors()) {
+    const HostTensor& u = g.tensor(name);
+    EXPECT_EQ(u.dtype, t.dtype) << name;
+    EXPECT_EQ(u.shape, t.shape) << name;
+    EXPECT_EQ(u.i32, t.i32) << name;
+    ASSERT_EQ(u.f32.size(), t.f32.size()) << name;
+    EXPECT_EQ(0, std::memcmp(u.f32.data(), t.f32.data(), t.f32.size() * 4)) << name;
+  }
+  EXPECT_EQ(g.f32("encoder.weight", {2, 3, 5}).size(), 30u);
+  EXPECT_EQ(g.source(), path);
+}
+
+// The layout other safetensors readers expect: u64 length, JSON with dtype/shape/data_offsets.
+TEST(Safetensors, HeaderFollowsTheFormat) {
+  const std::string bytes = sample(1).serialize();
+  uint64_t length = 0;
+  std::memcpy(&length, bytes.data(), 8);
+  ASSERT_LE(8 + length, bytes.size());
+  EXPECT_EQ((8 + length) % 8, 0u);
+  const auto header = nlohmann::json::parse(bytes.substr(8, length));
+  EXPECT_EQ(header["encoder.weight"]["dtype"], "F32");
+  EXPECT_EQ(header["encoder.weight"]["shape"], nlohmann::json::array({2, 3, 5}));
+  EXPECT_EQ(header["rng.state"]["dtype"], "I32");
+  EXPECT_EQ(header["__metadata__"]["config"], R"({"width": 64, "latent": 64})");
+  size_t total = 0;
+  for (auto it = header.begin(); it != header.end(); ++it)
+    if (it.key() != "__metadata__") total += it.value()["data_offsets"][1].get<size_t>() -
+                                             it.value()["data_offsets"][0].get<size_t>();
+  EXPECT_EQ(total, bytes.size() - 8 - length);
+}
+
+TEST(Safetensors, TruncatedFileNamesTheFileAndTensor) {
+  const fs::path dir = scratch_dir("truncated");
+  const std::string path = (dir / "cut.safetensors").string();
+  const std::string bytes = sample(2).serialize();
+  write_file_atomic(path, bytes.substr(0, bytes.size() - 3));
+  // Tensors are laid out in name order, so the last one ("scalar") is the one cut short.
+  expect_error([&] { read_safetensors(path); }, Status::format_error, {path, "truncated", "'scalar'"});
+  write_file_atomic(path, bytes.substr(0, 5));
+  expect_error([&] { read_safetensors(path); }, Status::format_error, {path, "truncated"});
+  write_file_atomic(path, bytes.substr(0, 40));
+  expect_error([&] { read_safetensors(path); }, Status::format_error, {path, "header"});
+}
+
+TEST(Safetensors, CorruptHeadersAreFormatErrors) {
+  const std::string bytes = sample(3).serialize();
+  uint64_t length = 0;
+  std::memcpy(&length, bytes.data(), 8);
+  auto with_header = [&](const std::string& text) {
+    std::string out(8, '\0');
+    const uint64_t n = text.size();
+    std::memcpy(out.data(), &n, 8);
+    return out + text + bytes.substr(8 + length);
+  };
+  expect_error([&] { Safetensors::parse(with_header("{not json"), "x.st"); }, Status::format_error,
+               {"x.st", "JSON"});
+  expect_error([&] {
+    Safetensors::parse(with_header(R"({"w":{"dtype":"F16","shape":[2],"data_offsets":[0,4]}})"), "x.st");
+  }, Status::format_error, {"'w'", "F16"});
+  expect_error([&] {
+    Safetensors::parse(with_header(R"({"w":{"dtype":"F32","shape":[3],"data_offsets":[0,8]}})"), "x.st");
+  }, Status::format_error, {"'w'", "needs 12 bytes"});
+  expect_error([&] {
+    Safetensors::parse(with_header(R"({"w":{"dtype":"F32","shape":[2]}})"), "x.st");
+  }, Status::format_error, {"'w'", "malformed"});
+  // Valid entries that leave bytes unaccounted for.
+  expect_error([&] {
+    Safetensors::parse(with_header(R"({"w":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})"), "x.st");
+  }, Status::format_error, {"trailing"});
+}
+
+TEST(Safetensors, LookupsNameTheFileAndTensor) {
+  const Safetensors f = Safetensors::parse(sample(4).serialize(), "ckpt.safetensors");
+  expect_error([&] { f.f32("missing"); }, Status::format_error, {"ckpt.safetensors", "'missing'"});
+  expect_error([&] { f.f32("rng.state"); }, Status::format_error, {"'rng.state'", "I32"});
+  expect_error([&] { f.f32("encoder.weight", {5, 3, 2}); }, Status::format_error,
+               {"'encoder.weight'", "[2, 3, 5]", "[5, 3, 2]"});
+  expect_error([&] { f.meta("optimizer"); }, Status::format_error, {"'optimizer'"});
+  Safetensors g;
+  expect_error([&] { g.put("bad", {2, 2}, {1.0f}); }, Status::invalid_argument, {"'bad'"});
+}
+
+TEST(AtomicFile, ReplacesTheFileAndLeavesNoTemporaries) {
+  const fs::path dir = scratch_dir("atomic");
+  const std::string path = (dir / "f.bin").string();
+  write_file_atomic(path, "first version");
+  write_file_atomic(path, std::string("second\0version", 14));
+  EXPECT_EQ(read_file(path), std::string("second\0version", 14));
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    ++files;
+    EXPECT_EQ(e.path().filename(), "f.bin");
+  }
+  EXPECT_EQ(files, 1u);
+}
+
+TEST(AtomicFile, FailuresAreIoErrorsNamingThePath) {
+  const fs::path dir = scratch_dir("atomic-fail");
+  const std::string missing = (dir / "no-such-dir" / "f.bin").string();
+  expect_error([&] { write_file_atomic(missing, "x"); }, Status::io_error, {"no-such-dir"});
+  expect_error([&] { read_file(missing); }, Status::io_error, {missing});
+  // A rename over a directory fails: the directory survives and no temporary is left behind.
+  const fs::path target = dir / "a-directory";
+  fs::create_directory(target);
+  expect_error([&] { write_file_atomic(target.string(), "x"); }, Status::io_error, {target.string()});
+  EXPECT_TRUE(fs::is_directory(target));
+  size_t entries = 0;
+  for (const auto& e : fs::directory_iterator(dir)) entries += e.path() != target;
+  EXPECT_EQ(entries, 0u);
+}
+
+}  // namespace
+}  // namespace coamd::io
