@@ -6,7 +6,7 @@
 #include <limits>
 #include <map>
 
-#include "data/files.h"
+#include "io/atomic_file.h"
 #include "runtime/error.h"
 
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -157,7 +157,7 @@ void write_any(const std::string& path, const T* data, const std::vector<int64_t
   for (size_t i = 0; i < (v2 ? 4u : 2u); ++i) bytes += static_cast<char>((header.size() >> (8 * i)) & 0xff);
   bytes += header;
   bytes.append(reinterpret_cast<const char*>(data), static_cast<size_t>(count) * sizeof(T));
-  write_file_atomic(path, bytes);
+  io::write_file_atomic(path, bytes);
 }
 
 }  // namespace

@@ -3,7 +3,6 @@
 #include <cstring>
 #include <fstream>
 
-#include "data/files.h"
 #include "data/npy.h"
 #include "data_test.h"
 
@@ -113,7 +112,9 @@ TEST(Npy, ReadsFrameRangesOfTheLargeBandaiFile) {
   // Floored clips: y >= 0 everywhere, and every value finite and in a plausible range (metres).
   for (size_t i = 0; i < tail.data.size(); ++i) {
     EXPECT_TRUE(std::isfinite(tail.data[i]));
-    if (i % 3 == 1) EXPECT_GE(tail.data[i], 0.0f);
+    if (i % 3 == 1) {
+      EXPECT_GE(tail.data[i], 0.0f);
+    }
     EXPECT_LT(std::abs(tail.data[i]), 100.0f);
   }
 }

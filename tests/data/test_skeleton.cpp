@@ -30,7 +30,9 @@ TEST_P(SkeletonTest, TablesAreConsistent) {
   // The mirror is an involution that preserves parents and bone references.
   for (int j = 0; j < J; ++j) {
     EXPECT_EQ(s.mirror[s.mirror[j]], j);
-    if (s.parents[j] >= 0) EXPECT_EQ(s.parents[s.mirror[j]], s.mirror[s.parents[j]]) << j;
+    if (s.parents[j] >= 0) {
+      EXPECT_EQ(s.parents[s.mirror[j]], s.mirror[s.parents[j]]) << j;
+    }
     EXPECT_EQ(s.bone_ref[s.mirror[j]], s.mirror[s.bone_ref[j]]) << j;
   }
   EXPECT_EQ(s.mirror[s.l_hip], s.r_hip);

@@ -49,7 +49,9 @@ TEST(Streams, MatchTheirDefinitionsAndAreZeroInPadding) {
             EXPECT_EQ(at(s.motion, i, t, j, c), valid && t > 0 ? x - at(b.x, i, t - 1, j, c) : 0.0f);
           }
     // spine3's bone is zero for smpl22.
-    if (skeleton == &data::smpl22()) EXPECT_EQ(at(s.bone, 0, 3, 9, 1), 0.0f);
+    if (skeleton == &data::smpl22()) {
+      EXPECT_EQ(at(s.bone, 0, 3, 9, 1), 0.0f);
+    }
   }
 }
 

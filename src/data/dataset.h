@@ -1,0 +1,42 @@
+// A loaded motion dataset: the clips (joint positions) and the entries that training samples from.
+// An entry is a frame range of one clip with its captions; HumanML3D's timed captions make
+// sub-clip entries, so several entries can share one clip.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "data/motion.h"
+#include "data/skeleton.h"
+
+namespace coamd::data {
+
+struct Caption {
+  std::string text;                 // the raw caption
+  std::vector<std::string> tokens;  // "word/POS" tokens (may be empty)
+};
+
+struct Entry {
+  std::string name;  // the clip id, or "<clip id>@<text line>" for a timed sub-clip
+  int clip = 0;      // index into Dataset::clips
+  int start = 0;     // first frame in the clip
+  int frames = 0;
+  std::vector<Caption> captions;
+};
+
+// What a loader left out, so a run can show it: every item names the file (and line) and why.
+struct LoadReport {
+  int ids = 0;                // ids listed by the split
+  int filtered_by_length = 0; // clips or sub-clips outside [min_frames, max_frames)
+  std::vector<std::string> skipped;  // malformed or missing data, one reason each
+};
+
+struct Dataset {
+  const Skeleton* skeleton = nullptr;
+  std::vector<std::string> clip_ids;  // aligned with clips
+  std::vector<Motion> clips;
+  std::vector<Entry> entries;
+  LoadReport report;
+};
+
+}  // namespace coamd::data
