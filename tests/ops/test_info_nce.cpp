@@ -1,0 +1,81 @@
+#include "ops/info_nce.h"
+
+#include "expect_error.h"
+#include "op_test.h"
+#include "ref/info_nce.h"
+
+namespace coamd::test {
+namespace {
+
+// Logits up to |sim| / 0.1 = 10: float exp/log keep ~1e-6 relative error per probability and the
+// loss sums 2N terms in float. NMSE expected ~1e-13 for both; bounds 1e-10.
+constexpr double kBound = 1e-10;
+
+// About a fifth of the entries excluded, the diagonal included: it must be ignored there.
+ref::Mat random_exclusions(int n, uint64_t seed) {
+  const ref::Mat u = random_mat(n, n, seed, 0.0, 1.0);
+  return (u.array() < 0.2).cast<double>();
+}
+
+TEST(InfoNce, ForwardAndBackwardMatchReference) {
+  for (int n : {1, 2, 15, 16, 17, 63, 64, 65, 256})
+    for (float temperature : {0.1f, 0.4f})
+      for (bool with_exclude : {false, true}) {
+        const uint64_t seed = fresh_seed();
+        SCOPED_TRACE("n=" + std::to_string(n) + " temperature=" + std::to_string(temperature) +
+                     " exclude=" + std::to_string(with_exclude) + " seed=" + std::to_string(seed));
+        const ref::Mat s = random_mat(n, n, seed);
+        const ref::Mat x = with_exclude ? random_exclusions(n, seed + 1) : ref::Mat();
+        Guarded sim({n, n}, "sim"), exclude({n, n}, "exclude"), loss({1}, "loss"),
+            d_sim({n, n}, "d_sim");
+        sim.set(s);
+        if (with_exclude) exclude.set(x);
+        const Tensor exclude_or_none = with_exclude ? exclude.tensor() : Tensor{};
+        ops::info_nce_forward(ctx(), loss, sim, exclude_or_none, temperature);
+        expect_nmse(loss.get(), ref::Vec::Constant(1, ref::info_nce_forward(s, x, temperature)),
+                    kBound, "loss");
+        ops::info_nce_backward(ctx(), d_sim, sim, exclude_or_none, temperature, 2.0f);
+        expect_nmse(d_sim.get_mat(n, n), ref::info_nce_backward(s, x, temperature, 2.0), kBound,
+                    "d_sim");
+      }
+}
+
+TEST(InfoNce, ExcludingEverythingLeavesOnlyThePositives) {
+  const int n = 6;
+  const ref::Mat s = random_mat(n, n, fresh_seed());
+  Guarded sim({n, n}, "sim"), exclude({n, n}, "exclude"), loss({1}, "loss"), d_sim({n, n}, "d_sim");
+  sim.set(s);
+  exclude.set(ref::Mat(ref::Mat::Ones(n, n)));
+  ops::info_nce_forward(ctx(), loss, sim, exclude, 0.1f);
+  ops::info_nce_backward(ctx(), d_sim, sim, exclude, 0.1f, 1.0f);
+  EXPECT_NEAR(loss.get()[0], 0.0, 1e-6);  // each softmax has one entry: probability 1
+  EXPECT_LE(d_sim.get().cwiseAbs().maxCoeff(), 1e-6);
+}
+
+TEST(InfoNce, ReferenceBackwardMatchesFiniteDifferences) {
+  const int n = 5;
+  for (bool with_exclude : {false, true}) {
+    const uint64_t seed = fresh_seed();
+    SCOPED_TRACE("exclude=" + std::to_string(with_exclude) + " seed=" + std::to_string(seed));
+    const ref::Mat s = random_mat(n, n, seed);
+    const ref::Mat x = with_exclude ? random_exclusions(n, seed + 1) : ref::Mat();
+    auto loss = [&](const ref::Vec& v) { return ref::info_nce_forward(as_mat(v, n, n), x, 0.3); };
+    expect_gradient(loss, flat(s), flat(ref::info_nce_backward(s, x, 0.3, 1.0)), 1e-6, "info_nce");
+  }
+}
+
+TEST(InfoNce, ShapeMismatchesAreClearErrors) {
+  Guarded sim({4, 4}, "sim"), wide({4, 5}, "wide"), bad_exclude({3, 3}, "bad_exclude"),
+      loss({1}, "loss"), bad_loss({2}, "bad_loss"), bad_d_sim({4, 3}, "bad_d_sim");
+  expect_error_naming([&] { ops::info_nce_forward(ctx(), loss, wide, Tensor{}, 0.1f); }, "wide");
+  expect_error_naming([&] { ops::info_nce_forward(ctx(), loss, sim, bad_exclude, 0.1f); },
+                      "bad_exclude");
+  expect_error_naming([&] { ops::info_nce_forward(ctx(), bad_loss, sim, Tensor{}, 0.1f); },
+                      "bad_loss");
+  expect_error_naming([&] { ops::info_nce_backward(ctx(), bad_d_sim, sim, Tensor{}, 0.1f, 1.0f); },
+                      "bad_d_sim");
+  EXPECT_THROW(ops::info_nce_forward(ctx(), loss, sim, Tensor{}, 0.0f), Error);
+}
+
+}  // namespace
+}  // namespace coamd::test
