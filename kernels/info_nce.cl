@@ -59,3 +59,50 @@ __kernel void info_nce_backward(TENSOR(d_sim), TENSOR(sim), TENSOR(exclude), TEN
   }
   d_sim[e] = g * grad_scale * inv_temp / (2.0f * n);
 }
+
+// Plain cross-entropy over class logits [rows, classes] with int32 targets; a target outside
+// [0, classes) marks an ignored row (padding).
+
+// stats[r] = (lse_r - logit_r,target, 1, lse_r) for a valid row, (0, 0, lse_r) for an ignored
+// one. One work-item per row.
+__kernel void cross_entropy_rows(TENSOR(stats), TENSOR(logits), ITENSOR(targets), const int rows,
+                                 const int classes) {
+  BIND(stats); BIND(logits); BIND_INT(targets);
+  const int r = get_global_id(0);
+  if (r >= rows) return;
+  __global const float* row = logits + (long)r * classes;
+  float top = -INFINITY;
+  for (int c = 0; c < classes; ++c) top = fmax(top, row[c]);
+  float s = 0.0f;
+  for (int c = 0; c < classes; ++c) s += exp(row[c] - top);
+  const float lse = top + log(s);
+  const int t = targets[r];
+  const int valid = t >= 0 && t < classes;
+  stats[3 * (long)r] = valid ? lse - row[t] : 0.0f;
+  stats[3 * (long)r + 1] = valid ? 1.0f : 0.0f;
+  stats[3 * (long)r + 2] = lse;
+}
+
+// loss[0] = (sum of row losses) / max(1, valid rows), from the column sums of the stats.
+__kernel void cross_entropy_mean(TENSOR(loss), TENSOR(sums)) {
+  BIND(loss); BIND(sums);
+  if (get_global_id(0) == 0) loss[0] = sums[0] / fmax(1.0f, sums[1]);
+}
+
+// d_logits[r, c] = grad_scale (softmax_r(c) - [c == target_r]) / max(1, valid rows); 0 on
+// ignored rows. One work-item per element.
+__kernel void cross_entropy_backward(TENSOR(d_logits), TENSOR(logits), ITENSOR(targets),
+                                     TENSOR(stats), TENSOR(sums), const int rows,
+                                     const int classes, const float grad_scale) {
+  BIND(d_logits); BIND(logits); BIND_INT(targets); BIND(stats); BIND(sums);
+  const int c = get_global_id(0), r = get_global_id(1);
+  if (c >= classes || r >= rows) return;
+  const long i = (long)r * classes + c;
+  const int t = targets[r];
+  if (t < 0 || t >= classes) {
+    d_logits[i] = 0.0f;
+    return;
+  }
+  const float p = exp(logits[i] - stats[3 * (long)r + 2]);
+  d_logits[i] = grad_scale * (p - (c == t ? 1.0f : 0.0f)) / fmax(1.0f, sums[1]);
+}

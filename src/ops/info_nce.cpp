@@ -3,6 +3,7 @@
 #include <string>
 
 #include "ops/check.h"
+#include "ops/reduce.h"
 
 namespace coamd::ops {
 namespace {
@@ -25,6 +26,35 @@ Tensor line_logsumexp(Context& ctx, const Tensor& sim, const Tensor& exclude, in
   ctx.launch("info_nce", "info_nce_logsumexp", Range::linear(2 * size_t(n)), lse, sim,
              has_exclude ? exclude : sim, has_exclude, n, inv_temp);
   return lse;
+}
+
+struct ClassDims {
+  int rows, classes;
+};
+
+ClassDims check_cross_entropy(const char* op, const Tensor& logits, const Tensor& targets) {
+  require(logits.rank() == 2 && logits.dim(0) >= 1 && logits.dim(1) >= 1,
+          std::string(op) + ": logits '" + logits.name + "' " + shape_string(logits.shape) +
+              " must be a non-empty [rows, classes]");
+  require(targets.dtype == DType::i32 && targets.numel() == logits.dim(0),
+          std::string(op) + ": targets '" + targets.name + "' " + shape_string(targets.shape) +
+              " must be int32 with one element per row of '" + logits.name + "'");
+  return {checked_int(op, logits.dim(0)), checked_int(op, logits.dim(1))};
+}
+
+// Per-row (loss, valid, logsumexp) and their column sums: the first two stages of both passes.
+struct RowStats {
+  Tensor stats, sums;
+};
+
+RowStats cross_entropy_stats(Context& ctx, const Tensor& logits, const Tensor& targets,
+                             const ClassDims& d) {
+  RowStats s{make_tensor(ctx, {int64_t{d.rows}, 3}, "cross_entropy rows"),
+             make_tensor(ctx, {3}, "cross_entropy sums")};
+  ctx.launch("info_nce", "cross_entropy_rows", Range::linear(d.rows), s.stats, logits, targets,
+             d.rows, d.classes);
+  ops::column_sums(ctx, s.sums, s.stats, d.rows, 3, false);
+  return s;
 }
 
 }  // namespace
@@ -50,6 +80,26 @@ void info_nce_backward(Context& ctx, const Tensor& d_sim, const Tensor& sim, con
   const int has_exclude = exclude.empty() ? 0 : 1;
   ctx.launch("info_nce", "info_nce_backward", Range::grid(n, n), d_sim, sim,
              has_exclude ? exclude : sim, lse, has_exclude, n, inv_temp, grad_scale);
+}
+
+void cross_entropy_forward(Context& ctx, const Tensor& loss, const Tensor& logits,
+                           const Tensor& targets) {
+  const char* op = "cross_entropy_forward";
+  const ClassDims d = check_cross_entropy(op, logits, targets);
+  require(loss.numel() == 1, std::string(op) + ": loss '" + loss.name + "' " +
+                                 shape_string(loss.shape) + " must have one element");
+  const RowStats s = cross_entropy_stats(ctx, logits, targets, d);
+  ctx.launch("info_nce", "cross_entropy_mean", Range::linear(1), loss, s.sums);
+}
+
+void cross_entropy_backward(Context& ctx, const Tensor& d_logits, const Tensor& logits,
+                            const Tensor& targets, float grad_scale) {
+  const char* op = "cross_entropy_backward";
+  const ClassDims d = check_cross_entropy(op, logits, targets);
+  require_shape(d_logits, logits.shape, op);
+  const RowStats s = cross_entropy_stats(ctx, logits, targets, d);
+  ctx.launch("info_nce", "cross_entropy_backward", Range::grid(d.classes, d.rows), d_logits,
+             logits, targets, s.stats, s.sums, d.rows, d.classes, grad_scale);
 }
 
 }  // namespace coamd::ops

@@ -1,5 +1,6 @@
 #include "ref/info_nce.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace coamd::ref {
@@ -27,6 +28,14 @@ Mat row_softmax(const Mat& logits, const Mat& keep) {
   return p;
 }
 
+bool valid(int32_t t, int64_t classes) { return t >= 0 && t < classes; }
+
+double valid_rows(const std::vector<int32_t>& targets, int64_t classes) {
+  double n = 0;
+  for (int32_t t : targets) n += valid(t, classes) ? 1 : 0;
+  return std::max(1.0, n);
+}
+
 }  // namespace
 
 double info_nce_forward(const Mat& sim, const Mat& exclude, double temperature) {
@@ -43,6 +52,26 @@ Mat info_nce_backward(const Mat& sim, const Mat& exclude, double temperature, do
   Mat g = row_softmax(logits, keep) + Mat(row_softmax(logits.transpose(), keep.transpose()).transpose());
   g.diagonal().array() -= 2.0;
   return g * (grad_scale / (2.0 * sim.rows() * temperature));
+}
+
+double cross_entropy_forward(const Mat& logits, const std::vector<int32_t>& targets) {
+  const Mat p = row_softmax(logits, Mat::Ones(logits.rows(), logits.cols()));
+  double total = 0;
+  for (int64_t r = 0; r < logits.rows(); ++r)
+    if (valid(targets[r], logits.cols())) total -= std::log(p(r, targets[r]));
+  return total / valid_rows(targets, logits.cols());
+}
+
+Mat cross_entropy_backward(const Mat& logits, const std::vector<int32_t>& targets,
+                           double grad_scale) {
+  Mat g = row_softmax(logits, Mat::Ones(logits.rows(), logits.cols()));
+  for (int64_t r = 0; r < logits.rows(); ++r) {
+    if (valid(targets[r], logits.cols()))
+      g(r, targets[r]) -= 1;
+    else
+      g.row(r).setZero();
+  }
+  return g * (grad_scale / valid_rows(targets, logits.cols()));
 }
 
 }  // namespace coamd::ref

@@ -7,8 +7,8 @@
 namespace coamd::test {
 namespace {
 
-// Logits up to |sim| / 0.1 = 10: float exp/log keep ~1e-6 relative error per probability and the
-// loss sums 2N terms in float. NMSE expected ~1e-13 for both; bounds 1e-10.
+// Logits up to 10 in magnitude: float exp/log keep ~1e-6 relative error per probability and the
+// losses sum up to a few hundred terms in float. NMSE expected ~1e-13; bound 1e-10.
 constexpr double kBound = 1e-10;
 
 // About a fifth of the entries excluded, the diagonal included: it must be ignored there.
@@ -75,6 +75,63 @@ TEST(InfoNce, ShapeMismatchesAreClearErrors) {
   expect_error_naming([&] { ops::info_nce_backward(ctx(), bad_d_sim, sim, Tensor{}, 0.1f, 1.0f); },
                       "bad_d_sim");
   EXPECT_THROW(ops::info_nce_forward(ctx(), loss, sim, Tensor{}, 0.0f), Error);
+}
+
+
+// Targets in range, with some rows ignored (negative or too large) when `ignore` is set.
+std::vector<int32_t> random_targets(int rows, int classes, uint64_t seed, bool ignore) {
+  const ref::Vec u = random_vec(rows, seed, 0.0, 1.0);
+  std::vector<int32_t> t(rows);
+  for (int r = 0; r < rows; ++r) {
+    t[r] = std::min(classes - 1, static_cast<int>(u[r] * classes));
+    if (ignore && r % 4 == 1) t[r] = r % 8 == 1 ? -1 : classes;
+  }
+  return t;
+}
+
+TEST(CrossEntropy, ForwardAndBackwardMatchReference) {
+  for (int rows : {1, 16, 17, 65, 300})
+    for (int classes : {1, 2, 15, 64, 65})
+      for (bool ignore : {false, true}) {
+        const uint64_t seed = fresh_seed();
+        SCOPED_TRACE("rows=" + std::to_string(rows) + " classes=" + std::to_string(classes) +
+                     " ignore=" + std::to_string(ignore) + " seed=" + std::to_string(seed));
+        const ref::Mat l = random_mat(rows, classes, seed, -5, 5);
+        const std::vector<int32_t> t = random_targets(rows, classes, seed + 1, ignore);
+        Guarded logits({rows, classes}, "logits"), targets({rows}, "targets", DType::i32),
+            loss({1}, "loss"), d_logits({rows, classes}, "d_logits");
+        logits.set(l);
+        targets.set_i32(t);
+        ops::cross_entropy_forward(ctx(), loss, logits, targets);
+        expect_nmse(loss.get(), ref::Vec::Constant(1, ref::cross_entropy_forward(l, t)), kBound,
+                    "loss");
+        ops::cross_entropy_backward(ctx(), d_logits, logits, targets, 0.5f);
+        expect_nmse(d_logits.get_mat(rows, classes), ref::cross_entropy_backward(l, t, 0.5), kBound,
+                    "d_logits");
+      }
+}
+
+TEST(CrossEntropy, ReferenceBackwardMatchesFiniteDifferences) {
+  const int rows = 6, classes = 4;
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed=" + std::to_string(seed));
+  const ref::Mat l = random_mat(rows, classes, seed, -3, 3);
+  const std::vector<int32_t> t = random_targets(rows, classes, seed + 1, true);
+  auto loss = [&](const ref::Vec& v) { return ref::cross_entropy_forward(as_mat(v, rows, classes), t); };
+  expect_gradient(loss, flat(l), flat(ref::cross_entropy_backward(l, t, 1.0)), 1e-6, "cross_entropy");
+}
+
+TEST(CrossEntropy, ShapeMismatchesAreClearErrors) {
+  Guarded logits({4, 3}, "logits"), targets({5}, "bad_targets", DType::i32),
+      float_targets({4}, "float_targets"), loss({1}, "loss"), d_logits({4, 4}, "bad_d_logits"),
+      ok_targets({4}, "targets", DType::i32);
+  expect_error_naming([&] { ops::cross_entropy_forward(ctx(), loss, logits, targets); },
+                      "bad_targets");
+  expect_error_naming([&] { ops::cross_entropy_forward(ctx(), loss, logits, float_targets); },
+                      "float_targets");
+  expect_error_naming(
+      [&] { ops::cross_entropy_backward(ctx(), d_logits, logits, ok_targets, 1.0f); },
+      "bad_d_logits");
 }
 
 }  // namespace
