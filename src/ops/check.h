@@ -24,4 +24,22 @@ inline int checked_int(const char* op, int64_t n) {
   return static_cast<int>(n);
 }
 
+// A view read as `rows` rows of `cols` elements, `stride` apart (a slice of a wider tensor): its
+// buffer must hold them all, and the kernels' 32-bit indices must reach them.
+inline void require_strided_rows(const char* op, const Tensor& t, int64_t rows, int64_t cols,
+                                 int64_t stride) {
+  const std::string what = std::string(op) + ": tensor '" + t.name + "' " + shape_string(t.shape);
+  if (t.empty()) fail(Status::invalid_argument, what + " has no buffer");
+  if (stride < cols)
+    fail(Status::invalid_argument, what + ": row stride " + std::to_string(stride) +
+                                       " is smaller than its rows of " + std::to_string(cols));
+  const int64_t extent = rows > 0 ? (rows - 1) * stride + cols : 0;
+  checked_int(op, extent);
+  const size_t capacity = t.buffer.getInfo<CL_MEM_SIZE>() / 4;
+  if (t.offset + static_cast<size_t>(extent) > capacity)
+    fail(Status::invalid_argument, what + ": " + std::to_string(rows) + " rows of " +
+                                       std::to_string(cols) + " at stride " +
+                                       std::to_string(stride) + " run past its buffer");
+}
+
 }  // namespace coamd::ops

@@ -1,0 +1,54 @@
+// Softmax over the last dimension, one work-item per row. Rows that are entirely -inf (fully
+// masked) give zeros rather than NaN. The masked variant serves attention's key-padding mask: only
+// the first lengths[row / rows_per_length] entries of a row take part, the rest are written as
+// zeros, so the shared backward needs no mask (its gradient vanishes where the output is zero).
+
+// In place is allowed (out == in): every entry is read before it is written.
+void softmax_row(__global float* out, __global const float* in, const int valid, const int cols) {
+  float m = -INFINITY;
+  for (int j = 0; j < valid; ++j) m = fmax(m, in[j]);
+  if (m == -INFINITY) {
+    for (int j = 0; j < cols; ++j) out[j] = 0.0f;
+    return;
+  }
+  float s = 0.0f;
+  for (int j = 0; j < valid; ++j) {
+    const float e = exp(in[j] - m);
+    out[j] = e;
+    s += e;
+  }
+  const float inv = 1.0f / s;
+  for (int j = 0; j < valid; ++j) out[j] *= inv;
+  for (int j = valid; j < cols; ++j) out[j] = 0.0f;
+}
+
+__kernel void softmax_forward(TENSOR(out), TENSOR(in), const int rows, const int cols) {
+  BIND(out); BIND(in);
+  const int r = get_global_id(0);
+  if (r >= rows) return;
+  softmax_row(out + (size_t)r * cols, in + (size_t)r * cols, cols, cols);
+}
+
+// lengths are clamped to [0, cols].
+__kernel void softmax_masked_forward(TENSOR(out), TENSOR(in), ITENSOR(lengths), const int rows,
+                                     const int cols, const int rows_per_length) {
+  BIND(out); BIND(in); BIND_INT(lengths);
+  const int r = get_global_id(0);
+  if (r >= rows) return;
+  const int valid = clamp(lengths[r / rows_per_length], 0, cols);
+  softmax_row(out + (size_t)r * cols, in + (size_t)r * cols, valid, cols);
+}
+
+// d_in = out * (d_out - <d_out, out>) (overwrites; d_in == d_out is allowed).
+__kernel void softmax_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(out), const int rows,
+                               const int cols) {
+  BIND(d_in); BIND(d_out); BIND(out);
+  const int r = get_global_id(0);
+  if (r >= rows) return;
+  __global const float* y = out + (size_t)r * cols;
+  __global const float* dy = d_out + (size_t)r * cols;
+  __global float* dx = d_in + (size_t)r * cols;
+  float dot = 0.0f;
+  for (int j = 0; j < cols; ++j) dot += dy[j] * y[j];
+  for (int j = 0; j < cols; ++j) dx[j] = y[j] * (dy[j] - dot);
+}

@@ -1,0 +1,20 @@
+// Numerically stable softmax over the last `cols` entries of each row (rows = numel / cols).
+// A row that is entirely -inf (fully masked) gives zeros, not NaN.
+#pragma once
+
+#include "runtime/context.h"
+
+namespace coamd::ops {
+
+// out may alias in.
+void softmax_forward(Context& ctx, const Tensor& out, const Tensor& in, int cols);
+// Rows of `cols` where only the first lengths[r / rows_per_length] (clamped to [0, cols]) entries
+// take part; the others are written as zeros (attention's key-padding mask). lengths is int32.
+void softmax_masked_forward(Context& ctx, const Tensor& out, const Tensor& in,
+                            const Tensor& lengths, int cols, int rows_per_length);
+// d_in = out * (d_out - <d_out, out>) per row (overwrites; d_in may alias d_out). It serves the
+// masked forward too: masked entries have out = 0 and get zero gradient.
+void softmax_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, const Tensor& out,
+                      int cols);
+
+}  // namespace coamd::ops

@@ -1,0 +1,15 @@
+#pragma once
+
+#include <vector>
+
+#include "ref/ref.h"
+
+namespace coamd::ref {
+
+// Row-wise softmax; a row entirely -inf gives zeros.
+Mat softmax_forward(const Mat& in);
+// Only the first lengths[r / rows_per_length] entries of row r take part; the rest are zeros.
+Mat softmax_masked_forward(const Mat& in, const std::vector<int>& lengths, int rows_per_length);
+Mat softmax_backward(const Mat& d_out, const Mat& out);
+
+}  // namespace coamd::ref
