@@ -6,9 +6,11 @@
 namespace coamd::test {
 namespace {
 
-// Rows of ordinary size, with row 1 (when present) tiny enough to be clamped to eps.
+// Rows of norm at least 0.25 (the float rounding of a one-column row's gradient, which is zero,
+// grows as 1 / norm), with row 1 (when present) tiny enough to be clamped to eps.
 ref::Mat rows_with_a_tiny_one(int rows, int cols, uint64_t seed, double eps) {
-  ref::Mat x = random_mat(rows, cols, seed);
+  ref::Mat x =
+      random_mat(rows, cols, seed).unaryExpr([](double v) { return v < 0 ? v - 0.25 : v + 0.25; });
   if (rows > 1) x.row(1) *= 0.1 * eps / (x.row(1).norm() + 1e-30);
   return x;
 }
