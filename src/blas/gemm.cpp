@@ -4,6 +4,8 @@
 
 #include <string>
 
+#include "blas/gemm_cpu.h"
+
 namespace coamd {
 namespace {
 
@@ -19,7 +21,9 @@ std::string describe(const GemmShape& s, const Tensor& a, const Tensor& b, const
 }
 
 // Extent, in elements, that a row-major operand of rows x cols with row stride ld touches.
-size_t extent(size_t rows, size_t cols, size_t ld) { return rows == 0 ? 0 : (rows - 1) * ld + cols; }
+size_t extent(size_t rows, size_t cols, size_t ld) {
+  return rows == 0 ? 0 : (rows - 1) * ld + cols;
+}
 
 void check_operands(const GemmShape& s, const Tensor& a, const Tensor& b, const Tensor& c,
                     size_t batch, size_t stride_a, size_t stride_b, size_t stride_c) {
@@ -34,9 +38,9 @@ void check_operands(const GemmShape& s, const Tensor& a, const Tensor& b, const 
                                          " is smaller than its row: " + describe(s, a, b, c));
     const size_t need = (batch - 1) * stride + extent(rows, cols, ld);
     if (batch > 0 && need > static_cast<size_t>(t.numel()))
-      fail(Status::invalid_argument, std::string("gemm: operand ") + which + " ('" + t.name + "' " +
-                                         shape_string(t.shape) + ") is smaller than " +
-                                         std::to_string(need) + " elements: " + describe(s, a, b, c));
+      fail(Status::invalid_argument,
+           std::string("gemm: operand ") + which + " ('" + t.name + "' " + shape_string(t.shape) +
+               ") is smaller than " + std::to_string(need) + " elements: " + describe(s, a, b, c));
   };
   check(a, a_rows, a_cols, s.lda, stride_a, "A");
   check(b, b_rows, b_cols, s.ldb, stride_b, "B");
@@ -47,8 +51,15 @@ void check_status(clblast::StatusCode status, const char* routine, const std::st
   if (status == clblast::StatusCode::kSuccess) return;
   const int code = static_cast<int>(status);
   if (code <= 0 && code > -1000) check_cl(code, routine, what);  // an OpenCL error code
-  fail(Status::opencl_error, std::string(routine) + " failed with CLBlast status " +
-                                 std::to_string(code) + ": " + what);
+  fail(Status::opencl_error,
+       std::string(routine) + " failed with CLBlast status " + std::to_string(code) + ": " + what);
+}
+
+// Records CLBlast's event when profiling, then drops our reference.
+void keep_event(Context& ctx, cl_event event, const char* label) {
+  if (event == nullptr) return;
+  if (ctx.profiling()) ctx.record_event(label, cl::Event(event, true));
+  clReleaseEvent(event);
 }
 
 }  // namespace
@@ -68,27 +79,45 @@ GemmShape dense_gemm(Trans trans_a, Trans trans_b, size_t m, size_t n, size_t k)
 
 void gemm(Context& ctx, const GemmShape& s, float alpha, const Tensor& a, const Tensor& b,
           float beta, const Tensor& c) {
-  check_operands(s, a, b, c, 1, 0, 0, 0);
-  if (s.m == 0 || s.n == 0) return;
-  cl_event event = nullptr;
-  auto status = clblast::Gemm<float>(clblast::Layout::kRowMajor, to_clblast(s.trans_a),
-                                     to_clblast(s.trans_b), s.m, s.n, s.k, alpha, a.buffer(),
-                                     a.offset, s.lda, b.buffer(), b.offset, s.ldb, beta, c.buffer(),
-                                     c.offset, s.ldc, &ctx.queue()(), &event);
-  check_status(status, "clblast::Gemm", describe(s, a, b, c));
-  if (event != nullptr) {
-    if (ctx.profiling()) ctx.record_event("gemm", cl::Event(event, true));
-    clReleaseEvent(event);
-  }
+  gemm_on(select_gemm_backend(ctx), ctx, s, alpha, a, b, beta, c);
 }
 
 void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const Tensor& a,
                           size_t stride_a, const Tensor& b, size_t stride_b, float beta,
                           const Tensor& c, size_t stride_c, size_t batch) {
+  gemm_strided_batched_on(select_gemm_backend(ctx), ctx, s, alpha, a, stride_a, b, stride_b, beta,
+                          c, stride_c, batch);
+}
+
+void gemm_on(GemmBackend backend, Context& ctx, const GemmShape& s, float alpha, const Tensor& a,
+             const Tensor& b, float beta, const Tensor& c) {
+  check_operands(s, a, b, c, 1, 0, 0, 0);
+  if (s.m == 0 || s.n == 0) return;
+  if (backend == GemmBackend::packed) {
+    gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, 0, b, 0, beta, c, 0, 1);
+    return;
+  }
+  cl_event event = nullptr;
+  auto status =
+      clblast::Gemm<float>(clblast::Layout::kRowMajor, to_clblast(s.trans_a), to_clblast(s.trans_b),
+                           s.m, s.n, s.k, alpha, a.buffer(), a.offset, s.lda, b.buffer(), b.offset,
+                           s.ldb, beta, c.buffer(), c.offset, s.ldc, &ctx.queue()(), &event);
+  check_status(status, "clblast::Gemm", describe(s, a, b, c));
+  keep_event(ctx, event, "gemm");
+}
+
+void gemm_strided_batched_on(GemmBackend backend, Context& ctx, const GemmShape& s, float alpha,
+                             const Tensor& a, size_t stride_a, const Tensor& b, size_t stride_b,
+                             float beta, const Tensor& c, size_t stride_c, size_t batch) {
   if (batch > 1 && stride_c == 0)
     fail(Status::invalid_argument, "gemm_strided_batched: stride of C must be non-zero");
   check_operands(s, a, b, c, batch, stride_a, stride_b, stride_c);
   if (s.m == 0 || s.n == 0 || batch == 0) return;
+  if (backend == GemmBackend::packed) {
+    gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, stride_a, b, stride_b, beta, c, stride_c,
+                                   batch);
+    return;
+  }
   cl_event event = nullptr;
   auto status = clblast::GemmStridedBatched<float>(
       clblast::Layout::kRowMajor, to_clblast(s.trans_a), to_clblast(s.trans_b), s.m, s.n, s.k,
@@ -96,10 +125,7 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
       c.buffer(), c.offset, s.ldc, stride_c, batch, &ctx.queue()(), &event);
   check_status(status, "clblast::GemmStridedBatched",
                describe(s, a, b, c) + " batch=" + std::to_string(batch));
-  if (event != nullptr) {
-    if (ctx.profiling()) ctx.record_event("gemm_strided_batched", cl::Event(event, true));
-    clReleaseEvent(event);
-  }
+  keep_event(ctx, event, "gemm_strided_batched");
 }
 
 }  // namespace coamd

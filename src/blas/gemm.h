@@ -1,10 +1,12 @@
 // The only place GEMMs are issued. Row-major: C = alpha * op(A) * op(B) + beta * C, where op(A) is
 // M x K and op(B) is K x N; lda/ldb/ldc are the row strides of A, B and C as stored. beta = 1
-// accumulates (parameter gradients). Offsets come from the tensors.
+// accumulates (parameter gradients); beta = 0 ignores C's previous contents. Offsets come from the
+// tensors. Which implementation runs is chosen per device (blas/gemm_select.h).
 #pragma once
 
 #include <cstddef>
 
+#include "blas/gemm_select.h"
 #include "runtime/context.h"
 
 namespace coamd {
@@ -29,5 +31,13 @@ void gemm(Context& ctx, const GemmShape& shape, float alpha, const Tensor& a, co
 void gemm_strided_batched(Context& ctx, const GemmShape& shape, float alpha, const Tensor& a,
                           size_t stride_a, const Tensor& b, size_t stride_b, float beta,
                           const Tensor& c, size_t stride_c, size_t batch);
+
+// The same on an explicitly chosen backend; gemm() and gemm_strided_batched() use
+// select_gemm_backend(ctx). Tests and benchmarks run both backends side by side.
+void gemm_on(GemmBackend backend, Context& ctx, const GemmShape& shape, float alpha,
+             const Tensor& a, const Tensor& b, float beta, const Tensor& c);
+void gemm_strided_batched_on(GemmBackend backend, Context& ctx, const GemmShape& shape, float alpha,
+                             const Tensor& a, size_t stride_a, const Tensor& b, size_t stride_b,
+                             float beta, const Tensor& c, size_t stride_c, size_t batch);
 
 }  // namespace coamd

@@ -1,64 +1,291 @@
-#include "blas/gemm.h"
+#include <cstdlib>
+#include <limits>
 
+#include "blas/gemm.h"
+#include "blas/gemm_cpu.h"
 #include "op_test.h"
 
 namespace coamd::test {
 namespace {
 
-struct GemmCase {
-  int m, n, k;
-  Trans ta, tb;
-};
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+// Float accumulation over K <= 600 against a double reference: NMSE stays below 1e-12.
+constexpr double kBound = 1e-11;
 
 ref::Mat op(const ref::Mat& x, Trans t) { return t == Trans::yes ? ref::Mat(x.transpose()) : x; }
 
-TEST(Gemm, MatchesReferenceAcrossEdgesAndTransposes) {
-  std::vector<GemmCase> cases;
-  for (int m : {1, 17, 64, 65})
-    for (int n : {1, 16, 63})
-      for (int k : {1, 15, 65})
-        for (Trans ta : {Trans::no, Trans::yes})
-          for (Trans tb : {Trans::no, Trans::yes}) cases.push_back({m, n, k, ta, tb});
-  for (const auto& c : cases) {
+std::string trans_name(Trans t) { return t == Trans::yes ? "T" : "N"; }
+
+// A row-major rows x cols operand stored with row stride cols + pad, `offset` elements into its
+// buffer. Padding and the leading elements hold NaN (operands) or markers (C) that must survive.
+struct StridedOperand {
+  StridedOperand(int rows, int cols, int pad, int offset, const std::string& name, double filler)
+      : rows(rows),
+        cols(cols),
+        ld(cols + pad),
+        offset(offset),
+        storage({static_cast<int64_t>(offset) + int64_t{rows} * (cols + pad)}, name) {
+    stored = ref::Vec::Constant(offset + int64_t{rows} * ld, filler);
+  }
+  // Writes `values` into the rows x cols window and uploads everything.
+  void set(const ref::Mat& values) {
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) stored[offset + int64_t{r} * ld + c] = values(r, c);
+    storage.set(stored);
+  }
+  Tensor view() const { return storage.tensor().view(offset, {rows, ld}, storage.tensor().name); }
+  // The window, after checking that everything outside it is bit-for-bit what was uploaded.
+  ref::Mat window() const {
+    const ref::Vec got = storage.get();
+    ref::Mat out(rows, cols);
+    int64_t changed = 0;
+    for (int64_t i = 0; i < got.size(); ++i) {
+      const int64_t j = i - offset;
+      if (j >= 0 && j % ld < cols) {
+        out(j / ld, j % ld) = got[i];
+      } else if (!(got[i] == stored[i] || (std::isnan(got[i]) && std::isnan(stored[i])))) {
+        ++changed;
+      }
+    }
+    EXPECT_EQ(changed, 0) << "elements outside the rows x cols window changed";
+    return out;
+  }
+  int rows, cols, ld, offset;
+  Guarded storage;
+  ref::Vec stored;
+};
+
+struct Case {
+  int m, n, k;
+  Trans ta = Trans::no, tb = Trans::no;
+  int pad = 0, offset = 0;  // extra row stride and buffer offset for every operand
+  float alpha = 0.75f, beta = 0.5f;
+};
+
+std::string describe(const Case& c, uint64_t seed) {
+  return "m=" + std::to_string(c.m) + " n=" + std::to_string(c.n) + " k=" + std::to_string(c.k) +
+         " " + trans_name(c.ta) + trans_name(c.tb) + " pad=" + std::to_string(c.pad) +
+         " offset=" + std::to_string(c.offset) + " alpha=" + std::to_string(c.alpha) +
+         " beta=" + std::to_string(c.beta) + " seed=" + std::to_string(seed);
+}
+
+class GemmTest : public ::testing::TestWithParam<GemmBackend> {
+ protected:
+  // Runs one case on the backend under test; beta = 0 starts from a C full of NaN, which the
+  // GEMM must ignore.
+  void check(const Case& c) {
     const uint64_t seed = fresh_seed();
-    SCOPED_TRACE("m=" + std::to_string(c.m) + " n=" + std::to_string(c.n) + " k=" +
-                 std::to_string(c.k) + " ta=" + std::to_string(c.ta == Trans::yes) +
-                 " tb=" + std::to_string(c.tb == Trans::yes) + " seed=" + std::to_string(seed));
-    const ref::Mat a = c.ta == Trans::no ? random_mat(c.m, c.k, seed) : random_mat(c.k, c.m, seed);
-    const ref::Mat b = c.tb == Trans::no ? random_mat(c.k, c.n, seed + 1) : random_mat(c.n, c.k, seed + 1);
-    const ref::Mat c0 = random_mat(c.m, c.n, seed + 2);
-    Guarded ga({a.rows(), a.cols()}, "A"), gb({b.rows(), b.cols()}, "B"), gc({c.m, c.n}, "C");
-    ga.set(a);
-    gb.set(b);
-    gc.set(c0);
-    gemm(ctx(), dense_gemm(c.ta, c.tb, c.m, c.n, c.k), 0.75f, ga, gb, 0.5f, gc);
-    const ref::Mat want = 0.75 * op(a, c.ta) * op(b, c.tb) + 0.5 * c0;
-    expect_nmse(gc.get_mat(c.m, c.n), want, 1e-11, "gemm");
+    SCOPED_TRACE(describe(c, seed));
+    const int a_rows = c.ta == Trans::no ? c.m : c.k, a_cols = c.ta == Trans::no ? c.k : c.m;
+    const int b_rows = c.tb == Trans::no ? c.k : c.n, b_cols = c.tb == Trans::no ? c.n : c.k;
+    StridedOperand a(a_rows, a_cols, c.pad, c.offset, "A", kNan);
+    StridedOperand b(b_rows, b_cols, c.pad, c.offset, "B", kNan);
+    StridedOperand out(c.m, c.n, c.pad, c.offset, "C", 12345.0);
+    const ref::Mat av = random_mat(a_rows, a_cols, seed), bv = random_mat(b_rows, b_cols, seed + 1);
+    const ref::Mat c0 = c.beta == 0.0f ? ref::Mat(ref::Mat::Constant(c.m, c.n, kNan))
+                                       : random_mat(c.m, c.n, seed + 2);
+    a.set(av);
+    b.set(bv);
+    out.set(c0);
+    GemmShape s = dense_gemm(c.ta, c.tb, c.m, c.n, c.k);
+    s.lda = a.ld;
+    s.ldb = b.ld;
+    s.ldc = out.ld;
+    gemm_on(GetParam(), ctx(), s, c.alpha, a.view(), b.view(), c.beta, out.view());
+    ref::Mat want = double{c.alpha} * op(av, c.ta) * op(bv, c.tb);
+    if (c.beta != 0.0f) want += double{c.beta} * c0;
+    expect_nmse(out.window(), want, kBound, "gemm");
+  }
+};
+
+// Each dimension in turn runs through the tile edges (8-row and 32-column tiles, 256-deep
+// K-blocks) while the others stay at awkward sizes; the transposes rotate along.
+TEST_P(GemmTest, MatchesReferenceAtEdgeSizes) {
+  const std::vector<int> sizes = {1, 15, 16, 17, 31, 32, 33, 63, 64, 65, 127, 129};
+  const Trans t[4][2] = {{Trans::no, Trans::no},
+                         {Trans::no, Trans::yes},
+                         {Trans::yes, Trans::no},
+                         {Trans::yes, Trans::yes}};
+  int turn = 0;
+  for (int dim = 0; dim < 3; ++dim)
+    for (int size : sizes) {
+      Case c{dim == 0 ? size : 33, dim == 1 ? size : 65, dim == 2 ? size : 17};
+      c.ta = t[turn % 4][0];
+      c.tb = t[turn % 4][1];
+      ++turn;
+      check(c);
+    }
+}
+
+TEST_P(GemmTest, MatchesReferenceForEveryTransposeWithStridesAndOffsets) {
+  for (Trans ta : {Trans::no, Trans::yes})
+    for (Trans tb : {Trans::no, Trans::yes}) {
+      Case c{37, 70, 45, ta, tb};
+      c.pad = 5;
+      c.offset = 3;
+      check(c);
+    }
+}
+
+// beta = 0 ignores NaN in C, beta = 1 accumulates (parameter gradients), several K-blocks.
+TEST_P(GemmTest, HandlesAlphaBetaAndLongK) {
+  for (float beta : {0.0f, 1.0f, -0.25f})
+    for (int k : {1, 256, 257, 600}) {
+      Case c{20, 40, k, Trans::yes, Trans::no};
+      c.alpha = beta == 1.0f ? 1.0f : -1.5f;
+      c.beta = beta;
+      check(c);
+    }
+}
+
+TEST_P(GemmTest, StridedBatchedMatchesReference) {
+  struct BatchCase {
+    int batch, m, n, k;
+    Trans ta, tb;
+    bool shared_b;  // stride_b = 0: every item multiplies by the same B
+    float beta;
+  };
+  // Attention shapes (scores Q K^T and weights times V) plus edges and a broadcast operand.
+  const BatchCase cases[] = {{6, 49, 49, 64, Trans::no, Trans::yes, false, 0.0f},
+                             {3, 49, 64, 49, Trans::no, Trans::no, false, 1.0f},
+                             {4, 17, 33, 65, Trans::yes, Trans::yes, false, 0.5f},
+                             {5, 40, 9, 15, Trans::yes, Trans::no, true, 0.0f}};
+  for (const auto& bc : cases) {
+    const uint64_t seed = fresh_seed();
+    SCOPED_TRACE("batch=" + std::to_string(bc.batch) + " m=" + std::to_string(bc.m) +
+                 " n=" + std::to_string(bc.n) + " k=" + std::to_string(bc.k) + " " +
+                 trans_name(bc.ta) + trans_name(bc.tb) + " seed=" + std::to_string(seed));
+    const int a_rows = bc.ta == Trans::no ? bc.m : bc.k, a_cols = bc.ta == Trans::no ? bc.k : bc.m;
+    const int b_rows = bc.tb == Trans::no ? bc.k : bc.n, b_cols = bc.tb == Trans::no ? bc.n : bc.k;
+    const int b_items = bc.shared_b ? 1 : bc.batch;
+    // Items sit a little further apart than they need to (stride > size), 7 elements in.
+    const size_t stride_a = a_rows * a_cols + 3, stride_b = bc.shared_b ? 0 : b_rows * b_cols + 1;
+    const size_t stride_c = bc.m * bc.n + 2;
+    const ref::Vec av = random_vec(7 + bc.batch * stride_a, seed);
+    const ref::Vec bv = random_vec(7 + b_items * (b_rows * b_cols + 1), seed + 1);
+    const ref::Vec cv = random_vec(7 + bc.batch * stride_c, seed + 2);
+    Guarded ga({av.size()}, "A"), gb({bv.size()}, "B"), gc({cv.size()}, "C");
+    ga.set(av);
+    gb.set(bv);
+    gc.set(cv);
+    auto item = [](const ref::Vec& v, size_t at, int rows, int cols) {
+      return ref::Mat(Eigen::Map<const ref::Mat>(v.data() + at, rows, cols));
+    };
+    auto view = [](const Guarded& g, int64_t n) {
+      return g.tensor().view(7, {n - 7}, g.tensor().name);
+    };
+    gemm_strided_batched_on(GetParam(), ctx(), dense_gemm(bc.ta, bc.tb, bc.m, bc.n, bc.k), 0.5f,
+                            view(ga, av.size()), stride_a, view(gb, bv.size()), stride_b, bc.beta,
+                            view(gc, cv.size()), stride_c, bc.batch);
+    const ref::Vec got = gc.get();
+    ref::Vec want = cv;  // the gaps between items keep their values
+    for (int i = 0; i < bc.batch; ++i) {
+      const ref::Mat prod = 0.5 * op(item(av, 7 + i * stride_a, a_rows, a_cols), bc.ta) *
+                            op(item(bv, 7 + i * stride_b, b_rows, b_cols), bc.tb);
+      const ref::Mat old = item(cv, 7 + i * stride_c, bc.m, bc.n);
+      Eigen::Map<ref::Mat>(want.data() + 7 + i * stride_c, bc.m, bc.n) =
+          prod + double{bc.beta} * old;
+    }
+    expect_nmse(got, want, kBound, "gemm_strided_batched");
   }
 }
 
-TEST(Gemm, StridedBatchedMatchesReference) {
-  const int batch = 5, m = 17, n = 15, k = 33;
+TEST_P(GemmTest, SameInputsGiveBitIdenticalOutputs) {
   const uint64_t seed = fresh_seed();
-  SCOPED_TRACE("seed=" + std::to_string(seed));
-  const ref::Mat a = random_mat(batch * m, k, seed), b = random_mat(batch * n, k, seed + 1);
-  Guarded ga({batch * m, k}, "A"), gb({batch * n, k}, "B"), gc({batch * m, n}, "C");
+  const ref::Mat a = random_mat(40, 300, seed), b = random_mat(300, 50, seed + 1);
+  Guarded ga({40, 300}, "A"), gb({300, 50}, "B"), c1({40, 50}, "C1"), c2({40, 50}, "C2");
   ga.set(a);
   gb.set(b);
-  gemm_strided_batched(ctx(), dense_gemm(Trans::no, Trans::yes, m, n, k), 1.0f, ga, m * k, gb,
-                       n * k, 0.0f, gc, m * n, batch);
-  ref::Mat want(batch * m, n);
-  for (int i = 0; i < batch; ++i)
-    want.block(i * m, 0, m, n) = a.block(i * m, 0, m, k) * b.block(i * n, 0, n, k).transpose();
-  expect_nmse(gc.get_mat(batch * m, n), want, 1e-11, "gemm_strided_batched");
+  const GemmShape s = dense_gemm(Trans::no, Trans::no, 40, 50, 300);
+  gemm_on(GetParam(), ctx(), s, 1.0f, ga, gb, 0.0f, c1);
+  gemm_on(GetParam(), ctx(), s, 1.0f, ga, gb, 0.0f, c2);
+  EXPECT_TRUE(c1.get() == c2.get());
 }
 
-TEST(Gemm, UndersizedOperandIsAnError) {
+TEST_P(GemmTest, UndersizedOperandIsAnError) {
   Guarded a({4, 4}, "A"), b({4, 4}, "B"), c({4, 3}, "C");
-  EXPECT_THROW(gemm(ctx(), dense_gemm(Trans::no, Trans::no, 4, 4, 4), 1.0f, a, b, 0.0f, c), Error);
-  EXPECT_THROW(gemm_strided_batched(ctx(), dense_gemm(Trans::no, Trans::no, 2, 2, 2), 1.0f, a, 4, b,
-                                    4, 0.0f, c, 0, 2),
+  try {
+    gemm_on(GetParam(), ctx(), dense_gemm(Trans::no, Trans::no, 4, 4, 4), 1.0f, a, b, 0.0f, c);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.status(), Status::invalid_argument);
+    EXPECT_NE(std::string(e.what()).find("'C'"), std::string::npos) << e.what();
+  }
+  GemmShape short_ld = dense_gemm(Trans::no, Trans::no, 4, 4, 4);
+  short_ld.lda = 3;
+  EXPECT_THROW(gemm_on(GetParam(), ctx(), short_ld, 1.0f, a, b, 0.0f, a), Error);
+  EXPECT_THROW(gemm_strided_batched_on(GetParam(), ctx(), dense_gemm(Trans::no, Trans::no, 2, 2, 2),
+                                       1.0f, a, 4, b, 4, 0.0f, c, 0, 2),
                Error);
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, GemmTest,
+                         ::testing::Values(GemmBackend::clblast, GemmBackend::packed),
+                         [](const auto& info) {
+                           return std::string(gemm_backend_name(info.param));
+                         });
+
+// The packed kernel's API for pre-packing: B packed once into a caller's tensor serves two GEMMs.
+TEST(GemmPacked, PackedOperandIsReusableAndItsTensorIsChecked) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed=" + std::to_string(seed));
+  const int m = 19, n = 45, k = 70;
+  const GemmShape s = dense_gemm(Trans::no, Trans::yes, m, n, k);
+  const ref::Mat w = random_mat(n, k, seed);
+  Guarded gw({n, k}, "W"),
+      packed({static_cast<int64_t>(gemm_cpu::packed_b_layout(s, 0, 1).size())}, "W packed");
+  gw.set(w);
+  const gemm_cpu::PackedOperand pw = gemm_cpu::pack_b(ctx(), s, gw, 0, 1, packed);
+  for (int round = 0; round < 2; ++round) {
+    const ref::Mat x = random_mat(m, k, seed + 1 + round);
+    Guarded gx({m, k}, "X"), gy({m, n}, "Y"),
+        px({static_cast<int64_t>(gemm_cpu::packed_a_layout(s, 0, 1).size())}, "X packed");
+    gx.set(x);
+    gemm_cpu::gemm_packed(ctx(), s, 1.0f, gemm_cpu::pack_a(ctx(), s, gx, 0, 1, px), pw, 0.0f, gy, 0,
+                          1);
+    expect_nmse(gy.get_mat(m, n), x * w.transpose(), kBound, "gemm_packed");
+  }
+  Guarded small({16}, "small");
+  EXPECT_THROW(gemm_cpu::pack_b(ctx(), s, gw, 0, 1, small), Error);
+}
+
+// Restores COAMD_GEMM after a test that sets it.
+class GemmEnv {
+ public:
+  GemmEnv() {
+    const char* v = std::getenv("COAMD_GEMM");
+    had_ = v != nullptr;
+    if (had_) saved_ = v;
+  }
+  ~GemmEnv() {
+    if (had_)
+      setenv("COAMD_GEMM", saved_.c_str(), 1);
+    else
+      unsetenv("COAMD_GEMM");
+  }
+
+ private:
+  bool had_ = false;
+  std::string saved_;
+};
+
+TEST(GemmSelect, CpuDevicesUseThePackedKernelAndTheEnvironmentOverrides) {
+  GemmEnv restore;
+  unsetenv("COAMD_GEMM");
+  EXPECT_EQ(select_gemm_backend(ctx()),
+            ctx().info().is_cpu() ? GemmBackend::packed : GemmBackend::clblast);
+  setenv("COAMD_GEMM", "clblast", 1);
+  EXPECT_EQ(select_gemm_backend(ctx()), GemmBackend::clblast);
+  setenv("COAMD_GEMM", "packed", 1);
+  EXPECT_EQ(select_gemm_backend(ctx()), GemmBackend::packed);
+  setenv("COAMD_GEMM", "fast", 1);
+  try {
+    select_gemm_backend(ctx());
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.status(), Status::invalid_argument);
+    EXPECT_NE(std::string(e.what()).find("COAMD_GEMM"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

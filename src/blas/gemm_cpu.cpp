@@ -1,0 +1,138 @@
+#include "blas/gemm_cpu.h"
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+#include <string>
+
+#include "ops/check.h"
+
+namespace coamd::gemm_cpu {
+namespace {
+
+// K per launch: a block of every packed panel (8 x 256 and 32 x 256 floats) stays in L2 while
+// all tiles pass over it, and C is read and written once per block.
+constexpr size_t kDepthBlock = 256;
+
+// Depth of p handled by one work-item of the packing kernels (PACK_DEPTH in the kernel).
+constexpr size_t kPackDepth = 16;
+
+size_t ceil_div(size_t a, size_t b) { return (a + b - 1) / b; }
+
+int as_int(size_t n) { return ops::checked_int("gemm", static_cast<int64_t>(n)); }
+
+PackedOperand layout(size_t rows, size_t depth, size_t width, size_t stride, size_t batch) {
+  PackedOperand p;
+  p.rows = rows;
+  p.depth = depth;
+  p.width = width;
+  p.panels = ceil_div(rows, width);
+  p.shared = stride == 0;
+  p.items = p.shared ? 1 : batch;
+  return p;
+}
+
+// X is rows x depth with X(i, p) at x[i * rs + p * cs]: op(A) itself, or op(B) transposed. One
+// of the strides is 1 (GEMM operands are row-major), which picks the packing kernel.
+PackedOperand pack(Context& ctx, PackedOperand p, const Tensor& x, size_t rs, size_t cs,
+                   size_t stride, const Tensor& into) {
+  if (static_cast<size_t>(into.numel()) < p.size())
+    fail(Status::invalid_argument, "gemm pack: tensor '" + into.name + "' " +
+                                       shape_string(into.shape) + " is smaller than the " +
+                                       std::to_string(p.size()) + " elements packed '" + x.name +
+                                       "' needs");
+  p.data = into;
+  if (p.size() == 0) return p;
+  const size_t panel_rows = static_cast<size_t>(as_int(p.panels * p.items));
+  const size_t chunks = ceil_div(p.depth, kPackDepth);
+  const Range range =
+      rs == 1 ? Range::grid(panel_rows, chunks, 16, 1) : Range::grid(chunks, panel_rows, 16, 1);
+  ctx.launch("gemm_packed", rs == 1 ? "gemm_pack_copy" : "gemm_pack_transpose", range, p.data, x,
+             as_int(p.rows), as_int(p.depth), as_int(rs == 1 ? cs : rs), as_int(p.width),
+             as_int(p.panels), as_int(p.items), static_cast<uint64_t>(stride),
+             static_cast<uint64_t>(p.item_stride()));
+  return p;
+}
+
+// Scratch for the packed operands of gemm_strided_batched, two slots per OpenCL context, grown on
+// demand: a fresh buffer per call costs a page fault per 4 KiB touched (about a tenth of a large
+// GEMM on PoCL). Reuse is safe because a Context has one in-order queue. Entries hold a
+// reference to their cl::Context, so a context's handle is never reused while its entry exists;
+// the scratch lives until the process ends.
+Tensor scratch(Context& ctx, int slot, size_t elements) {
+  struct Entry {
+    cl::Context context;
+    Tensor slots[2];
+  };
+  static std::mutex mutex;
+  static std::map<cl_context, Entry> entries;
+  std::lock_guard<std::mutex> lock(mutex);
+  Entry& e = entries[ctx.cl_context()()];
+  e.context = ctx.cl_context();
+  Tensor& t = e.slots[slot];
+  const size_t have = t.empty() ? 0 : static_cast<size_t>(t.numel());
+  if (have < std::max<size_t>(elements, 1))
+    t = make_tensor(ctx, {static_cast<int64_t>(std::max<size_t>(elements, 1))},
+                    slot == 0 ? "gemm scratch A" : "gemm scratch B");
+  return t;
+}
+
+}  // namespace
+
+PackedOperand packed_a_layout(const GemmShape& s, size_t stride_a, size_t batch) {
+  return layout(s.m, s.k, kPanelRows, stride_a, batch);
+}
+
+PackedOperand packed_b_layout(const GemmShape& s, size_t stride_b, size_t batch) {
+  return layout(s.n, s.k, kPanelCols, stride_b, batch);
+}
+
+PackedOperand pack_a(Context& ctx, const GemmShape& s, const Tensor& a, size_t stride_a,
+                     size_t batch, const Tensor& into) {
+  const bool t = s.trans_a == Trans::yes;
+  return pack(ctx, packed_a_layout(s, stride_a, batch), a, t ? 1 : s.lda, t ? s.lda : 1, stride_a,
+              into);
+}
+
+PackedOperand pack_b(Context& ctx, const GemmShape& s, const Tensor& b, size_t stride_b,
+                     size_t batch, const Tensor& into) {
+  const bool t = s.trans_b == Trans::yes;
+  return pack(ctx, packed_b_layout(s, stride_b, batch), b, t ? s.ldb : 1, t ? 1 : s.ldb, stride_b,
+              into);
+}
+
+void gemm_packed(Context& ctx, const GemmShape& s, float alpha, const PackedOperand& a,
+                 const PackedOperand& b, float beta, const Tensor& c, size_t stride_c,
+                 size_t batch) {
+  require(a.width == kPanelRows && b.width == kPanelCols && a.rows == s.m && b.rows == s.n &&
+              a.depth == s.k && b.depth == s.k,
+          "gemm_packed: packed operands do not match the shape of C '" + c.name + "'");
+  require((a.shared || batch <= a.items) && (b.shared || batch <= b.items),
+          "gemm_packed: packed operands hold fewer items than the batch of C '" + c.name + "'");
+  if (s.m == 0 || s.n == 0 || batch == 0) return;
+  const int m = as_int(s.m), n = as_int(s.n), k = as_int(s.k), ldc = as_int(s.ldc);
+  const int a_panels = as_int(a.panels), b_panels = as_int(b.panels), items = as_int(batch);
+  // Stream the operand whose K-block is smaller (it stays in L2); the other's panel stays in L1.
+  const bool a_fast = s.m < s.n;
+  const size_t fast = a_fast ? a.panels : b.panels;
+  const size_t slow = static_cast<size_t>(as_int((a_fast ? b.panels : a.panels) * batch));
+  // K = 0 still runs one (empty) block: C = beta * C.
+  for (size_t k0 = 0; k0 == 0 || k0 < s.k; k0 += kDepthBlock) {
+    const int kb = as_int(std::min(kDepthBlock, s.k - k0));
+    ctx.launch("gemm_packed", "gemm_packed_tile", Range::grid(fast, slow, 1, 1), c, a.data, b.data,
+               m, n, k, as_int(k0), kb, ldc, a_panels, b_panels, items, static_cast<int>(a_fast),
+               static_cast<uint64_t>(stride_c), static_cast<uint64_t>(a.item_stride()),
+               static_cast<uint64_t>(b.item_stride()), alpha, k0 == 0 ? beta : 1.0f);
+  }
+}
+
+void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const Tensor& a,
+                          size_t stride_a, const Tensor& b, size_t stride_b, float beta,
+                          const Tensor& c, size_t stride_c, size_t batch) {
+  const Tensor sa = scratch(ctx, 0, packed_a_layout(s, stride_a, batch).size());
+  const Tensor sb = scratch(ctx, 1, packed_b_layout(s, stride_b, batch).size());
+  gemm_packed(ctx, s, alpha, pack_a(ctx, s, a, stride_a, batch, sa),
+              pack_b(ctx, s, b, stride_b, batch, sb), beta, c, stride_c, batch);
+}
+
+}  // namespace coamd::gemm_cpu

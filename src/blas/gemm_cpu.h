@@ -1,0 +1,52 @@
+// The register-blocked GEMM for CPU OpenCL devices (kernels/gemm_packed.cl). Operands are packed
+// first (separate kernels, their cost is part of every call), then one launch per K-block computes
+// 8 x 32 tiles of C. Packing is a step of its own, into a tensor the caller provides, so that a
+// weight matrix can later be packed once per update and reused across calls (not done yet:
+// gemm_strided_batched packs both operands on every call, into a per-context scratch).
+#pragma once
+
+#include <cstddef>
+
+#include "blas/gemm.h"
+
+namespace coamd::gemm_cpu {
+
+constexpr size_t kPanelRows = 8;   // rows of op(A) per panel = rows of a C tile
+constexpr size_t kPanelCols = 32;  // columns of op(B) per panel = columns of a C tile
+
+// op(A) or op(B) of `items` batch items in the kernel's panel layout.
+struct PackedOperand {
+  Tensor data;
+  size_t rows = 0;      // m for A, n for B
+  size_t depth = 0;     // k
+  size_t width = 0;     // rows per panel: kPanelRows for A, kPanelCols for B
+  size_t panels = 0;    // ceil(rows / width)
+  size_t items = 0;     // batch items packed
+  bool shared = false;  // one packed item serves every GEMM of the batch (stride 0)
+  size_t item_size() const { return panels * width * depth; }
+  size_t item_stride() const { return shared ? 0 : item_size(); }
+  size_t size() const { return items * item_size(); }
+};
+
+// Layouts of packed op(A) (M x K) and op(B) (K x N) of `batch` items `stride` elements apart;
+// stride 0 means one item shared by every GEMM of the batch. data is left empty.
+PackedOperand packed_a_layout(const GemmShape& shape, size_t stride_a, size_t batch);
+PackedOperand packed_b_layout(const GemmShape& shape, size_t stride_b, size_t batch);
+
+// Packs into `into` (at least layout.size() elements) and returns the layout with data = into.
+PackedOperand pack_a(Context& ctx, const GemmShape& shape, const Tensor& a, size_t stride_a,
+                     size_t batch, const Tensor& into);
+PackedOperand pack_b(Context& ctx, const GemmShape& shape, const Tensor& b, size_t stride_b,
+                     size_t batch, const Tensor& into);
+
+// C_i = alpha * A_i B_i + beta * C_i for i < batch from packed operands; C_i at c + i * stride_c.
+void gemm_packed(Context& ctx, const GemmShape& shape, float alpha, const PackedOperand& a,
+                 const PackedOperand& b, float beta, const Tensor& c, size_t stride_c,
+                 size_t batch);
+
+// Packs both operands into the context's scratch and computes; gemm.cpp has checked the operands.
+void gemm_strided_batched(Context& ctx, const GemmShape& shape, float alpha, const Tensor& a,
+                          size_t stride_a, const Tensor& b, size_t stride_b, float beta,
+                          const Tensor& c, size_t stride_c, size_t batch);
+
+}  // namespace coamd::gemm_cpu
