@@ -1,0 +1,198 @@
+#include "eval/ae_eval.h"
+
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <sstream>
+
+#include "data/humanml3d.h"
+#include "train/ae_trainer.h"
+
+namespace coamd::eval {
+namespace {
+
+double distance(const float* a, const float* b) {
+  const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+  return std::sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+// Sums of errors in metres, turned into means at the end.
+struct Accumulator {
+  std::vector<double> joint;
+  double frames = 0, bone = 0, bone_count = 0, motion = 0, motion_count = 0, mean_pose = 0;
+};
+
+// One reconstructed clip: pred and truth [frames, joints, 3] in metres.
+void accumulate(Accumulator& acc, const float* pred, const float* truth, const float* mean_pose,
+                int frames, const std::vector<int>& bone_ref) {
+  const int J = static_cast<int>(bone_ref.size());
+  for (int t = 0; t < frames; ++t) {
+    const float* p = pred + size_t(t) * J * 3;
+    const float* g = truth + size_t(t) * J * 3;
+    for (int j = 0; j < J; ++j) {
+      acc.joint[j] += distance(p + 3 * j, g + 3 * j);
+      acc.mean_pose += distance(mean_pose + 3 * j, g + 3 * j) / J;
+      if (bone_ref[j] != j) {
+        float bp[3], bg[3];
+        for (int c = 0; c < 3; ++c) {
+          bp[c] = p[3 * j + c] - p[3 * bone_ref[j] + c];
+          bg[c] = g[3 * j + c] - g[3 * bone_ref[j] + c];
+        }
+        acc.bone += distance(bp, bg);
+        acc.bone_count += 1;
+      }
+      if (t > 0) {
+        float vp[3], vg[3];
+        for (int c = 0; c < 3; ++c) {
+          vp[c] = p[3 * j + c] - p[3 * (j - J) + c];
+          vg[c] = g[3 * j + c] - g[3 * (j - J) + c];
+        }
+        acc.motion += distance(vp, vg);
+        acc.motion_count += 1;
+      }
+    }
+  }
+  acc.frames += frames;
+}
+
+// MPJPE (metres) of frames [first, last) of one clip.
+double mpjpe(const float* pred, const float* truth, int first, int last, int J) {
+  double sum = 0;
+  for (int t = first; t < last; ++t)
+    for (int j = 0; j < J; ++j) sum += distance(pred + (size_t(t) * J + j) * 3, truth + (size_t(t) * J + j) * 3);
+  return sum / (double(last - first) * J);
+}
+
+struct Clip {
+  const float* truth;  // [frames, J, 3] metres
+  int frames;          // cropped to a multiple of 4
+};
+
+}  // namespace
+
+AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
+  require(o.batch > 0 && o.pad_to > 0 && o.pad_to % 4 == 0,
+          "eval ae: batch must be positive and pad_to a positive multiple of 4");
+  const train::AeCheckpoint ckpt = train::read_ae_checkpoint(o.checkpoint);
+  auto ae = train::load_autoencoder(ctx, ckpt, o.ema);
+  data::HumanML3DOptions load;
+  load.split = o.split;
+  load.limit = o.limit;
+  const data::Dataset dataset = data::load_humanml3d(o.data_dir, load);
+  require(dataset.skeleton && dataset.skeleton->num_joints() == ckpt.config.joints,
+          "eval ae: the dataset's skeleton does not match the checkpoint's model");
+  const int J = ckpt.config.joints, F = ckpt.config.dims();
+  const std::vector<int>& bone_ref = dataset.skeleton->bone_ref;
+
+  std::vector<Clip> clips;
+  for (const data::Entry& e : dataset.entries) {
+    const int frames = e.frames / 4 * 4;
+    if (frames < 4) continue;
+    clips.push_back({dataset.clips[e.clip].xyz.data() + size_t(e.start) * F, frames});
+  }
+  require(!clips.empty(), "eval ae: no clips in split '" + o.split + "' of '" + o.data_dir + "'");
+
+  // Encodes clips (zero-padded to `frames` in normalised space) and returns the de-normalised
+  // reconstructions [n, frames, F].
+  auto reconstruct = [&](const std::vector<const Clip*>& batch, int frames) {
+    const int n = static_cast<int>(batch.size());
+    std::vector<float> x(size_t(n) * frames * F, 0.0f);
+    std::vector<int> lengths(n);
+    for (int b = 0; b < n; ++b) {
+      float* dst = x.data() + size_t(b) * frames * F;
+      std::copy_n(batch[b]->truth, size_t(batch[b]->frames) * F, dst);
+      data::normalize(ckpt.stats, dst, batch[b]->frames);
+      lengths[b] = batch[b]->frames;
+    }
+    const Tensor input = make_tensor(ctx, {n, frames, F}, "eval.x");
+    upload(ctx, input, x);
+    std::vector<float> y = download(ctx, ae->decode_forward(ae->encode_forward(input, lengths, false, 0), false, 0));
+    data::denormalize(ckpt.stats, y.data(), int64_t(n) * frames);
+    return y;
+  };
+
+  std::vector<float> mean_pose = ckpt.stats.mean;
+  Accumulator acc;
+  acc.joint.assign(J, 0.0);
+  std::map<int, std::vector<const Clip*>> by_length;
+  for (const Clip& c : clips) by_length[c.frames].push_back(&c);
+  std::map<const Clip*, std::pair<double, double>> alone_tail;  // last 4 / 8 frames, metres
+  for (const auto& [frames, group] : by_length)
+    for (size_t first = 0; first < group.size(); first += o.batch) {
+      const std::vector<const Clip*> batch(group.begin() + first,
+                                           group.begin() + std::min(group.size(), first + o.batch));
+      const std::vector<float> y = reconstruct(batch, frames);
+      for (size_t b = 0; b < batch.size(); ++b) {
+        const float* pred = y.data() + b * frames * F;
+        accumulate(acc, pred, batch[b]->truth, mean_pose.data(), frames, bone_ref);
+        alone_tail[batch[b]] = {mpjpe(pred, batch[b]->truth, frames - 4, frames, J),
+                                mpjpe(pred, batch[b]->truth, frames - 8, frames, J)};
+      }
+    }
+
+  AeEvalReport r;
+  r.clips = static_cast<int>(clips.size());
+  r.frames = static_cast<int64_t>(acc.frames);
+  r.per_joint_mm.resize(J);
+  double total = 0;
+  for (int j = 0; j < J; ++j) {
+    r.per_joint_mm[j] = 1000.0 * acc.joint[j] / acc.frames;
+    total += acc.joint[j];
+  }
+  r.mpjpe_mm = 1000.0 * total / (acc.frames * J);
+  r.bone_mm = 1000.0 * acc.bone / std::max(1.0, acc.bone_count);
+  r.motion_mm = 1000.0 * acc.motion / std::max(1.0, acc.motion_count);
+  r.mean_pose_mpjpe_mm = 1000.0 * acc.mean_pose / acc.frames;
+
+  // Padding corruption: the same clips zero-padded to pad_to frames in one batch shape.
+  std::vector<const Clip*> short_clips;
+  for (const Clip& c : clips)
+    if (c.frames >= 8 && c.frames <= o.pad_to - 8) short_clips.push_back(&c);
+  double sums[4] = {0, 0, 0, 0};
+  for (size_t first = 0; first < short_clips.size(); first += o.batch) {
+    const std::vector<const Clip*> batch(short_clips.begin() + first,
+                                         short_clips.begin() + std::min(short_clips.size(), first + o.batch));
+    const std::vector<float> y = reconstruct(batch, o.pad_to);
+    for (size_t b = 0; b < batch.size(); ++b) {
+      const float* pred = y.data() + b * size_t(o.pad_to) * F;
+      const int L = batch[b]->frames;
+      sums[0] += alone_tail[batch[b]].first;
+      sums[1] += mpjpe(pred, batch[b]->truth, L - 4, L, J);
+      sums[2] += alone_tail[batch[b]].second;
+      sums[3] += mpjpe(pred, batch[b]->truth, L - 8, L, J);
+    }
+  }
+  r.padded_clips = static_cast<int>(short_clips.size());
+  r.pad_to = o.pad_to;
+  const double n = std::max<size_t>(1, short_clips.size());
+  r.last4_alone_mm = 1000.0 * sums[0] / n;
+  r.last4_padded_mm = 1000.0 * sums[1] / n;
+  r.last8_alone_mm = 1000.0 * sums[2] / n;
+  r.last8_padded_mm = 1000.0 * sums[3] / n;
+  return r;
+}
+
+std::string format_report(const AeEvalReport& r, const std::vector<std::string>& names) {
+  std::ostringstream out;
+  char line[256];
+  std::snprintf(line, sizeof line, "clips %d, frames %lld\n", r.clips, static_cast<long long>(r.frames));
+  out << line;
+  std::snprintf(line, sizeof line,
+                "MPJPE %.2f mm (mean-pose baseline %.2f mm); bone error %.2f mm; motion error %.3f mm/frame\n",
+                r.mpjpe_mm, r.mean_pose_mpjpe_mm, r.bone_mm, r.motion_mm);
+  out << line << "per-joint MPJPE (mm):\n";
+  for (size_t j = 0; j < r.per_joint_mm.size(); ++j) {
+    std::snprintf(line, sizeof line, "  %-12s %8.2f\n", j < names.size() ? names[j].c_str() : "?",
+                  r.per_joint_mm[j]);
+    out << line;
+  }
+  std::snprintf(line, sizeof line,
+                "padding corruption (%d clips zero-padded to %d frames): last 4 frames %.2f mm alone vs "
+                "%.2f mm padded; last 8 frames %.2f mm alone vs %.2f mm padded\n",
+                r.padded_clips, r.pad_to, r.last4_alone_mm, r.last4_padded_mm, r.last8_alone_mm,
+                r.last8_padded_mm);
+  out << line;
+  return out.str();
+}
+
+}  // namespace coamd::eval
