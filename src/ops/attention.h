@@ -38,7 +38,7 @@ void attention_forward(Context& ctx, const AttentionShape& shape, const Tensor& 
 void attention_backward(Context& ctx, const AttentionShape& shape, const Tensor& d_q,
                         const Tensor& d_k, const Tensor& d_v, const Tensor& workspace,
                         const Tensor& d_out, const Tensor& q, const Tensor& k, const Tensor& v,
-                        const Tensor& probs, const Tensor& lengths, float dropout_p,
-                        uint64_t seed, uint64_t offset = 0);
+                        const Tensor& probs, const Tensor& lengths, float dropout_p, uint64_t seed,
+                        uint64_t offset = 0);
 
 }  // namespace coamd::ops

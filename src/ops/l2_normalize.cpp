@@ -30,14 +30,14 @@ void l2_normalize_forward(Context& ctx, const Tensor& out, const Tensor& norm, c
              r.cols, eps);
 }
 
-void l2_normalize_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out,
-                           const Tensor& out, const Tensor& norm) {
+void l2_normalize_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, const Tensor& out,
+                           const Tensor& norm) {
   const char* op = "l2_normalize_backward";
   require_same_numel(op, d_in, out);
   require_same_numel(op, d_out, out);
   const Rows r = rows_of(op, out, norm);
-  ctx.launch("l2_normalize", "l2_normalize_backward", Range::linear(r.rows), d_in, d_out, out,
-             norm, r.rows, r.cols);
+  ctx.launch("l2_normalize", "l2_normalize_backward", Range::linear(r.rows), d_in, d_out, out, norm,
+             r.rows, r.cols);
 }
 
 }  // namespace coamd::ops

@@ -10,7 +10,7 @@ void l2_normalize_forward(Context& ctx, const Tensor& out, const Tensor& norm, c
                           float eps);
 // d_in = (d_out - out <out, d_out>) / norm, or d_out / norm for rows the forward clamped to eps
 // (recognised by |out| < 1, so no eps is needed here). Overwrites; d_in may alias d_out.
-void l2_normalize_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out,
-                           const Tensor& out, const Tensor& norm);
+void l2_normalize_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, const Tensor& out,
+                           const Tensor& norm);
 
 }  // namespace coamd::ops

@@ -12,9 +12,9 @@ struct Rows {
 };
 
 Rows rows_of(const char* op, const Tensor& in) {
-  require(in.rank() >= 1 && in.dim(-1) > 0,
-          std::string(op) + ": tensor '" + in.name + "' " + shape_string(in.shape) +
-              " needs a non-empty last dimension");
+  require(in.rank() >= 1 && in.dim(-1) > 0, std::string(op) + ": tensor '" + in.name + "' " +
+                                                shape_string(in.shape) +
+                                                " needs a non-empty last dimension");
   const int cols = checked_int(op, in.dim(-1));
   return {checked_int(op, in.numel() / cols), cols};
 }

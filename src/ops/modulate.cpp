@@ -41,8 +41,8 @@ void modulate_forward(Context& ctx, const Tensor& out, const Tensor& x, const Te
 void modulate_backward(Context& ctx, const Tensor& d_x, const Tensor& d_shift,
                        const Tensor& d_scale, const Tensor& d_out, const Tensor& x,
                        const Tensor& scale, int64_t cond_stride) {
-  const Dims d = check_dims("modulate_backward", x, {&d_x, &d_out}, {&d_shift, &d_scale, &scale},
-                            cond_stride);
+  const Dims d =
+      check_dims("modulate_backward", x, {&d_x, &d_out}, {&d_shift, &d_scale, &scale}, cond_stride);
   ctx.launch("modulate", "modulate_backward", Range::linear(int64_t{d.B} * d.C), d_x, d_shift,
              d_scale, d_out, x, scale, d.B, d.L, d.C, d.stride);
 }
@@ -57,8 +57,8 @@ void gate_residual_forward(Context& ctx, const Tensor& residual, const Tensor& x
 void gate_residual_backward(Context& ctx, const Tensor& d_x, const Tensor& d_gate,
                             const Tensor& d_residual, const Tensor& x, const Tensor& gate,
                             int64_t cond_stride) {
-  const Dims d = check_dims("gate_residual_backward", x, {&d_x, &d_residual}, {&d_gate, &gate},
-                            cond_stride);
+  const Dims d =
+      check_dims("gate_residual_backward", x, {&d_x, &d_residual}, {&d_gate, &gate}, cond_stride);
   ctx.launch("modulate", "gate_residual_backward", Range::linear(int64_t{d.B} * d.C), d_x, d_gate,
              d_residual, x, gate, d.B, d.L, d.C, d.stride);
 }

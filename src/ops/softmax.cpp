@@ -29,9 +29,10 @@ void softmax_masked_forward(Context& ctx, const Tensor& out, const Tensor& in,
   const int rows = rows_of(op, in, cols);
   checked_int(op, in.numel());
   require(rows_per_length > 0 && rows % rows_per_length == 0,
-          std::string(op) + ": " + std::to_string(rows) + " rows are not a whole number of groups of " +
-              std::to_string(rows_per_length));
-  require(lengths.dtype == DType::i32, std::string(op) + ": lengths '" + lengths.name + "' must be int32");
+          std::string(op) + ": " + std::to_string(rows) +
+              " rows are not a whole number of groups of " + std::to_string(rows_per_length));
+  require(lengths.dtype == DType::i32,
+          std::string(op) + ": lengths '" + lengths.name + "' must be int32");
   require_shape(lengths, {rows / rows_per_length}, op);
   ctx.launch("softmax", "softmax_masked_forward", Range::linear(rows), out, in, lengths, rows, cols,
              rows_per_length);

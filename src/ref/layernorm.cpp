@@ -26,7 +26,8 @@ LayernormBackward layernorm_backward(const Mat& d_out, const Mat& in, const Vec&
                                      const Vec& rstd, const Vec& weight) {
   LayernormBackward b;
   const Mat xhat = normalized(in, mean, rstd);
-  const Mat g = weight.size() > 0 ? Mat(d_out.array().rowwise() * weight.transpose().array()) : d_out;
+  const Mat g =
+      weight.size() > 0 ? Mat(d_out.array().rowwise() * weight.transpose().array()) : d_out;
   const Vec mg = g.rowwise().mean();
   const Vec mgx = g.cwiseProduct(xhat).rowwise().mean();
   const Mat centred = (g.colwise() - mg) - Mat(xhat.array().colwise() * mgx.array());

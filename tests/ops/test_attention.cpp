@@ -1,8 +1,7 @@
-#include "ops/attention.h"
-
 #include <random>
 
 #include "op_test.h"
+#include "ops/attention.h"
 #include "ops/philox.h"
 #include "ref/attention.h"
 
@@ -20,9 +19,9 @@ struct Case {
 
 std::string describe(const Case& c, uint64_t seed) {
   std::string s = "B=" + std::to_string(c.shape.batch) + " L=" + std::to_string(c.shape.length) +
-                  " H=" + std::to_string(c.shape.heads) + " Dh=" + std::to_string(c.shape.head_dim) +
-                  " fused=" + std::to_string(c.fused) + " p=" + std::to_string(c.dropout_p) +
-                  " lengths=";
+                  " H=" + std::to_string(c.shape.heads) +
+                  " Dh=" + std::to_string(c.shape.head_dim) + " fused=" + std::to_string(c.fused) +
+                  " p=" + std::to_string(c.dropout_p) + " lengths=";
   for (int l : c.lengths) s += std::to_string(l) + ",";
   return s + " seed=" + std::to_string(seed);
 }
@@ -115,9 +114,9 @@ TEST(Attention, ForwardAndBackwardMatchReference) {
     d_out.set(g);
     ops::attention_forward(ctx(), s, out, probs, workspace, qkv.part(0), qkv.part(1), qkv.part(2),
                            lengths, c.dropout_p, drop_seed, drop_offset);
-    ops::attention_backward(ctx(), s, d_qkv.part(0), d_qkv.part(1), d_qkv.part(2), workspace,
-                            d_out, qkv.part(0), qkv.part(1), qkv.part(2), probs, lengths,
-                            c.dropout_p, drop_seed, drop_offset);
+    ops::attention_backward(ctx(), s, d_qkv.part(0), d_qkv.part(1), d_qkv.part(2), workspace, d_out,
+                            qkv.part(0), qkv.part(1), qkv.part(2), probs, lengths, c.dropout_p,
+                            drop_seed, drop_offset);
 
     const auto want = ref::attention_forward(s, q, k, v, c.lengths, scale);
     expect_nmse(out.get_mat(rows, hd), want.out, 1e-10, "out");
@@ -162,7 +161,8 @@ TEST(Attention, WrongShapesAndSmallWorkspaceAreClearErrors) {
     EXPECT_EQ(e.status(), Status::invalid_argument);
     EXPECT_NE(std::string(e.what()).find("'workspace'"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(ops::attention_forward(ctx(), s, out, probs, ws, q, bad_k, q, lengths, 0.0f, 1), Error);
+  EXPECT_THROW(ops::attention_forward(ctx(), s, out, probs, ws, q, bad_k, q, lengths, 0.0f, 1),
+               Error);
   Guarded float_lengths({2}, "float lengths");
   EXPECT_THROW(ops::attention_forward(ctx(), s, out, probs, ws, q, q, q, float_lengths, 0.0f, 1),
                Error);

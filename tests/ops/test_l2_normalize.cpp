@@ -1,6 +1,5 @@
-#include "ops/l2_normalize.h"
-
 #include "op_test.h"
+#include "ops/l2_normalize.h"
 #include "ref/l2_normalize.h"
 
 namespace coamd::test {

@@ -1,6 +1,5 @@
-#include "ops/layernorm.h"
-
 #include "op_test.h"
+#include "ops/layernorm.h"
 #include "ref/layernorm.h"
 
 namespace coamd::test {
@@ -13,15 +12,13 @@ struct Affine {
 const Affine kAffines[] = {{false, false}, {true, true}, {true, false}};
 
 std::string describe(int rows, int C, Affine a, uint64_t seed) {
-  return "rows=" + std::to_string(rows) + " C=" + std::to_string(C) + " weight=" +
-         std::to_string(a.weight) + " bias=" + std::to_string(a.bias) + " seed=" +
-         std::to_string(seed);
+  return "rows=" + std::to_string(rows) + " C=" + std::to_string(C) +
+         " weight=" + std::to_string(a.weight) + " bias=" + std::to_string(a.bias) +
+         " seed=" + std::to_string(seed);
 }
 
 // Inputs with a common offset, so a one-pass variance would lose digits.
-ref::Mat inputs(int rows, int C, uint64_t seed) {
-  return random_mat(rows, C, seed, 2.0, 4.0);
-}
+ref::Mat inputs(int rows, int C, uint64_t seed) { return random_mat(rows, C, seed, 2.0, 4.0); }
 
 TEST(Layernorm, ForwardMatchesReference) {
   for (int C : {1, 15, 16, 17, 63, 64, 65, 513})
@@ -54,7 +51,8 @@ TEST(Layernorm, BackwardMatchesReferenceAndAccumulatesParameterGradients) {
         SCOPED_TRACE(describe(rows, C, a, seed));
         const ref::Mat x = inputs(rows, C, seed);
         const ref::Vec w = a.weight ? random_vec(C, seed + 1) : ref::Vec();
-        const ref::Mat g = random_mat(rows, C, seed + 2);
+        // One-signed, so the column sums of d_bias cannot cancel to nearly nothing.
+        const ref::Mat g = random_mat(rows, C, seed + 2, 0.1, 1.0);
         const ref::Vec dw0 = random_vec(C, seed + 3), db0 = random_vec(C, seed + 4);
         const auto fwd = ref::layernorm_forward(x, w, ref::Vec(), 1e-6);
         Guarded in({rows, C}, "in"), d_out({rows, C}, "d_out"), d_in({rows, C}, "d_in"),

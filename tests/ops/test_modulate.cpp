@@ -1,8 +1,7 @@
-#include "ops/modulate.h"
-
 #include <cmath>
 
 #include "op_test.h"
+#include "ops/modulate.h"
 #include "ref/modulate.h"
 
 namespace coamd::test {
@@ -13,7 +12,10 @@ namespace {
 class Conditioning {
  public:
   Conditioning(int B, int C, int chunks, bool fused)
-      : B_(B), C_(C), chunks_(chunks), fused_(fused),
+      : B_(B),
+        C_(C),
+        chunks_(chunks),
+        fused_(fused),
         buffer_({B, fused ? chunks * C : C * chunks}, "adaln") {}
   int64_t stride() const { return fused_ ? int64_t{chunks_} * C_ : 0; }
   Tensor chunk(int i) const {
@@ -32,7 +34,8 @@ class Conditioning {
     ref::Mat out(B_, C_);
     for (int b = 0; b < B_; ++b)
       for (int c = 0; c < C_; ++c)
-        out(b, c) = fused_ ? v[(int64_t{b} * chunks_ + i) * C_ + c] : v[(int64_t{i} * B_ + b) * C_ + c];
+        out(b, c) =
+            fused_ ? v[(int64_t{b} * chunks_ + i) * C_ + c] : v[(int64_t{i} * B_ + b) * C_ + c];
     return out;
   }
 
@@ -66,7 +69,9 @@ std::string describe(const Case& c, uint64_t seed) {
          " fused=" + std::to_string(c.fused) + " seed=" + std::to_string(seed);
 }
 
-bool all_nan(const ref::Mat& m) { return m.unaryExpr([](double v) { return std::isnan(v) ? 0.0 : 1.0; }).sum() == 0; }
+bool all_nan(const ref::Mat& m) {
+  return m.unaryExpr([](double v) { return std::isnan(v) ? 0.0 : 1.0; }).sum() == 0;
+}
 
 TEST(Modulate, ForwardMatchesReference) {
   for (const Case& c : cases()) {
@@ -89,7 +94,9 @@ TEST(Modulate, BackwardMatchesReferenceAndLeavesOtherChunksAlone) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE(describe(c, seed));
     const int64_t rows = int64_t{c.B} * c.L;
-    const ref::Mat x = random_mat(rows, c.C, seed), g = random_mat(rows, c.C, seed + 1);
+    // One-signed, so the sums over tokens cannot cancel to nearly nothing.
+    const ref::Mat x = random_mat(rows, c.C, seed, 0.1, 1.0);
+    const ref::Mat g = random_mat(rows, c.C, seed + 1, 0.1, 1.0);
     const ref::Mat scale = random_mat(c.B, c.C, seed + 2);
     Conditioning cond(c.B, c.C, 3, c.fused), d_cond(c.B, c.C, 3, c.fused);
     cond.set({random_mat(c.B, c.C, seed + 3), scale, random_mat(c.B, c.C, seed + 4)});
@@ -129,7 +136,8 @@ TEST(GateResidual, BackwardMatchesReference) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE(describe(c, seed));
     const int64_t rows = int64_t{c.B} * c.L;
-    const ref::Mat x = random_mat(rows, c.C, seed), g = random_mat(rows, c.C, seed + 1);
+    const ref::Mat x = random_mat(rows, c.C, seed, 0.1, 1.0);
+    const ref::Mat g = random_mat(rows, c.C, seed + 1, 0.1, 1.0);
     const ref::Mat gate = random_mat(c.B, c.C, seed + 2);
     Conditioning cond(c.B, c.C, 3, c.fused), d_cond(c.B, c.C, 3, c.fused);
     cond.set({random_mat(c.B, c.C, seed + 3), random_mat(c.B, c.C, seed + 4), gate});

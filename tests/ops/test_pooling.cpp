@@ -1,8 +1,7 @@
-#include "ops/pooling.h"
-
 #include <random>
 
 #include "op_test.h"
+#include "ops/pooling.h"
 #include "ref/pooling.h"
 
 namespace coamd::test {
@@ -21,10 +20,11 @@ TEST(MaskedMean, ForwardAndBackwardMatchReference) {
     for (int T : {1, 15, 17, 65})
       for (int C : {1, 16, 63}) {
         const uint64_t seed = fresh_seed();
-        SCOPED_TRACE("B=" + std::to_string(B) + " T=" + std::to_string(T) + " C=" +
-                     std::to_string(C) + " seed=" + std::to_string(seed));
+        SCOPED_TRACE("B=" + std::to_string(B) + " T=" + std::to_string(T) +
+                     " C=" + std::to_string(C) + " seed=" + std::to_string(seed));
         const std::vector<int> lengths = random_lengths(B, T, seed);
-        const ref::Mat x = random_mat(int64_t{B} * T, C, seed + 1);
+        // One-signed, so the means cannot cancel to nearly nothing.
+        const ref::Mat x = random_mat(int64_t{B} * T, C, seed + 1, 0.1, 1.0);
         const ref::Mat g = random_mat(B, C, seed + 2);
         Guarded in({B, T, C}, "in"), out({B, C}, "out"), len({B}, "lengths", DType::i32),
             d_out({B, C}, "d_out"), d_in({B, T, C}, "d_in");

@@ -1,9 +1,8 @@
-#include "ops/softmax.h"
-
 #include <limits>
 #include <random>
 
 #include "op_test.h"
+#include "ops/softmax.h"
 #include "ref/softmax.h"
 
 namespace coamd::test {
@@ -62,7 +61,8 @@ TEST(Softmax, MaskedForwardUsesTheLengthOfEachGroup) {
       // Lengths from 0 to beyond cols (clamped), the full length included.
       for (int g = 0; g < groups; ++g) lengths[g] = g == 0 ? cols : int(rng() % (cols + 3));
       const ref::Mat x = random_mat(rows, cols, seed + 1, -4.0, 4.0);
-      Guarded in({rows, cols}, "in"), out({rows, cols}, "out"), len({groups}, "lengths", DType::i32);
+      Guarded in({rows, cols}, "in"), out({rows, cols}, "out"),
+          len({groups}, "lengths", DType::i32);
       in.set(x);
       len.set_i32(lengths);
       ops::softmax_masked_forward(ctx(), out, in, len, cols, per_group);
