@@ -18,14 +18,15 @@ int check_info_nce(const char* op, const Tensor& sim, const Tensor& exclude, flo
   return checked_int(op, sim.dim(0));
 }
 
-// The row and column logsumexps, [2N]: the first stage of forward and backward alike.
-Tensor line_logsumexp(Context& ctx, const Tensor& sim, const Tensor& exclude, int n,
-                      float inv_temp) {
-  const Tensor lse = make_tensor(ctx, {2 * int64_t{n}}, "info_nce logsumexp");
+// The summaries of the n rows and n columns (see kernels/info_nce.cl), [2, 2N]: the first stage
+// of forward and backward alike.
+Tensor summarise_lines(Context& ctx, const Tensor& sim, const Tensor& exclude, int n,
+                       float inv_temp) {
+  const Tensor lines = make_tensor(ctx, {2, 2 * int64_t{n}}, "info_nce lines");
   const int has_exclude = exclude.empty() ? 0 : 1;
-  ctx.launch("info_nce", "info_nce_logsumexp", Range::linear(2 * size_t(n)), lse, sim,
+  ctx.launch("info_nce", "info_nce_lines", Range::linear(2 * size_t(n)), lines, sim,
              has_exclude ? exclude : sim, has_exclude, n, inv_temp);
-  return lse;
+  return lines;
 }
 
 struct ClassDims {
@@ -42,18 +43,18 @@ ClassDims check_cross_entropy(const char* op, const Tensor& logits, const Tensor
   return {checked_int(op, logits.dim(0)), checked_int(op, logits.dim(1))};
 }
 
-// Per-row (loss, valid, logsumexp) and their column sums: the first two stages of both passes.
+// Per-row (loss, valid, top, lg) and their column sums: the first two stages of both passes.
 struct RowStats {
   Tensor stats, sums;
 };
 
 RowStats cross_entropy_stats(Context& ctx, const Tensor& logits, const Tensor& targets,
                              const ClassDims& d) {
-  RowStats s{make_tensor(ctx, {int64_t{d.rows}, 3}, "cross_entropy rows"),
-             make_tensor(ctx, {3}, "cross_entropy sums")};
+  RowStats s{make_tensor(ctx, {int64_t{d.rows}, 4}, "cross_entropy rows"),
+             make_tensor(ctx, {4}, "cross_entropy sums")};
   ctx.launch("info_nce", "cross_entropy_rows", Range::linear(d.rows), s.stats, logits, targets,
              d.rows, d.classes);
-  ops::column_sums(ctx, s.sums, s.stats, d.rows, 3, false);
+  column_sums(ctx, s.sums, s.stats, d.rows, 4, false);
   return s;
 }
 
@@ -66,8 +67,8 @@ void info_nce_forward(Context& ctx, const Tensor& loss, const Tensor& sim, const
   require(loss.numel() == 1, std::string(op) + ": loss '" + loss.name + "' " +
                                  shape_string(loss.shape) + " must have one element");
   const float inv_temp = 1.0f / temperature;
-  const Tensor lse = line_logsumexp(ctx, sim, exclude, n, inv_temp);
-  ctx.launch("info_nce", "info_nce_finish", Range::linear(1), loss, lse, sim, n, inv_temp);
+  const Tensor lines = summarise_lines(ctx, sim, exclude, n, inv_temp);
+  ctx.launch("info_nce", "info_nce_finish", Range::linear(1), loss, lines, sim, n, inv_temp);
 }
 
 void info_nce_backward(Context& ctx, const Tensor& d_sim, const Tensor& sim, const Tensor& exclude,
@@ -76,10 +77,10 @@ void info_nce_backward(Context& ctx, const Tensor& d_sim, const Tensor& sim, con
   const int n = check_info_nce(op, sim, exclude, temperature);
   require_shape(d_sim, sim.shape, op);
   const float inv_temp = 1.0f / temperature;
-  const Tensor lse = line_logsumexp(ctx, sim, exclude, n, inv_temp);
+  const Tensor lines = summarise_lines(ctx, sim, exclude, n, inv_temp);
   const int has_exclude = exclude.empty() ? 0 : 1;
   ctx.launch("info_nce", "info_nce_backward", Range::grid(n, n), d_sim, sim,
-             has_exclude ? exclude : sim, lse, has_exclude, n, inv_temp, grad_scale);
+             has_exclude ? exclude : sim, lines, has_exclude, n, inv_temp, grad_scale);
 }
 
 void cross_entropy_forward(Context& ctx, const Tensor& loss, const Tensor& logits,

@@ -52,6 +52,25 @@ TEST(InfoNce, ExcludingEverythingLeavesOnlyThePositives) {
   EXPECT_LE(d_sim.get().cwiseAbs().maxCoeff(), 1e-6);
 }
 
+// Confident positives: the loss is ~1e-5 and p - 1 on the diagonal as small; computed as
+// lse - positive these would keep only a few correct digits in float.
+TEST(InfoNce, ConfidentPositivesKeepRelativeAccuracy) {
+  const int n = 17;
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed=" + std::to_string(seed));
+  ref::Mat s = random_mat(n, n, seed, -0.1, 0.1);
+  s.diagonal().setConstant(1.0);
+  Guarded sim({n, n}, "sim"), loss({1}, "loss"), d_sim({n, n}, "d_sim");
+  sim.set(s);
+  ops::info_nce_forward(ctx(), loss, sim, Tensor{}, 0.1f);
+  ops::info_nce_backward(ctx(), d_sim, sim, Tensor{}, 0.1f, 1.0f);
+  const ref::Mat none;
+  expect_nmse(loss.get(), ref::Vec::Constant(1, ref::info_nce_forward(s, none, 0.1f)), kBound, "loss");
+  const ref::Mat want = ref::info_nce_backward(s, none, 0.1f, 1.0);
+  expect_nmse(ref::Vec(d_sim.get_mat(n, n).diagonal()), ref::Vec(want.diagonal()), kBound,
+              "diagonal of d_sim");
+}
+
 TEST(InfoNce, ReferenceBackwardMatchesFiniteDifferences) {
   const int n = 5;
   for (bool with_exclude : {false, true}) {
@@ -109,6 +128,22 @@ TEST(CrossEntropy, ForwardAndBackwardMatchReference) {
         expect_nmse(d_logits.get_mat(rows, classes), ref::cross_entropy_backward(l, t, 0.5), kBound,
                     "d_logits");
       }
+}
+
+TEST(CrossEntropy, ConfidentRowsKeepRelativeAccuracy) {
+  const int rows = 3, classes = 4;
+  ref::Mat l = ref::Mat::Zero(rows, classes);
+  const std::vector<int32_t> t = {0, 2, 3};
+  for (int r = 0; r < rows; ++r) l(r, t[r]) = 12.0 + r;  // losses ~1e-5
+  Guarded logits({rows, classes}, "logits"), targets({rows}, "targets", DType::i32),
+      loss({1}, "loss"), d_logits({rows, classes}, "d_logits");
+  logits.set(l);
+  targets.set_i32(t);
+  ops::cross_entropy_forward(ctx(), loss, logits, targets);
+  ops::cross_entropy_backward(ctx(), d_logits, logits, targets, 1.0f);
+  expect_nmse(loss.get(), ref::Vec::Constant(1, ref::cross_entropy_forward(l, t)), kBound, "loss");
+  expect_nmse(d_logits.get_mat(rows, classes), ref::cross_entropy_backward(l, t, 1.0), kBound,
+              "d_logits");
 }
 
 TEST(CrossEntropy, ReferenceBackwardMatchesFiniteDifferences) {
