@@ -1,0 +1,78 @@
+// GEMM at the model's shapes: both coamd backends (CLBlast, the packed kernel; packing included)
+// against OpenBLAS's cblas_sgemm (threads from OPENBLAS_NUM_THREADS) on the same operands.
+#include "bench_util.h"
+
+namespace coamd::bench {
+namespace {
+
+struct GemmCase {
+  const char* what;  // where the shape occurs in the model
+  PeerGemm gemm;
+};
+
+GemmCase make(const char* what, Trans ta, Trans tb, size_t m, size_t n, size_t k, size_t batch,
+              float beta) {
+  return {what, {dense_gemm(ta, tb, m, n, k), beta, batch}};
+}
+
+std::string shape_name(const GemmCase& c) {
+  const GemmShape& s = c.gemm.shape;
+  std::string name = std::string(c.what) + "_";
+  if (c.gemm.batch > 1) name += std::to_string(c.gemm.batch) + "x";
+  name += std::to_string(s.m) + "x" + std::to_string(s.n) + "x" + std::to_string(s.k) + "_";
+  name += s.trans_a == Trans::yes ? "T" : "N";
+  name += s.trans_b == Trans::yes ? "T" : "N";
+  return name;
+}
+
+// Compulsory traffic: each operand read once, C written (and read when beta != 0).
+double bytes(const PeerGemm& g) {
+  return 4.0 * g.batch * (g.a_size() + g.b_size() + g.c_size() * (g.beta != 0.0f ? 2 : 1));
+}
+
+void device_gemm(benchmark::State& state, const PeerGemm& g, GemmBackend backend) {
+  auto t = [&](size_t n, const char* name) {
+    return filled({static_cast<int64_t>(n * g.batch)}, name, 0.01f);
+  };
+  const Tensor a = t(g.a_size(), "A"), b = t(g.b_size(), "B"), c = t(g.c_size(), "C");
+  run_device(
+      state,
+      [&] {
+        gemm_strided_batched_on(backend, ctx(), g.shape, 1.0f, a, g.a_size(), b, g.b_size(), g.beta,
+                                c, g.c_size(), g.batch);
+      },
+      g.flops(), bytes(g));
+}
+
+const Registrar registrar([] {
+  const Trans N = Trans::no, T = Trans::yes;
+  // 6272 = 128 sequences x 49 tokens; linear weights are [out, in], so forward is A B^T, the
+  // data gradient A B and the weight gradient A^T B accumulated (beta = 1). Attention: batch 32
+  // x 16 heads over 49 tokens, and 32 x 8 heads over 197 frames.
+  const GemmCase cases[] = {
+      make("linear_fwd", N, T, 6272, 1024, 1024, 1, 0.0f),
+      make("linear_dgrad", N, N, 6272, 1024, 1024, 1, 0.0f),
+      make("linear_wgrad", T, N, 1024, 1024, 6272, 1, 1.0f),
+      make("mlp_fwd", N, T, 1568, 4096, 1024, 1, 0.0f),
+      make("mlp_wgrad", T, N, 4096, 1024, 1568, 1, 1.0f),
+      make("head_fwd", N, T, 49, 512, 1536, 1, 0.0f),
+      make("small_m_fwd", N, T, 32, 1024, 6144, 1, 0.0f),
+      make("conv1d_fwd", N, T, 64 * 196, 512, 1536, 1, 0.0f),
+      make("attn_scores", N, T, 49, 49, 64, 32 * 16, 0.0f),
+      make("attn_values", N, N, 49, 64, 49, 32 * 16, 0.0f),
+      make("attn_scores", N, T, 197, 197, 64, 32 * 8, 0.0f),
+      make("attn_values", N, N, 197, 64, 197, 32 * 8, 0.0f),
+  };
+  for (const GemmCase& c : cases) {
+    const std::string shape = shape_name(c);
+    const PeerGemm g = c.gemm;
+    for (GemmBackend backend : {GemmBackend::clblast, GemmBackend::packed})
+      add("gemm", shape, gemm_backend_name(backend),
+          [g, backend](benchmark::State& state) { device_gemm(state, g, backend); });
+    add("gemm", shape, "openblas",
+        [g](benchmark::State& state) { run_openblas(state, {g}, bytes(g)); });
+  }
+});
+
+}  // namespace
+}  // namespace coamd::bench

@@ -1,0 +1,71 @@
+#!/usr/bin/env bash
+# Runs the benchmarks (benchmarks/, binary coamd_bench) and prints one table: each coamd result
+# beside its peer (OpenBLAS) and the machine's ceilings measured in the same run (FMA peak for
+# GFLOP/s, STREAM triad for GB/s). With repetitions, each row shows the best one.
+#   scripts/bench.sh [build-dir] [coamd_bench flags, e.g. --benchmark_filter=gemm --benchmark_repetitions=3]
+# The OpenBLAS peer uses OPENBLAS_NUM_THREADS (default: every core, like PoCL).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build=build
+if [[ $# -gt 0 && $1 != -* ]]; then build=$1; shift; fi
+bench="$build/benchmarks/coamd_bench"
+[[ -x $bench ]] || { echo "bench.sh: $bench not found; build the coamd_bench target" >&2; exit 1; }
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-$(nproc)}"
+export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
+export POCL_CACHE_DIR="${POCL_CACHE_DIR:-$PWD/$build/pocl-cache}"
+json="$build/bench.json"
+# The ceilings are always measured, whatever the filter selects.
+"$bench" --benchmark_filter='^ceiling/' --benchmark_out="$build/bench-ceiling.json" \
+  --benchmark_out_format=json >/dev/null
+"$bench" --benchmark_out="$json" --benchmark_out_format=json "$@" >&2
+/usr/bin/python3 - "$build/bench-ceiling.json" "$json" "$OPENBLAS_NUM_THREADS" <<'PY'
+import json, sys
+from collections import OrderedDict
+
+def best_runs(path):
+    """name -> (op, shape, impl, ms, gflops, gbs), keeping the fastest repetition."""
+    runs = OrderedDict()
+    for b in json.load(open(path))["benchmarks"]:
+        if b.get("run_type", "iteration") != "iteration" or b.get("error_occurred"):
+            continue
+        parts = [p for p in b["run_name"].split("/")
+                 if not p.startswith("min_time:") and p not in ("manual_time", "real_time")]
+        if len(parts) < 3:
+            continue
+        scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
+        r = ("/".join(parts[:-2]), parts[-2], parts[-1], b["real_time"] * scale,
+             b.get("GFLOPs", 0.0), b.get("GBs", 0.0))
+        key = (r[0], r[1], r[2])
+        if key not in runs or r[3] < runs[key][3]:
+            runs[key] = r
+    return runs
+
+ceil = best_runs(sys.argv[1])
+runs = best_runs(sys.argv[2])
+peak = ceil.get(("ceiling", "fma_peak", "host"), (0,) * 6)[4]
+triad = ceil.get(("ceiling", "stream_triad", "host"), (0,) * 6)[5]
+peers = ("openblas", "eigen")
+
+def rate(r):
+    return (r[4], "GFLOP/s", peak) if r[4] > 0 else (r[5], "GB/s", triad)
+
+rows = [("op", "shape", "impl", "ms", "rate", "unit", "peer", "peer rate", "ratio", "% ceiling")]
+for (op, shape, impl), r in runs.items():
+    if impl in peers or op == "ceiling":
+        continue
+    value, unit, ceiling = rate(r)
+    peer = next((runs[(op, shape, p)] for p in peers if (op, shape, p) in runs), None)
+    peer_value = rate(peer)[0] if peer else None
+    rows.append((op, shape, impl, "%.3f" % r[3], "%.1f" % value, unit,
+                 "%s %.3f ms" % (peer[2], peer[3]) if peer else "-",
+                 "%.1f" % peer_value if peer else "-",
+                 "%.2f" % (value / peer_value) if peer and peer_value else "-",
+                 "%.0f%%" % (100 * value / ceiling) if ceiling else "-"))
+widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+print("ceilings: FMA peak %.1f GFLOP/s, STREAM triad %.1f GB/s (2 threads); OPENBLAS_NUM_THREADS=%s"
+      % (peak, triad, sys.argv[3]))
+for i, row in enumerate(rows):
+    print("  ".join(c.ljust(w) if j < 3 else c.rjust(w) for j, (c, w) in enumerate(zip(row, widths))))
+    if i == 0:
+        print("  ".join("-" * w for w in widths))
+PY
