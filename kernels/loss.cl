@@ -44,7 +44,8 @@ __kernel void regression_loss_partials(TENSOR(partial), TENSOR(pred), TENSOR(tar
 }
 
 // Second stage, one work-item: loss[0] from the `parts` pairs of partial sums.
-__kernel void regression_loss_finish(TENSOR(loss), TENSOR(partial), const int parts, const int cols) {
+__kernel void regression_loss_finish(TENSOR(loss), TENSOR(partial), const int parts,
+                                     const int cols) {
   BIND(loss); BIND(partial);
   if (get_global_id(0) != 0) return;
   float total = 0.0f, weight = 0.0f;

@@ -80,9 +80,9 @@ void conv1d_forward(Context& ctx, const Conv1dShape& s, const Tensor& out, const
   linear_forward(ctx, out, col, as_matrix(weight), bias);
 }
 
-void conv1d_backward(Context& ctx, const Conv1dShape& s, const Tensor& d_in,
-                     const Tensor& d_weight, const Tensor& d_bias, const Tensor& d_out,
-                     const Tensor& in, const Tensor& weight, const Tensor& workspace) {
+void conv1d_backward(Context& ctx, const Conv1dShape& s, const Tensor& d_in, const Tensor& d_weight,
+                     const Tensor& d_bias, const Tensor& d_out, const Tensor& in,
+                     const Tensor& weight, const Tensor& workspace) {
   const char* op = "conv1d_backward";
   check_conv(op, s, d_out, in, weight, d_bias, workspace);
   if (!d_in.empty()) require_shape(d_in, in.shape, op);

@@ -99,8 +99,8 @@ void cross_entropy_backward(Context& ctx, const Tensor& d_logits, const Tensor& 
   const ClassDims d = check_cross_entropy(op, logits, targets);
   require_shape(d_logits, logits.shape, op);
   const RowStats s = cross_entropy_stats(ctx, logits, targets, d);
-  ctx.launch("info_nce", "cross_entropy_backward", Range::grid(d.classes, d.rows), d_logits,
-             logits, targets, s.stats, s.sums, d.rows, d.classes, grad_scale);
+  ctx.launch("info_nce", "cross_entropy_backward", Range::grid(d.classes, d.rows), d_logits, logits,
+             targets, s.stats, s.sums, d.rows, d.classes, grad_scale);
 }
 
 }  // namespace coamd::ops

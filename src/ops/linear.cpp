@@ -58,9 +58,8 @@ void linear_forward(Context& ctx, const Tensor& out, const Tensor& in, const Ten
        out);
 }
 
-void linear_backward(Context& ctx, const Tensor& d_in, const Tensor& d_weight,
-                     const Tensor& d_bias, const Tensor& d_out, const Tensor& in,
-                     const Tensor& weight) {
+void linear_backward(Context& ctx, const Tensor& d_in, const Tensor& d_weight, const Tensor& d_bias,
+                     const Tensor& d_out, const Tensor& in, const Tensor& weight) {
   const char* op = "linear_backward";
   const LinearDims d = check_linear(op, d_out, in, weight);
   if (!d_in.empty()) require_shape(d_in, in.shape, op);

@@ -13,8 +13,7 @@ void linear_forward(Context& ctx, const Tensor& out, const Tensor& in, const Ten
 // d_in = d_out * weight (overwrites; empty = skip), d_weight += d_out^T * in (empty = skip, for
 // frozen weights), d_bias += column sums of d_out (empty = skip). d_in is written last, so it may
 // alias `in` (conv1d reuses its im2col workspace this way).
-void linear_backward(Context& ctx, const Tensor& d_in, const Tensor& d_weight,
-                     const Tensor& d_bias, const Tensor& d_out, const Tensor& in,
-                     const Tensor& weight);
+void linear_backward(Context& ctx, const Tensor& d_in, const Tensor& d_weight, const Tensor& d_bias,
+                     const Tensor& d_out, const Tensor& in, const Tensor& weight);
 
 }  // namespace coamd::ops

@@ -17,9 +17,8 @@ struct RegressionDims {
 
 RegressionDims check_regression(const char* op, const Tensor& pred, const Tensor& target,
                                 const Tensor& mask, float beta) {
-  require(pred.rank() >= 1 && pred.dim(-1) >= 1,
-          std::string(op) + ": tensor '" + pred.name + "' " + shape_string(pred.shape) +
-              " has no channels");
+  require(pred.rank() >= 1 && pred.dim(-1) >= 1, std::string(op) + ": tensor '" + pred.name + "' " +
+                                                     shape_string(pred.shape) + " has no channels");
   require_shape(target, pred.shape, op);
   const int cols = checked_int(op, pred.dim(-1));
   const int rows = checked_int(op, pred.numel() / cols);
@@ -37,9 +36,12 @@ int kind_index(Regression kind) { return static_cast<int>(kind); }
 
 const char* regression_name(Regression r) {
   switch (r) {
-    case Regression::l1: return "l1";
-    case Regression::smooth_l1: return "smooth_l1";
-    case Regression::mse: return "mse";
+    case Regression::l1:
+      return "l1";
+    case Regression::smooth_l1:
+      return "smooth_l1";
+    case Regression::mse:
+      return "mse";
   }
   return "unknown";
 }

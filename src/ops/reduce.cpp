@@ -23,9 +23,8 @@ void column_sums(Context& ctx, const Tensor& out, const Tensor& in, int rows, in
   require(static_cast<int64_t>(rows) * cols == in.numel(),
           "column_sums: tensor '" + in.name + "' " + shape_string(in.shape) + " is not " +
               std::to_string(rows) + " x " + std::to_string(cols));
-  require(out.numel() == cols, "column_sums: tensor '" + out.name + "' " +
-                                   shape_string(out.shape) + " needs " + std::to_string(cols) +
-                                   " elements");
+  require(out.numel() == cols, "column_sums: tensor '" + out.name + "' " + shape_string(out.shape) +
+                                   " needs " + std::to_string(cols) + " elements");
   const int flag = accumulate ? 1 : 0;
   if (rows <= kRowsPerChunk) {
     ctx.launch("reduce", "column_sums", Range::grid(cols, 1), out, in, rows, cols, kRowsPerChunk,

@@ -49,7 +49,8 @@ double info_nce_forward(const Mat& sim, const Mat& exclude, double temperature) 
 
 Mat info_nce_backward(const Mat& sim, const Mat& exclude, double temperature, double grad_scale) {
   const Mat logits = sim / temperature, keep = kept(sim, exclude);
-  Mat g = row_softmax(logits, keep) + Mat(row_softmax(logits.transpose(), keep.transpose()).transpose());
+  Mat g = row_softmax(logits, keep) +
+          Mat(row_softmax(logits.transpose(), keep.transpose()).transpose());
   g.diagonal().array() -= 2.0;
   return g * (grad_scale / (2.0 * sim.rows() * temperature));
 }

@@ -9,9 +9,12 @@ namespace {
 double value(ops::Regression kind, double d, double beta) {
   const double a = std::abs(d);
   switch (kind) {
-    case ops::Regression::l1: return a;
-    case ops::Regression::smooth_l1: return a < beta ? 0.5 * d * d / beta : a - 0.5 * beta;
-    case ops::Regression::mse: return d * d;
+    case ops::Regression::l1:
+      return a;
+    case ops::Regression::smooth_l1:
+      return a < beta ? 0.5 * d * d / beta : a - 0.5 * beta;
+    case ops::Regression::mse:
+      return d * d;
   }
   return 0;
 }
@@ -19,9 +22,12 @@ double value(ops::Regression kind, double d, double beta) {
 double slope(ops::Regression kind, double d, double beta) {
   const double sign = d > 0 ? 1.0 : (d < 0 ? -1.0 : 0.0);
   switch (kind) {
-    case ops::Regression::l1: return sign;
-    case ops::Regression::smooth_l1: return std::abs(d) < beta ? d / beta : sign;
-    case ops::Regression::mse: return 2 * d;
+    case ops::Regression::l1:
+      return sign;
+    case ops::Regression::smooth_l1:
+      return std::abs(d) < beta ? d / beta : sign;
+    case ops::Regression::mse:
+      return 2 * d;
   }
   return 0;
 }

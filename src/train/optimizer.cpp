@@ -23,13 +23,12 @@ void check_config(const AdamWConfig& c) {
 void grad_norm(Context& ctx, const ParamStore& store, const Tensor& out_norm) {
   require(store.allocated(), "grad_norm: the parameter store is not allocated");
   const Tensor grads = store.flat_grads();
-  const Tensor scratch = make_tensor(ctx, {int64_t(ops::l2_norm_scratch_size(grads.numel()))},
-                                     "grad_norm partials");
+  const Tensor scratch =
+      make_tensor(ctx, {int64_t(ops::l2_norm_scratch_size(grads.numel()))}, "grad_norm partials");
   ops::l2_norm(ctx, out_norm, grads, scratch);
 }
 
-AdamW::AdamW(Context& ctx, ParamStore& store, AdamWConfig config)
-    : store_(store), config_(config) {
+AdamW::AdamW(Context& ctx, ParamStore& store, AdamWConfig config) : store_(store), config_(config) {
   check_config(config_);
   require(store.allocated(), "AdamW: the parameter store is not allocated");
   const Shape flat = store.flat_params().shape;

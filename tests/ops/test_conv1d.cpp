@@ -1,7 +1,6 @@
-#include "ops/conv1d.h"
-
 #include "expect_error.h"
 #include "op_test.h"
+#include "ops/conv1d.h"
 #include "ref/conv1d.h"
 
 namespace coamd::test {
@@ -19,8 +18,8 @@ struct Taps {
 
 // The autoencoder's convolutions (k3 p1, k4 s2 p1, dilated k3 with padding d, k1) plus shapes
 // that stress the index arithmetic: stride 3, even kernel without padding, k1 with padding.
-const std::vector<Taps> kTaps = {{3, 1, 1, 1}, {4, 2, 1, 1}, {3, 1, 3, 3}, {3, 1, 9, 9}, {1, 1, 0, 1},
-                                 {5, 3, 2, 2}, {2, 1, 0, 1}, {1, 2, 1, 1}};
+const std::vector<Taps> kTaps = {{3, 1, 1, 1}, {4, 2, 1, 1}, {3, 1, 3, 3}, {3, 1, 9, 9},
+                                 {1, 1, 0, 1}, {5, 3, 2, 2}, {2, 1, 0, 1}, {1, 2, 1, 1}};
 
 std::string describe(const Conv1dShape& s, uint64_t seed) {
   return "B=" + std::to_string(s.batch) + " T=" + std::to_string(s.length_in) +
@@ -37,9 +36,9 @@ std::vector<Conv1dShape> cases() {
       Conv1dShape s{length % 2 ? 2 : 1, length, 3, 5, t.kernel, t.stride, t.padding, t.dilation};
       if (s.length_out() >= 1) all.push_back(s);
     }
-  all.push_back({2, 64, 66, 17, 3, 1, 1, 1});   // the stems' 66 input channels
-  all.push_back({1, 33, 64, 65, 4, 2, 1, 1});   // down-sampling with channel counts at an edge
-  all.push_back({2, 20, 17, 16, 3, 1, 9, 9});   // dilation 9 with more channels
+  all.push_back({2, 64, 66, 17, 3, 1, 1, 1});  // the stems' 66 input channels
+  all.push_back({1, 33, 64, 65, 4, 2, 1, 1});  // down-sampling with channel counts at an edge
+  all.push_back({2, 20, 17, 16, 3, 1, 9, 9});  // dilation 9 with more channels
   return all;
 }
 
@@ -71,9 +70,10 @@ TEST(Conv1d, ForwardAndBackwardMatchReference) {
       const ref::Vec b = with_bias ? random_vec(s.channels_out, seed + 2) : ref::Vec();
       const ref::Vec g = random_vec(n_out, seed + 3);
       const ref::Vec w0 = random_vec(n_w, seed + 4), b0 = random_vec(s.channels_out, seed + 5);
-      Guarded in(in_shape(s), "in"), weight(weight_shape(s), "weight"), bias({s.channels_out}, "bias"),
-          out(out_shape(s), "out"), d_out(out_shape(s), "d_out"), d_in(in_shape(s), "d_in"),
-          d_weight(weight_shape(s), "d_weight"), d_bias({s.channels_out}, "d_bias");
+      Guarded in(in_shape(s), "in"), weight(weight_shape(s), "weight"),
+          bias({s.channels_out}, "bias"), out(out_shape(s), "out"), d_out(out_shape(s), "d_out"),
+          d_in(in_shape(s), "d_in"), d_weight(weight_shape(s), "d_weight"),
+          d_bias({s.channels_out}, "d_bias");
       Guarded ws = workspace_for(s);
       in.set(x);
       weight.set(w);
@@ -135,7 +135,8 @@ TEST(Conv1d, ReferenceBackwardMatchesFiniteDifferences) {
     expect_gradient([&](const ref::Vec& v) { return loss(v, w, b); }, x, grads.d_in, 1e-6, "d_in");
     expect_gradient([&](const ref::Vec& v) { return loss(x, v, b); }, w, grads.d_weight, 1e-6,
                     "d_weight");
-    expect_gradient([&](const ref::Vec& v) { return loss(x, w, v); }, b, grads.d_bias, 1e-6, "d_bias");
+    expect_gradient([&](const ref::Vec& v) { return loss(x, w, v); }, b, grads.d_bias, 1e-6,
+                    "d_bias");
   }
 }
 
@@ -149,8 +150,7 @@ TEST(Conv1d, ShapeMismatchesAreClearErrors) {
                       "bad_in");
   expect_error_naming([&] { ops::conv1d_forward(ctx(), s, out, in, bad_weight, Tensor{}, ws); },
                       "bad_weight");
-  expect_error_naming([&] { ops::conv1d_forward(ctx(), s, out, in, weight, bias, ws); },
-                      "bias");
+  expect_error_naming([&] { ops::conv1d_forward(ctx(), s, out, in, weight, bias, ws); }, "bias");
   expect_error_naming([&] { ops::conv1d_forward(ctx(), s, out, in, weight, Tensor{}, small_ws); },
                       "small_ws");
   expect_error_naming(

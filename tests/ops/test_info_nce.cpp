@@ -1,7 +1,6 @@
-#include "ops/info_nce.h"
-
 #include "expect_error.h"
 #include "op_test.h"
+#include "ops/info_nce.h"
 #include "ref/info_nce.h"
 
 namespace coamd::test {
@@ -65,7 +64,8 @@ TEST(InfoNce, ConfidentPositivesKeepRelativeAccuracy) {
   ops::info_nce_forward(ctx(), loss, sim, Tensor{}, 0.1f);
   ops::info_nce_backward(ctx(), d_sim, sim, Tensor{}, 0.1f, 1.0f);
   const ref::Mat none;
-  expect_nmse(loss.get(), ref::Vec::Constant(1, ref::info_nce_forward(s, none, 0.1f)), kBound, "loss");
+  expect_nmse(loss.get(), ref::Vec::Constant(1, ref::info_nce_forward(s, none, 0.1f)), kBound,
+              "loss");
   const ref::Mat want = ref::info_nce_backward(s, none, 0.1f, 1.0);
   expect_nmse(ref::Vec(d_sim.get_mat(n, n).diagonal()), ref::Vec(want.diagonal()), kBound,
               "diagonal of d_sim");
@@ -95,7 +95,6 @@ TEST(InfoNce, ShapeMismatchesAreClearErrors) {
                       "bad_d_sim");
   EXPECT_THROW(ops::info_nce_forward(ctx(), loss, sim, Tensor{}, 0.0f), Error);
 }
-
 
 // Targets in range, with some rows ignored (negative or too large) when `ignore` is set.
 std::vector<int32_t> random_targets(int rows, int classes, uint64_t seed, bool ignore) {
@@ -152,8 +151,11 @@ TEST(CrossEntropy, ReferenceBackwardMatchesFiniteDifferences) {
   SCOPED_TRACE("seed=" + std::to_string(seed));
   const ref::Mat l = random_mat(rows, classes, seed, -3, 3);
   const std::vector<int32_t> t = random_targets(rows, classes, seed + 1, true);
-  auto loss = [&](const ref::Vec& v) { return ref::cross_entropy_forward(as_mat(v, rows, classes), t); };
-  expect_gradient(loss, flat(l), flat(ref::cross_entropy_backward(l, t, 1.0)), 1e-6, "cross_entropy");
+  auto loss = [&](const ref::Vec& v) {
+    return ref::cross_entropy_forward(as_mat(v, rows, classes), t);
+  };
+  expect_gradient(loss, flat(l), flat(ref::cross_entropy_backward(l, t, 1.0)), 1e-6,
+                  "cross_entropy");
 }
 
 TEST(CrossEntropy, ShapeMismatchesAreClearErrors) {

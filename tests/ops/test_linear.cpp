@@ -1,7 +1,6 @@
-#include "ops/linear.h"
-
 #include "expect_error.h"
 #include "op_test.h"
+#include "ops/linear.h"
 #include "ref/linear.h"
 
 namespace coamd::test {
@@ -24,7 +23,8 @@ std::string describe(const Dims& d, uint64_t seed) {
 std::vector<Dims> cases() {
   std::vector<Dims> all;
   for (int rows : kEdgeSizes)
-    for (auto [in_f, out_f] : std::vector<std::pair<int, int>>{{1, 16}, {17, 64}, {65, 15}, {64, 65}})
+    for (auto [in_f, out_f] :
+         std::vector<std::pair<int, int>>{{1, 16}, {17, 64}, {65, 15}, {64, 65}})
       all.push_back({rows, in_f, out_f});
   all.push_back({1000, 33, 66});  // long columns: the two-stage bias reduction
   return all;
@@ -54,7 +54,8 @@ TEST(Linear, ForwardTreatsLeadingDimensionsAsRows) {
   SCOPED_TRACE("seed=" + std::to_string(seed));
   const ref::Mat x = random_mat(3 * 17, 20, seed), w = random_mat(9, 20, seed + 1);
   const ref::Vec b = random_vec(9, seed + 2);
-  Guarded in({3, 17, 20}, "in"), weight({9, 20}, "weight"), bias({9}, "bias"), out({3, 17, 9}, "out");
+  Guarded in({3, 17, 20}, "in"), weight({9, 20}, "weight"), bias({9}, "bias"),
+      out({3, 17, 9}, "out");
   in.set(x);
   weight.set(w);
   bias.set(b);
@@ -81,7 +82,8 @@ TEST(Linear, BackwardMatchesReferenceAndAccumulatesParameterGradients) {
     ops::linear_backward(ctx(), d_in, d_weight, d_bias, d_out, in, weight);
     const ref::LinearGrads want = ref::linear_backward(g, x, w);
     expect_nmse(d_in.get_mat(d.rows, d.in_f), want.d_in, kBound, "d_in");
-    expect_nmse(d_weight.get_mat(d.out_f, d.in_f), ref::Mat(w0 + want.d_weight), kBound, "d_weight");
+    expect_nmse(d_weight.get_mat(d.out_f, d.in_f), ref::Mat(w0 + want.d_weight), kBound,
+                "d_weight");
     expect_nmse(d_bias.get(), ref::Vec(b0 + want.d_bias), kBound, "d_bias");
   }
 }
@@ -128,18 +130,21 @@ TEST(Linear, ReferenceBackwardMatchesFiniteDifferences) {
                   flat(grads.d_in), 1e-6, "d_in");
   expect_gradient([&](const ref::Vec& v) { return loss(x, as_mat(v, out_f, in_f), b); }, flat(w),
                   flat(grads.d_weight), 1e-6, "d_weight");
-  expect_gradient([&](const ref::Vec& v) { return loss(x, w, v); }, b, grads.d_bias, 1e-6, "d_bias");
+  expect_gradient([&](const ref::Vec& v) { return loss(x, w, v); }, b, grads.d_bias, 1e-6,
+                  "d_bias");
 }
 
 TEST(Linear, ShapeMismatchesAreClearErrors) {
   Guarded in({4, 8}, "in"), weight({5, 8}, "weight"), bad_weight({5, 7}, "bad_weight"),
       out({4, 5}, "out"), bad_out({3, 5}, "bad_out"), bias({6}, "bias"), d_w({8, 5}, "d_w");
   expect_error_naming([&] { ops::linear_forward(ctx(), out, in, bad_weight, Tensor{}); }, "in");
-  expect_error_naming([&] { ops::linear_forward(ctx(), bad_out, in, weight, Tensor{}); }, "bad_out");
+  expect_error_naming([&] { ops::linear_forward(ctx(), bad_out, in, weight, Tensor{}); },
+                      "bad_out");
   expect_error_naming([&] { ops::linear_forward(ctx(), out, in, weight, bias); }, "bias");
-  expect_error_naming([&] { ops::linear_backward(ctx(), in, d_w, Tensor{}, out, in, weight); }, "d_w");
-  expect_error_naming([&] { ops::linear_backward(ctx(), out, Tensor{}, Tensor{}, out, in, weight); },
-                      "out");
+  expect_error_naming([&] { ops::linear_backward(ctx(), in, d_w, Tensor{}, out, in, weight); },
+                      "d_w");
+  expect_error_naming(
+      [&] { ops::linear_backward(ctx(), out, Tensor{}, Tensor{}, out, in, weight); }, "out");
 }
 
 }  // namespace

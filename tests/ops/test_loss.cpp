@@ -1,7 +1,6 @@
-#include "ops/loss.h"
-
 #include "expect_error.h"
 #include "op_test.h"
+#include "ops/loss.h"
 #include "ref/loss.h"
 
 namespace coamd::test {
@@ -83,11 +82,12 @@ TEST_P(RegressionLossTest, PaddedRowsAreIgnoredEvenWhenNotFinite) {
   target.set(t);
   mask.set(m);
   ops::regression_loss_forward(ctx(), kind, loss, pred, target, mask);
-  expect_nmse(loss.get(), ref::Vec::Constant(1, ref::regression_loss_forward(kind, p_clean, t, m, 1.0)),
+  expect_nmse(loss.get(),
+              ref::Vec::Constant(1, ref::regression_loss_forward(kind, p_clean, t, m, 1.0)),
               kLossBound, "loss");
   ops::regression_loss_backward(ctx(), kind, d_pred, pred, target, mask, 1.0f, 1.0f);
-  expect_nmse(d_pred.get_mat(rows, cols), ref::regression_loss_backward(kind, p_clean, t, m, 1.0, 1.0),
-              kGradBound, "d_pred");
+  expect_nmse(d_pred.get_mat(rows, cols),
+              ref::regression_loss_backward(kind, p_clean, t, m, 1.0, 1.0), kGradBound, "d_pred");
 }
 
 TEST_P(RegressionLossTest, AllPaddingGivesZero) {
@@ -115,8 +115,8 @@ TEST_P(RegressionLossTest, ReferenceBackwardMatchesFiniteDifferences) {
   auto loss = [&](const ref::Vec& v) {
     return ref::regression_loss_forward(kind, as_mat(v, rows, cols), t, m, beta);
   };
-  expect_gradient(loss, flat(p), flat(ref::regression_loss_backward(kind, p, t, m, beta, 1.0)), 1e-6,
-                  ops::regression_name(kind));
+  expect_gradient(loss, flat(p), flat(ref::regression_loss_backward(kind, p, t, m, beta, 1.0)),
+                  1e-6, ops::regression_name(kind));
 }
 
 TEST(RegressionLoss, ShapeMismatchesAreClearErrors) {
@@ -141,7 +141,9 @@ TEST(RegressionLoss, ShapeMismatchesAreClearErrors) {
 
 INSTANTIATE_TEST_SUITE_P(All, RegressionLossTest,
                          ::testing::Values(Regression::l1, Regression::smooth_l1, Regression::mse),
-                         [](const auto& info) { return std::string(ops::regression_name(info.param)); });
+                         [](const auto& info) {
+                           return std::string(ops::regression_name(info.param));
+                         });
 
 }  // namespace
 }  // namespace coamd::test

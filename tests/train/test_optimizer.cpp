@@ -1,7 +1,6 @@
-#include "train/optimizer.h"
-
 #include "op_test.h"
 #include "ref/optimizer.h"
+#include "train/optimizer.h"
 #include "train/schedule.h"
 
 namespace coamd::test {
@@ -65,7 +64,7 @@ TEST(AdamW, MatchesReferenceOverSeveralSteps) {
   const std::vector<Case> cases = {
       {"plain", {0.9f, 0.99f, 1e-8f, 0.0f, 0.0f}},
       {"weight_decay", {0.9f, 0.999f, 1e-8f, 0.05f, 0.0f}},
-      {"clipped", {0.8f, 0.99f, 1e-6f, 1e-5f, 0.5f}},    // norms ~5: clipping active every step
+      {"clipped", {0.8f, 0.99f, 1e-6f, 1e-5f, 0.5f}},  // norms ~5: clipping active every step
       {"clip_inactive", {0.9f, 0.99f, 1e-8f, 0.0f, 1e3f}},
   };
   LrSchedule schedule{1e-2f, 2, LrSchedule::multistep, {4}, 0.5f, 0, 0.0f};
@@ -176,7 +175,8 @@ TEST(LrSchedule, ConstantAndCosine) {
   EXPECT_FLOAT_EQ(cosine.at(4), 1e-3f * 5 / 11);
   EXPECT_FLOAT_EQ(cosine.at(10), 1e-3f);
   EXPECT_FLOAT_EQ(cosine.at(60), (1e-3f + 1e-5f) / 2);  // half way: cos = 0
-  EXPECT_NEAR(cosine.at(35), 1e-5 + (1e-3 - 1e-5) * 0.5 * (1 + std::cos(std::acos(-1.0) / 4)), 1e-9);
+  EXPECT_NEAR(cosine.at(35), 1e-5 + (1e-3 - 1e-5) * 0.5 * (1 + std::cos(std::acos(-1.0) / 4)),
+              1e-9);
   EXPECT_FLOAT_EQ(cosine.at(110), 1e-5f);
   EXPECT_FLOAT_EQ(cosine.at(500), 1e-5f);
 }
