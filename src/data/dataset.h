@@ -31,6 +31,9 @@ struct LoadReport {
   std::vector<std::string> skipped;  // malformed or missing data, one reason each
 };
 
+// "<n> ids, <k> filtered by length, <m> skipped" and the first max_reasons reasons, one a line.
+std::string describe(const LoadReport& report, int max_reasons = 10);
+
 struct Dataset {
   const Skeleton* skeleton = nullptr;
   std::vector<std::string> clip_ids;  // aligned with clips

@@ -1,5 +1,6 @@
 #include "data/humanml3d.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -160,6 +161,17 @@ void write_humanml3d_clip(const std::string& dir, const std::string& id, const M
   }
   make_dirs(dir + "/texts");
   io::write_file_atomic(dir + "/texts/" + id + ".txt", text);
+}
+
+void add_to_split(const std::string& dir, const std::string& split, const std::string& id) {
+  const std::string path = dir + "/" + split + ".txt";
+  std::vector<std::string> ids;
+  if (std::filesystem::exists(path)) ids = read_split(dir, split);
+  if (std::find(ids.begin(), ids.end(), id) != ids.end()) return;
+  ids.push_back(id);
+  std::string text;
+  for (const auto& i : ids) text += i + "\n";
+  io::write_file_atomic(path, text);
 }
 
 }  // namespace coamd::data

@@ -46,4 +46,7 @@ std::vector<TimedCaption> parse_captions(const std::string& text, const std::str
 void write_humanml3d_clip(const std::string& dir, const std::string& id, const Motion& motion,
                           const std::vector<Caption>& captions);
 
+// Adds id to <dir>/<split>.txt (created when missing) unless it is listed already.
+void add_to_split(const std::string& dir, const std::string& split, const std::string& id);
+
 }  // namespace coamd::data

@@ -57,6 +57,12 @@ NormStats compute_stats(const std::vector<const Motion*>& clips, float std_floor
   return stats;
 }
 
+NormStats dataset_stats(const Dataset& data, float std_floor) {
+  std::vector<const Motion*> clips;
+  for (const auto& clip : data.clips) clips.push_back(&clip);
+  return compute_stats(clips, std_floor);
+}
+
 void normalize(const NormStats& stats, float* x, int64_t rows) {
   const int dims = stats.dims();
   for (int64_t r = 0; r < rows; ++r)

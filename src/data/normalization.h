@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "data/dataset.h"
 #include "data/motion.h"
 
 namespace coamd::data {
@@ -23,6 +24,10 @@ constexpr float kDefaultStdFloor = 1e-3f;  // metres: 1 mm
 // Statistics over every frame of the clips (summed in double); std = max(population std, floor).
 // Status::invalid_argument when the clips are empty or their joint counts differ.
 NormStats compute_stats(const std::vector<const Motion*>& clips, float std_floor = kDefaultStdFloor);
+
+// Statistics over every frame of each clip of the dataset, each clip counted once (sub-clip
+// entries share their clip's frames).
+NormStats dataset_stats(const Dataset& data, float std_floor = kDefaultStdFloor);
 
 // x[n, dims] in place; valid for any number of rows.
 void normalize(const NormStats& stats, float* x, int64_t rows);

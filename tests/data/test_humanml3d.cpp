@@ -125,6 +125,24 @@ TEST(HumanML3D, WritesClipsItReadsBack) {
   EXPECT_EQ(data.entries[0].captions[0].tokens.size(), 3u);
   expect_error([&] { data::write_humanml3d_clip(dir.path(), "x", m, {{"a # b", {}}}); },
                Status::invalid_argument, {"'#'"});
+  data::add_to_split(dir.path(), "all", "clip");
+  data::add_to_split(dir.path(), "all", "other");
+  data::add_to_split(dir.path(), "new", "clip");
+  EXPECT_EQ(data::read_split(dir.path(), "all"), (std::vector<std::string>{"clip", "other"}));
+  EXPECT_EQ(data::read_split(dir.path(), "new"), std::vector<std::string>{"clip"});
+}
+
+TEST(HumanML3D, DescribesWhatWasLeftOut) {
+  data::LoadReport report;
+  report.ids = 5;
+  report.filtered_by_length = 2;
+  report.skipped = {"a.txt:1: x", "b.npy: y", "c.txt:3: z"};
+  const std::string text = data::describe(report, 2);
+  EXPECT_NE(text.find("5 ids, 2 clips"), std::string::npos) << text;
+  EXPECT_NE(text.find("3 malformed"), std::string::npos) << text;
+  EXPECT_NE(text.find("b.npy: y"), std::string::npos) << text;
+  EXPECT_EQ(text.find("c.txt"), std::string::npos) << text;
+  EXPECT_NE(text.find("1 more"), std::string::npos) << text;
 }
 
 }  // namespace

@@ -43,7 +43,19 @@ TEST(Normalization, ComputesPerDimensionMeanAndStdWithAFloor) {
   EXPECT_LT(std::abs(mean0 / 17), 2.0);
   data::denormalize(stats, x.data(), 17);
   for (size_t i = 0; i < x.size(); ++i) EXPECT_NEAR(x[i], clips[1].xyz[i], 1e-5f);
-  expect_error([] { data::compute_stats({}); }, Status::invalid_argument, {"no clips"});
+  expect_error([] { data::compute_stats(std::vector<const data::Motion*>{}); }, Status::invalid_argument,
+               {"no clips"});
+
+  // Over a dataset, a clip shared by several entries counts once.
+  data::Dataset d;
+  d.skeleton = &data::smpl22();
+  d.clips = {clips[1], clips[2]};
+  d.entries = {{"a", 0, 0, 17, {}}, {"a@2", 0, 3, 10, {}}, {"b", 1, 0, 64, {}}};
+  const auto over = data::dataset_stats(d);
+  const auto direct = data::compute_stats({&clips[1], &clips[2]});
+  EXPECT_EQ(over.frames, 81);
+  EXPECT_EQ(over.mean, direct.mean);
+  EXPECT_EQ(over.std, direct.std);
 }
 
 TEST(Normalization, SavesAndLoadsJsonAndNpy) {
