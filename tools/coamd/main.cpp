@@ -11,6 +11,9 @@
 #include "runtime/device.h"
 #include "ops/selftest.h"
 #include "data/skeleton.h"
+#include "data/bvh.h"
+#include "data/humanml3d.h"
+#include "data/normalization.h"
 #include "eval/ae_eval.h"
 #include "train/ae_trainer.h"
 
@@ -44,6 +47,58 @@ int main(int argc, char** argv) {
   });
 
   // --- data commands ---
+  std::string stats_data, stats_split = "train", stats_out, stats_skeleton = "smpl22";
+  float stats_floor = coamd::data::kDefaultStdFloor;
+  auto* stats_cmd = app.add_subcommand("stats", "Per-dimension mean/std of a split's joint positions");
+  stats_cmd->add_option("--data", stats_data, "Dataset directory (HumanML3D layout)")->required();
+  stats_cmd->add_option("--split", stats_split, "Split file to read (<data>/<split>.txt)")->capture_default_str();
+  stats_cmd->add_option("--skeleton", stats_skeleton, "smpl22 (HumanML3D) or kit21 (KIT-ML)")->capture_default_str();
+  stats_cmd->add_option("--std-floor", stats_floor, "Smallest std kept")->capture_default_str();
+  stats_cmd->add_option("--out", stats_out, "Statistics file (.json, else a (2, dims) .npy)")->required();
+  stats_cmd->callback([&] {
+    coamd::data::HumanML3DOptions options;
+    options.skeleton = &coamd::data::skeleton_by_name(stats_skeleton);
+    options.split = stats_split;
+    const auto data = coamd::data::load_humanml3d(stats_data, options);
+    std::cerr << coamd::data::describe(data.report);
+    if (data.clips.empty()) coamd::fail(coamd::Status::invalid_argument, "stats: no clip of the split loaded");
+    const auto stats = coamd::data::dataset_stats(data, stats_floor);
+    coamd::data::save_stats(stats_out, stats);
+    std::cout << "wrote " << stats_out << ": " << stats.dims() << " dims over " << data.clips.size() << " clips, "
+              << stats.frames << " frames\n";
+  });
+
+  std::string bvh_in, bvh_map, bvh_out, bvh_id, bvh_split;
+  std::vector<std::string> bvh_captions;
+  coamd::data::BvhImportOptions bvh_options;
+  bool bvh_no_floor = false;
+  auto* bvh_cmd = app.add_subcommand("import-bvh", "Convert a BVH file to 22 SMPL joints (HumanML3D layout)");
+  bvh_cmd->add_option("--in", bvh_in, "BVH file")->required();
+  bvh_cmd->add_option("--map", bvh_map, "Joint map (e.g. data/bandai.map)")->required();
+  bvh_cmd->add_option("--out", bvh_out, "Dataset directory to write new_joints/<id>.npy into")->required();
+  bvh_cmd->add_option("--id", bvh_id, "Clip id (default: the file name without .bvh)");
+  bvh_cmd->add_option("--scale", bvh_options.scale, "File units to metres")->capture_default_str();
+  bvh_cmd->add_option("--fps", bvh_options.fps, "Output frame rate")->capture_default_str();
+  bvh_cmd->add_flag("--no-floor", bvh_no_floor, "Keep the file's heights (no shift to y = 0)");
+  bvh_cmd->add_flag("--canonicalize", bvh_options.canonicalize, "Root at the origin, frame 0 facing +Z");
+  bvh_cmd->add_option("--caption", bvh_captions, "Whole-clip caption(s) for texts/<id>.txt");
+  bvh_cmd->add_option("--split", bvh_split, "Also list the id in <out>/<split>.txt");
+  bvh_cmd->callback([&] {
+    bvh_options.floor = !bvh_no_floor;
+    const auto& skeleton = coamd::data::smpl22();
+    const auto motion = coamd::data::import_bvh(coamd::data::read_bvh(bvh_in),
+                                                coamd::data::read_joint_map(bvh_map, skeleton), skeleton, bvh_options);
+    if (bvh_id.empty()) {
+      bvh_id = bvh_in.substr(bvh_in.find_last_of('/') + 1);
+      if (bvh_id.size() > 4 && bvh_id.compare(bvh_id.size() - 4, 4, ".bvh") == 0) bvh_id.resize(bvh_id.size() - 4);
+    }
+    std::vector<coamd::data::Caption> captions;
+    for (const auto& text : bvh_captions) captions.push_back({text, {}});
+    coamd::data::write_humanml3d_clip(bvh_out, bvh_id, motion, captions);
+    if (!bvh_split.empty()) coamd::data::add_to_split(bvh_out, bvh_split, bvh_id);
+    std::cout << "wrote " << bvh_out << "/new_joints/" << bvh_id << ".npy: " << motion.frames << " frames at "
+              << bvh_options.fps << " fps\n";
+  });
   // --- model commands ---
   // `train` and `eval` group one subcommand per model; whichever model registers first creates them.
   auto group = [&](const std::string& name, const std::string& description) {
