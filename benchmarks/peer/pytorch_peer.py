@@ -1,0 +1,180 @@
+#!/usr/bin/python3
+"""PyTorch peer for coamd's end-to-end benchmarks (issue 5).
+
+Plain PyTorch versions of the same networks at the same shapes, written from the model spec:
+the three-stream autoencoder training step (forward, three-stream loss, backward, AdamW) for the
+tiny / small / paper presets, and one DiT-style adaLN transformer block forward + backward.
+Prints one JSON object per measurement. Run it twice, once with OPENBLAS_NUM_THREADS=1, and
+compare coamd against the faster (see scripts/bench.sh).
+
+Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block]
+"""
+import argparse
+import json
+import os
+import statistics
+import time
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+# CoAMD's bone reference of each SMPL-22 joint (spine3 = 9 is its own reference, bone 0).
+BONE_REF = [3, 0, 0, 6, 1, 2, 9, 4, 5, 9, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]
+
+AE_PRESETS = {  # width = latent; batch as in the peer table of opencl-notes.md
+    "tiny": dict(width=64, batch=64),
+    "small": dict(width=256, batch=64),
+    "paper": dict(width=512, batch=16),
+}
+
+
+class ResBlock(nn.Module):
+    def __init__(self, width, dilation, dropout):
+        super().__init__()
+        self.conv1 = nn.Conv1d(width, width, 3, padding=dilation, dilation=dilation)
+        self.conv2 = nn.Conv1d(width, width, 1)
+        self.drop = nn.Dropout(dropout)
+
+    def forward(self, x):
+        return x + self.drop(self.conv2(F.relu(self.conv1(F.relu(x)))))
+
+
+def resnet(width, dropout):
+    return nn.Sequential(*[ResBlock(width, d, dropout) for d in (9, 3, 1)])
+
+
+class AutoEncoder(nn.Module):
+    def __init__(self, width, latent, dropout=0.2, channels=66):
+        super().__init__()
+        self.stems = nn.ModuleList([nn.Conv1d(channels, width, 3, padding=1) for _ in range(3)])
+        enc = []
+        for _ in range(2):
+            enc += [nn.Conv1d(width, width, 4, stride=2, padding=1), resnet(width, dropout)]
+        enc += [nn.Conv1d(width, latent, 3, padding=1)]
+        self.encoder = nn.Sequential(*enc)
+        dec = [nn.Conv1d(latent, width, 3, padding=1), nn.ReLU()]
+        for _ in range(2):
+            dec += [resnet(width, dropout), nn.Upsample(scale_factor=2, mode="nearest"),
+                    nn.Conv1d(width, width, 3, padding=1)]
+        dec += [nn.Conv1d(width, width, 3, padding=1), nn.ReLU(), nn.Conv1d(width, channels, 3, padding=1)]
+        self.decoder = nn.Sequential(*dec)
+
+    def forward(self, streams):  # streams: 3 x (B, 66, T)
+        h = sum(stem(s) for stem, s in zip(self.stems, streams)) / 3.0
+        return self.decoder(self.encoder(F.relu(h)))
+
+
+def three_streams(x):  # x: (B, T, 66) -> joints, bones, motion, each (B, T, 66)
+    b, t, _ = x.shape
+    j = x.view(b, t, 22, 3)
+    bones = (j - j[:, :, BONE_REF, :]).reshape(b, t, 66)
+    motion = torch.cat([torch.zeros_like(x[:, :1]), x[:, 1:] - x[:, :-1]], dim=1)
+    return x, bones, motion
+
+
+def time_steps(step, warmup, repeats):
+    for _ in range(warmup):
+        step()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        step()
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times), min(times)
+
+
+def bench_ae(name, quick):
+    cfg = AE_PRESETS[name]
+    torch.manual_seed(0)
+    model = AutoEncoder(cfg["width"], cfg["width"])
+    opt = torch.optim.AdamW(model.parameters(), lr=2e-4, betas=(0.9, 0.99), weight_decay=0.0)
+    x = torch.randn(cfg["batch"], 64, 66)
+    target = three_streams(x)
+
+    def step():
+        opt.zero_grad(set_to_none=False)
+        streams = [s.transpose(1, 2) for s in three_streams(x)]
+        recon = model(streams).transpose(1, 2)
+        rj, rb, rm = three_streams(recon)
+        loss = (F.l1_loss(rj, target[0]) + F.l1_loss(rb, target[1]) +
+                F.l1_loss(rm[:, 1:], target[2][:, 1:]))
+        loss.backward()
+        opt.step()
+
+    repeats = 3 if quick or name == "paper" else 10
+    median, best = time_steps(step, 2, repeats)
+    params = sum(p.numel() for p in model.parameters())
+    return dict(stage="ae_train_step", preset=name, batch=cfg["batch"], window=64, params=params,
+                median_ms=median, min_ms=best)
+
+
+class AdaLNBlock(nn.Module):
+    """DiT adaLN-Zero pre-norm block as in the spec (LN without affine, eps 1e-6)."""
+
+    def __init__(self, width, heads, ffn):
+        super().__init__()
+        self.heads = heads
+        self.ada = nn.Linear(width, 6 * width)
+        self.q, self.k, self.v, self.o = (nn.Linear(width, width) for _ in range(4))
+        self.fc1, self.fc2 = nn.Linear(width, ffn), nn.Linear(ffn, width)
+
+    def forward(self, x, c, key_padding):  # x (B, L, W), c (B, W), key_padding (B, L) True = pad
+        b, l, w = x.shape
+        sa, ca, ga, sm, cm, gm = self.ada(F.silu(c)).unsqueeze(1).chunk(6, dim=-1)
+        h = F.layer_norm(x, (w,), eps=1e-6) * (1 + ca) + sa
+        q, k, v = (p(h).view(b, l, self.heads, -1).transpose(1, 2) for p in (self.q, self.k, self.v))
+        att = (q @ k.transpose(-1, -2)) / (q.shape[-1] ** 0.5)
+        att = att.masked_fill(key_padding[:, None, None, :], float("-inf")).softmax(-1)
+        x = x + ga * self.o((att @ v).transpose(1, 2).reshape(b, l, w))
+        h = F.layer_norm(x, (w,), eps=1e-6) * (1 + cm) + sm
+        return x + gm * self.fc2(F.gelu(self.fc1(h), approximate="tanh"))
+
+
+BLOCK_PRESETS = {
+    "tiny": dict(width=128, heads=4, batch=32),
+    "small": dict(width=384, heads=6, batch=32),
+    "paper": dict(width=1024, heads=16, batch=32),
+}
+
+
+def bench_block(name, quick):
+    cfg = BLOCK_PRESETS[name]
+    torch.manual_seed(0)
+    w = cfg["width"]
+    block = AdaLNBlock(w, cfg["heads"], 4 * w)
+    x = torch.randn(cfg["batch"], 49, w, requires_grad=True)
+    c = torch.randn(cfg["batch"], w, requires_grad=True)
+    lengths = torch.randint(10, 50, (cfg["batch"],))
+    pad = torch.arange(49)[None, :] >= lengths[:, None]
+    g = torch.randn(cfg["batch"], 49, w)
+
+    def step():
+        block.zero_grad(set_to_none=False)
+        x.grad = None
+        (block(x, c, pad) * g).sum().backward()
+
+    median, best = time_steps(step, 2, 3 if quick else 10)
+    return dict(stage="transformer_block_fwd_bwd", preset=name, batch=cfg["batch"], tokens=49,
+                width=w, heads=cfg["heads"], median_ms=median, min_ms=best)
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--only", choices=["ae", "block"])
+    parser.add_argument("--presets", default="tiny,small,paper")
+    args = parser.parse_args()
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
+    for name in args.presets.split(","):
+        for kind, fn in (("ae", bench_ae), ("block", bench_block)):
+            if args.only and args.only != kind:
+                continue
+            result = fn(name, args.quick)
+            result.update(peer="pytorch " + torch.__version__, torch_threads=torch.get_num_threads(),
+                          openblas_threads=threads)
+            print(json.dumps(result), flush=True)
+
+
+if __name__ == "__main__":
+    main()
