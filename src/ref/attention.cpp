@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "ops/philox.h"
 #include "ref/softmax.h"
 
 namespace coamd::ref {
@@ -20,6 +21,16 @@ Mat dropped(const Mat& p, const Mat& scale, int64_t row, int64_t L) {
 }
 
 }  // namespace
+
+Mat attention_dropout_scale(const ops::AttentionShape& s, float p, uint64_t seed, uint64_t offset) {
+  if (p == 0.0f) return Mat();
+  Mat m(int64_t{s.batch} * s.heads * s.length, s.length);
+  for (int64_t i = 0; i < m.size(); ++i)
+    m.data()[i] = ops::philox::uniform(ops::philox::stream_bits(seed, offset + i)) >= p
+                      ? 1.0 / (1.0 - p)
+                      : 0.0;
+  return m;
+}
 
 AttentionForward attention_forward(const ops::AttentionShape& s, const Mat& q, const Mat& k,
                                    const Mat& v, const std::vector<int>& lengths,

@@ -17,6 +17,11 @@ AttentionForward attention_forward(const ops::AttentionShape& shape, const Mat& 
                                    const Mat& v, const std::vector<int>& lengths,
                                    const Mat& dropout_scale = Mat());
 
+// The dropout multipliers ops::attention_forward applies for (p, seed, offset): the Philox stream
+// (src/ops/philox.h) over probs in order; empty when p = 0.
+Mat attention_dropout_scale(const ops::AttentionShape& shape, float p, uint64_t seed,
+                            uint64_t offset);
+
 struct AttentionBackward {
   Mat d_q, d_k, d_v;
 };

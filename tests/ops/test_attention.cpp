@@ -2,7 +2,6 @@
 
 #include "op_test.h"
 #include "ops/attention.h"
-#include "ops/philox.h"
 #include "ref/attention.h"
 
 namespace coamd::test {
@@ -42,18 +41,6 @@ std::vector<Case> cases() {
         out.push_back({{B, L, H, Dh, fused ? 3 * H * Dh : 0}, lengths, fused, p});
       }
   return out;
-}
-
-// The multipliers dropout applies to probs element i: the Philox stream of (seed, offset + i).
-ref::Mat dropout_scale(const AttentionShape& s, float p, uint64_t seed, uint64_t offset) {
-  if (p == 0.0f) return ref::Mat();
-  const int64_t rows = int64_t{s.batch} * s.heads * s.length;
-  ref::Mat m(rows, s.length);
-  for (int64_t i = 0; i < m.size(); ++i)
-    m.data()[i] = ops::philox::uniform(ops::philox::stream_bits(seed, offset + i)) >= p
-                      ? 1.0 / (1.0 - p)
-                      : 0.0;
-  return m;
 }
 
 // Token tensors of one case: dense [B, L, HD] each, or three column slices of one buffer.
@@ -102,7 +89,7 @@ TEST(Attention, ForwardAndBackwardMatchReference) {
     const ref::Mat q = random_mat(rows, hd, seed, -2, 2), k = random_mat(rows, hd, seed + 1, -2, 2);
     const ref::Mat v = random_mat(rows, hd, seed + 2), g = random_mat(rows, hd, seed + 3);
     const uint64_t drop_seed = seed + 4, drop_offset = seed % 1000;
-    const ref::Mat scale = dropout_scale(s, c.dropout_p, drop_seed, drop_offset);
+    const ref::Mat scale = ref::attention_dropout_scale(s, c.dropout_p, drop_seed, drop_offset);
 
     Tokens qkv(c, "qkv"), d_qkv(c, "d_qkv");
     qkv.set({q, k, v});
@@ -135,7 +122,7 @@ TEST(Attention, ReferenceBackwardMatchesFiniteDifferences) {
   SCOPED_TRACE("seed=" + std::to_string(seed));
   const ref::Mat q = random_mat(6, 4, seed), k = random_mat(6, 4, seed + 1);
   const ref::Mat v = random_mat(6, 4, seed + 2), g = random_mat(6, 4, seed + 3);
-  const ref::Mat scale = dropout_scale(s, 0.3f, seed + 4, 0);
+  const ref::Mat scale = ref::attention_dropout_scale(s, 0.3f, seed + 4, 0);
   const auto fwd = ref::attention_forward(s, q, k, v, lengths, scale);
   const auto grads = ref::attention_backward(s, g, q, k, v, fwd.probs, scale);
   auto loss = [&](const ref::Mat& qi, const ref::Mat& ki, const ref::Mat& vi) {
