@@ -2,6 +2,7 @@
 // work lives in the library, so the C API and the tests reach the same code.
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
 #include <iostream>
@@ -10,6 +11,10 @@
 #include "runtime/context.h"
 #include "runtime/device.h"
 #include "ops/selftest.h"
+#include "data/glove.h"
+#include "data/labels.h"
+#include "data/synth.h"
+#include "io/atomic_file.h"
 #include "data/skeleton.h"
 #include "data/bvh.h"
 #include "data/humanml3d.h"
@@ -47,6 +52,52 @@ int main(int argc, char** argv) {
   });
 
   // --- data commands ---
+  coamd::data::SynthDatasetOptions synth_options;
+  auto* synth_cmd = app.add_subcommand("synth", "Write a procedural text-motion dataset (HumanML3D layout)");
+  synth_cmd->add_option("--out", synth_options.out, "Output directory")->required();
+  synth_cmd->add_option("--clips", synth_options.clips, "Number of clips")->capture_default_str();
+  synth_cmd->add_option("--seed", synth_options.seed, "Dataset seed")->capture_default_str();
+  synth_cmd->add_option("--min-frames", synth_options.clip.min_frames, "Shortest clip")->capture_default_str();
+  synth_cmd->add_option("--max-frames", synth_options.clip.max_frames, "Longest clip")->capture_default_str();
+  synth_cmd->add_option("--threads", synth_options.threads, "Worker threads (0: all)")->capture_default_str();
+  synth_cmd->callback([&] {
+    const auto stats = coamd::data::write_synth_dataset(synth_options);
+    std::printf("wrote %d clips (%lld frames) to %s in %.2f s: %.0f clips/s\n", stats.clips,
+                static_cast<long long>(stats.frames), synth_options.out.c_str(), stats.seconds,
+                stats.clips / std::max(stats.seconds, 1e-9));
+  });
+
+  std::string labels_data, labels_glove, labels_out, labels_truth;
+  coamd::data::LabelOptions labels_options;
+  auto* labels_cmd = app.add_subcommand("labels", "Extract action classes from captions (verb phrases, GloVe, balanced k-means)");
+  labels_cmd->add_option("--data", labels_data, "Dataset directory (HumanML3D layout)")->required();
+  labels_cmd->add_option("--glove", labels_glove, "GloVe vectors (text format)")->required();
+  labels_cmd->add_option("--out", labels_out, "Label file to write (JSON)")->required();
+  labels_cmd->add_option("--classes", labels_options.classes, "Number of classes K")->capture_default_str();
+  labels_cmd->add_option("--seed", labels_options.seed, "Clustering seed")->capture_default_str();
+  labels_cmd->add_option("--truth", labels_truth, "Ground-truth labels.json of `coamd synth`: report agreement");
+  labels_cmd->callback([&] {
+    std::vector<std::string> skipped;
+    const auto clips = coamd::data::read_dataset_captions(labels_data, skipped);
+    for (const auto& s : skipped) std::cerr << "skipped " << s << "\n";
+    const auto words = coamd::data::phrase_words(clips);
+    const auto glove = coamd::data::read_glove(labels_glove, &words);
+    const auto set = coamd::data::build_action_labels(clips, glove, labels_options);
+    coamd::io::write_file_atomic(labels_out, coamd::data::action_labels_json(set, labels_options));
+    int groups[3] = {0, 0, 0};
+    for (const auto& c : set.classes) ++groups[c.group == "head" ? 0 : c.group == "medium" ? 1 : 2];
+    std::printf("wrote %s: %zu clips, %d phrases (%zu without vectors) in %zu classes (%d head, %d medium, %d tail)\n",
+                labels_out.c_str(), set.clips.size(), set.phrases, set.unembedded.size(), set.classes.size(),
+                groups[0], groups[1], groups[2]);
+    if (!labels_truth.empty()) {
+      const auto a = coamd::data::label_agreement(set, coamd::data::read_synth_labels(labels_truth),
+                                                  coamd::data::synth_label_key);
+      std::printf("agreement over %d clips: recall %.3f (%lld truth labels), precision %.3f (%lld predicted), "
+                  "phrase recall %.3f\n", a.clips, a.recall, static_cast<long long>(a.truth), a.precision,
+                  static_cast<long long>(a.predicted), a.phrase_recall);
+    }
+  });
+
   std::string stats_data, stats_split = "train", stats_out, stats_skeleton = "smpl22";
   float stats_floor = coamd::data::kDefaultStdFloor;
   auto* stats_cmd = app.add_subcommand("stats", "Per-dimension mean/std of a split's joint positions");
