@@ -65,23 +65,26 @@ __kernel void info_nce_finish(TENSOR(loss), TENSOR(lines), TENSOR(sim), const in
 }
 
 // d_sim[i, j] = grad_scale / (2 n temperature) * (p_row(i, j) + p_col(i, j) - 2 [i == j]), the
-// probabilities being 0 on excluded entries. One work-item per element.
+// probabilities being 0 on excluded entries. One work-item per row i.
 __kernel void info_nce_backward(TENSOR(d_sim), TENSOR(sim), TENSOR(exclude), TENSOR(lines),
                                 const int has_exclude, const int n, const float inv_temp,
                                 const float grad_scale) {
   BIND(d_sim); BIND(sim); BIND(exclude); BIND(lines);
-  const int j = get_global_id(0), i = get_global_id(1);
-  if (i >= n || j >= n) return;
-  const long e = (long)i * n + j;
-  const float logit = sim[e] * inv_temp;
-  const float row = logit - lines[i] - lines[2 * n + i];
-  const float col = logit - lines[n + j] - lines[3 * n + j];
-  float g = 0.0f;
-  if (i == j)
-    g = expm1(row) + expm1(col);
-  else if (!has_exclude || exclude[e] == 0.0f)
-    g = exp(row) + exp(col);
-  d_sim[e] = g * grad_scale * inv_temp / (2.0f * n);
+  const int i = get_global_id(0);
+  if (i >= n) return;
+  const float scale = grad_scale * inv_temp / (2.0f * n);
+  for (int j = 0; j < n; ++j) {
+    const long e = (long)i * n + j;
+    const float logit = sim[e] * inv_temp;
+    const float row = logit - lines[i] - lines[2 * n + i];
+    const float col = logit - lines[n + j] - lines[3 * n + j];
+    float g = 0.0f;
+    if (i == j)
+      g = expm1(row) + expm1(col);
+    else if (!has_exclude || exclude[e] == 0.0f)
+      g = exp(row) + exp(col);
+    d_sim[e] = g * scale;
+  }
 }
 
 // Plain cross-entropy over class logits [rows, classes] with int32 targets; a target outside
@@ -111,19 +114,20 @@ __kernel void cross_entropy_mean(TENSOR(loss), TENSOR(sums)) {
 }
 
 // d_logits[r, c] = grad_scale (p_r(c) - [c == target_r]) / max(1, valid rows); 0 on ignored
-// rows. One work-item per element.
+// rows. One work-item per row.
 __kernel void cross_entropy_backward(TENSOR(d_logits), TENSOR(logits), ITENSOR(targets),
                                      TENSOR(stats), TENSOR(sums), const int rows,
                                      const int classes, const float grad_scale) {
   BIND(d_logits); BIND(logits); BIND_INT(targets); BIND(stats); BIND(sums);
-  const int c = get_global_id(0), r = get_global_id(1);
-  if (c >= classes || r >= rows) return;
-  const long i = (long)r * classes + c;
+  const int r = get_global_id(0);
+  if (r >= rows) return;
   const int t = targets[r];
-  if (t < 0 || t >= classes) {
-    d_logits[i] = 0.0f;
-    return;
+  const int valid = t >= 0 && t < classes;
+  const float top = stats[4 * (long)r + 2], lg = stats[4 * (long)r + 3];
+  const float scale = grad_scale / fmax(1.0f, sums[1]);
+  for (int c = 0; c < classes; ++c) {
+    const long i = (long)r * classes + c;
+    const float x = (logits[i] - top) - lg;  // top + lg first would round lg away
+    d_logits[i] = valid ? scale * (c == t ? expm1(x) : exp(x)) : 0.0f;
   }
-  const float x = logits[i] - stats[4 * (long)r + 2] - stats[4 * (long)r + 3];
-  d_logits[i] = grad_scale * (c == t ? expm1(x) : exp(x)) / fmax(1.0f, sums[1]);
 }

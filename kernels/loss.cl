@@ -57,21 +57,17 @@ __kernel void regression_loss_finish(TENSOR(loss), TENSOR(partial), const int pa
 }
 
 // d_pred = grad_scale mask_r f'(pred - target) / (C max(1, total)), total = mask_total[0] with a
-// mask, else rows. One work-item per element.
+// mask, else rows. One work-item per row.
 __kernel void regression_loss_backward(TENSOR(d_pred), TENSOR(pred), TENSOR(target), TENSOR(mask),
                                        TENSOR(mask_total), const int has_mask, const int rows,
                                        const int cols, const int kind, const float beta,
                                        const float grad_scale) {
   BIND(d_pred); BIND(pred); BIND(target); BIND(mask); BIND(mask_total);
-  const int c = get_global_id(0), r = get_global_id(1);
-  if (c >= cols || r >= rows) return;
-  const long i = (long)r * cols + c;
+  const int r = get_global_id(0);
+  if (r >= rows) return;
   const float m = row_weight(mask, has_mask, r);
-  if (m == 0.0f) {
-    d_pred[i] = 0.0f;
-    return;
-  }
   const float total = has_mask ? mask_total[0] : (float)rows;
   const float scale = grad_scale * m / ((float)cols * fmax(1.0f, total));
-  d_pred[i] = scale * regression_slope(kind, pred[i] - target[i], beta);
+  for (long i = (long)r * cols; i < (long)(r + 1) * cols; ++i)
+    d_pred[i] = m == 0.0f ? 0.0f : scale * regression_slope(kind, pred[i] - target[i], beta);
 }

@@ -44,14 +44,14 @@ Tensor columns(const Conv1dShape& s, const Tensor& workspace) {
 }
 
 void launch_lowering(Context& ctx, const char* kernel, const Conv1dShape& s, const Tensor& dst,
-                     const Tensor& src, size_t width, size_t rows) {
-  ctx.launch("conv1d", kernel, Range::grid(width, rows), dst, src, s.batch, s.length_in,
+                     const Tensor& src, size_t work_items) {
+  ctx.launch("conv1d", kernel, Range::linear(work_items), dst, src, s.batch, s.length_in,
              s.channels_in, s.length_out(), s.kernel, s.stride, s.padding, s.dilation);
 }
 
+// One work-item per (column row, tap).
 void im2col(Context& ctx, const Conv1dShape& s, const Tensor& col, const Tensor& in) {
-  launch_lowering(ctx, "conv1d_im2col", s, col, in, size_t(s.kernel) * s.channels_in,
-                  size_t(s.batch) * s.length_out());
+  launch_lowering(ctx, "conv1d_im2col", s, col, in, size_t(s.batch) * s.length_out() * s.kernel);
 }
 
 Tensor as_matrix(const Tensor& t) { return t.reshaped({t.dim(0), t.numel() / t.dim(0)}); }
@@ -98,8 +98,7 @@ void conv1d_backward(Context& ctx, const Conv1dShape& s, const Tensor& d_in, con
   im2col(ctx, s, col, in);
   linear_backward(ctx, d_in.empty() ? Tensor{} : col, dw, d_bias, d_out, col, as_matrix(weight));
   if (!d_in.empty())
-    launch_lowering(ctx, "conv1d_col2im", s, d_in, col, size_t(s.channels_in),
-                    size_t(s.batch) * s.length_in);
+    launch_lowering(ctx, "conv1d_col2im", s, d_in, col, size_t(s.batch) * s.length_in);
 }
 
 }  // namespace coamd::ops

@@ -79,7 +79,7 @@ void info_nce_backward(Context& ctx, const Tensor& d_sim, const Tensor& sim, con
   const float inv_temp = 1.0f / temperature;
   const Tensor lines = summarise_lines(ctx, sim, exclude, n, inv_temp);
   const int has_exclude = exclude.empty() ? 0 : 1;
-  ctx.launch("info_nce", "info_nce_backward", Range::grid(n, n), d_sim, sim,
+  ctx.launch("info_nce", "info_nce_backward", Range::linear(n), d_sim, sim,
              has_exclude ? exclude : sim, lines, has_exclude, n, inv_temp, grad_scale);
 }
 
@@ -99,8 +99,8 @@ void cross_entropy_backward(Context& ctx, const Tensor& d_logits, const Tensor& 
   const ClassDims d = check_cross_entropy(op, logits, targets);
   require_shape(d_logits, logits.shape, op);
   const RowStats s = cross_entropy_stats(ctx, logits, targets, d);
-  ctx.launch("info_nce", "cross_entropy_backward", Range::grid(d.classes, d.rows), d_logits, logits,
-             targets, s.stats, s.sums, d.rows, d.classes, grad_scale);
+  ctx.launch("info_nce", "cross_entropy_backward", Range::linear(d.rows), d_logits, logits, targets,
+             s.stats, s.sums, d.rows, d.classes, grad_scale);
 }
 
 }  // namespace coamd::ops

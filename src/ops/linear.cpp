@@ -50,7 +50,7 @@ void linear_forward(Context& ctx, const Tensor& out, const Tensor& in, const Ten
   if (d.rows == 0) return;
   float beta = 0.0f;
   if (!bias.empty()) {
-    ctx.launch("linear", "linear_bias_broadcast", Range::grid(d.out_f, d.rows), out, bias, d.rows,
+    ctx.launch("linear", "linear_bias_broadcast", Range::linear(d.rows), out, bias, d.rows,
                d.out_f);
     beta = 1.0f;
   }

@@ -76,7 +76,7 @@ void regression_loss_backward(Context& ctx, Regression kind, const Tensor& d_pre
     mask_total = make_tensor(ctx, {1}, "mask total");
     column_sums(ctx, mask_total, mask.reshaped({d.rows}), d.rows, 1, false);
   }
-  ctx.launch("loss", "regression_loss_backward", Range::grid(d.cols, d.rows), d_pred, pred, target,
+  ctx.launch("loss", "regression_loss_backward", Range::linear(d.rows), d_pred, pred, target,
              has_mask ? mask : pred, mask_total, has_mask, d.rows, d.cols, kind_index(kind), beta,
              grad_scale);
 }

@@ -26,17 +26,18 @@ void column_sums(Context& ctx, const Tensor& out, const Tensor& in, int rows, in
   require(out.numel() == cols, "column_sums: tensor '" + out.name + "' " + shape_string(out.shape) +
                                    " needs " + std::to_string(cols) + " elements");
   const int flag = accumulate ? 1 : 0;
+  const size_t quads = (size_t(cols) + 3) / 4;
   if (rows <= kRowsPerChunk) {
-    ctx.launch("reduce", "column_sums", Range::grid(cols, 1), out, in, rows, cols, kRowsPerChunk,
+    ctx.launch("reduce", "column_sums", Range::linear(quads), out, in, rows, cols, kRowsPerChunk,
                flag);
     return;
   }
   const int chunks = chunks_of(rows);
   const Tensor partial = make_tensor(ctx, {chunks, cols}, "column_sums partials");
-  ctx.launch("reduce", "column_sums", Range::grid(cols, chunks), partial, in, rows, cols,
+  ctx.launch("reduce", "column_sums", Range::linear(quads * chunks), partial, in, rows, cols,
              kRowsPerChunk, 0);
   // OpenCL keeps `partial` alive until the queued kernels that use it have finished.
-  ctx.launch("reduce", "column_sums", Range::grid(cols, 1), out, partial, chunks, cols, chunks,
+  ctx.launch("reduce", "column_sums", Range::linear(quads), out, partial, chunks, cols, chunks,
              flag);
 }
 
@@ -51,7 +52,9 @@ void l2_norm(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& sc
                                         std::to_string(scratch.numel()) + " elements, needs " +
                                         std::to_string(parts));
   const int64_t n = in.numel();
-  ctx.launch("reduce", "sum_squares_partials", Range::linear(parts), scratch, in, n, parts);
+  const int64_t per_item = ((n + parts - 1) / parts + 3) / 4 * 4;  // whole float4s per slice
+  ctx.launch("reduce", "sum_squares_partials", Range::linear(parts), scratch, in, n, parts,
+             per_item);
   ctx.launch("reduce", "sqrt_of_sum", Range::linear(1), out, scratch, parts);
 }
 
