@@ -268,13 +268,17 @@ std::vector<int> limbs_of(Side side) {
   return {limb_of(side)};
 }
 
+// A starting phase with the left foot in its stance, so a clip that starts with this gait starts
+// on the floor and its speed is known before any flight.
+double stance_phase(const Gait& g, double u) { return 0.8 * g.duty * u; }
+
 Gait walk_gait(const std::array<double, 8>& v) {
   Gait g;
   g.cadence = 0.8 + 0.25 * v[0];
   g.amp = 0.30 + 0.12 * v[1];
   g.knee_swing = 0.85 + 0.3 * v[2];
   g.arm = 0.25 + 0.25 * v[3];
-  g.phase0 = v[7];
+  g.phase0 = stance_phase(g, v[7]);
   return g;
 }
 
@@ -417,7 +421,7 @@ Plan make_plan(const ActionInstance& action) {
       g.arm = run ? 0.7 : 0.45;
       g.elbow = run ? 1.5 : 1.4;
       g.lean = run ? 0.2 : 0.1;
-      g.phase0 = v[7];
+      g.phase0 = stance_phase(g, v[7]);
       gait(g);
       break;
     }
