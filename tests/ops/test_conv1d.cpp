@@ -8,9 +8,13 @@ namespace {
 
 using ops::Conv1dShape;
 
-// float im2col + GEMM against a double direct convolution: NMSE ~1e-14 expected; the bound
-// leaves room for cancellation in the parameter-gradient sums.
-constexpr double kBound = 1e-10;
+// float GEMMs and sums against double on one-signed data: relative errors up to ~1e-6 for the
+// longest (1000-row) sums, so NMSE up to ~1e-12; typical ~1e-14.
+constexpr double kBound = 1e-11;
+
+// One-signed data [kLo, kHi) wherever sums are compared: a sum of a few random-signed terms can
+// cancel to ~0, where float's relative error, and so a one-value NMSE, is unbounded.
+constexpr double kLo = 0.1, kHi = 1.0;
 
 struct Taps {
   int kernel, stride, padding, dilation;
@@ -66,10 +70,11 @@ TEST(Conv1d, ForwardAndBackwardMatchReference) {
       SCOPED_TRACE(describe(s, seed) + " bias=" + std::to_string(with_bias));
       const int64_t n_in = shape_numel(in_shape(s)), n_out = shape_numel(out_shape(s));
       const int64_t n_w = shape_numel(weight_shape(s));
-      const ref::Vec x = random_vec(n_in, seed), w = random_vec(n_w, seed + 1);
-      const ref::Vec b = with_bias ? random_vec(s.channels_out, seed + 2) : ref::Vec();
-      const ref::Vec g = random_vec(n_out, seed + 3);
-      const ref::Vec w0 = random_vec(n_w, seed + 4), b0 = random_vec(s.channels_out, seed + 5);
+      const ref::Vec x = random_vec(n_in, seed, kLo, kHi), w = random_vec(n_w, seed + 1, kLo, kHi);
+      const ref::Vec b = with_bias ? random_vec(s.channels_out, seed + 2, kLo, kHi) : ref::Vec();
+      const ref::Vec g = random_vec(n_out, seed + 3, kLo, kHi);
+      const ref::Vec w0 = random_vec(n_w, seed + 4, kLo, kHi),
+                     b0 = random_vec(s.channels_out, seed + 5, kLo, kHi);
       Guarded in(in_shape(s), "in"), weight(weight_shape(s), "weight"),
           bias({s.channels_out}, "bias"), out(out_shape(s), "out"), d_out(out_shape(s), "d_out"),
           d_in(in_shape(s), "d_in"), d_weight(weight_shape(s), "d_weight"),

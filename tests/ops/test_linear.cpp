@@ -6,10 +6,13 @@
 namespace coamd::test {
 namespace {
 
-// float GEMMs against double: relative errors ~1e-7, so NMSE ~1e-14; the bound leaves room for
-// cancellation in the long column sums of the parameter gradients. Outputs have >= 15 elements
-// (a one-element NMSE is the squared relative error of a single sum, which can cancel to ~0).
-constexpr double kBound = 1e-10;
+// float GEMMs and sums against double on one-signed data: relative errors up to ~1e-6 for the
+// longest (1000-row) sums, so NMSE up to ~1e-12; typical ~1e-14.
+constexpr double kBound = 1e-11;
+
+// One-signed data [kLo, kHi) wherever sums are compared: a sum of a few random-signed terms can
+// cancel to ~0, where float's relative error, and so a one-value NMSE, is unbounded.
+constexpr double kLo = 0.1, kHi = 1.0;
 
 struct Dims {
   int rows, in_f, out_f;
@@ -35,9 +38,9 @@ TEST(Linear, ForwardMatchesReference) {
     for (bool with_bias : {true, false}) {
       const uint64_t seed = fresh_seed();
       SCOPED_TRACE(describe(d, seed) + " bias=" + std::to_string(with_bias));
-      const ref::Mat x = random_mat(d.rows, d.in_f, seed);
-      const ref::Mat w = random_mat(d.out_f, d.in_f, seed + 1);
-      const ref::Vec b = with_bias ? random_vec(d.out_f, seed + 2) : ref::Vec();
+      const ref::Mat x = random_mat(d.rows, d.in_f, seed, kLo, kHi);
+      const ref::Mat w = random_mat(d.out_f, d.in_f, seed + 1, kLo, kHi);
+      const ref::Vec b = with_bias ? random_vec(d.out_f, seed + 2, kLo, kHi) : ref::Vec();
       Guarded in({d.rows, d.in_f}, "in"), weight({d.out_f, d.in_f}, "weight"),
           bias({d.out_f}, "bias"), out({d.rows, d.out_f}, "out");
       in.set(x);
@@ -67,10 +70,11 @@ TEST(Linear, BackwardMatchesReferenceAndAccumulatesParameterGradients) {
   for (const Dims& d : cases()) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE(describe(d, seed));
-    const ref::Mat x = random_mat(d.rows, d.in_f, seed), w = random_mat(d.out_f, d.in_f, seed + 1);
-    const ref::Mat g = random_mat(d.rows, d.out_f, seed + 2);
-    const ref::Mat w0 = random_mat(d.out_f, d.in_f, seed + 3);  // gradients already there
-    const ref::Vec b0 = random_vec(d.out_f, seed + 4);
+    const ref::Mat x = random_mat(d.rows, d.in_f, seed, kLo, kHi),
+                   w = random_mat(d.out_f, d.in_f, seed + 1, kLo, kHi);
+    const ref::Mat g = random_mat(d.rows, d.out_f, seed + 2, kLo, kHi);
+    const ref::Mat w0 = random_mat(d.out_f, d.in_f, seed + 3, kLo, kHi);  // gradients already there
+    const ref::Vec b0 = random_vec(d.out_f, seed + 4, kLo, kHi);
     Guarded in({d.rows, d.in_f}, "in"), weight({d.out_f, d.in_f}, "weight"),
         d_out({d.rows, d.out_f}, "d_out"), d_in({d.rows, d.in_f}, "d_in"),
         d_weight({d.out_f, d.in_f}, "d_weight"), d_bias({d.out_f}, "d_bias");
@@ -92,8 +96,9 @@ TEST(Linear, BackwardSkipsEmptyGradientsAndIsDeterministic) {
   const Dims d{300, 7, 66};
   const uint64_t seed = fresh_seed();
   SCOPED_TRACE(describe(d, seed));
-  const ref::Mat x = random_mat(d.rows, d.in_f, seed), w = random_mat(d.out_f, d.in_f, seed + 1);
-  const ref::Mat g = random_mat(d.rows, d.out_f, seed + 2);
+  const ref::Mat x = random_mat(d.rows, d.in_f, seed, kLo, kHi),
+                 w = random_mat(d.out_f, d.in_f, seed + 1, kLo, kHi);
+  const ref::Mat g = random_mat(d.rows, d.out_f, seed + 2, kLo, kHi);
   Guarded in({d.rows, d.in_f}, "in"), weight({d.out_f, d.in_f}, "weight"),
       d_out({d.rows, d.out_f}, "d_out"), d_weight({d.out_f, d.in_f}, "d_weight"),
       d_bias({d.out_f}, "d_bias");
