@@ -19,7 +19,7 @@ namespace {
 const std::set<std::string>& light_verbs() {
   static const std::set<std::string> verbs = {"be", "is", "are", "was", "were", "seem", "appear", "start",
                                               "begin", "continue", "keep", "proceed", "try", "have", "let",
-                                              "make", "use", "do", "get", "want", "seem", "stay"};
+                                              "make", "use", "do", "get", "want", "stay"};
   return verbs;
 }
 
