@@ -8,8 +8,8 @@ namespace coamd::bench {
 namespace {
 
 void attention(benchmark::State& state, const ops::AttentionShape& s, bool backward) {
-  const int64_t tokens = int64_t{s.batch} * s.length, width = int64_t{s.heads} * s.head_dim;
-  auto t = [&](const char* name) { return filled({tokens, width}, name, 0.01f); };
+  const int64_t width = int64_t{s.heads} * s.head_dim;
+  auto t = [&](const char* name) { return filled({s.batch, s.length, width}, name, 0.01f); };
   const Tensor q = t("q"), k = t("k"), v = t("v"), out = t("out");
   const Tensor dq = t("d_q"), dk = t("d_k"), dv = t("d_v");
   const Tensor probs = filled({s.batch, s.heads, s.length, s.length}, "probs", 0.0f);

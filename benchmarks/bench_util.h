@@ -70,11 +70,18 @@ inline void run_host(benchmark::State& state, const std::function<void()>& fn, d
 }
 
 // Registers "<op>/<shape>/<impl>" with manual (event or clock) timing in milliseconds. `body` runs
-// once per benchmark run, so operands are allocated only when the benchmark is selected.
+// once per benchmark run, so operands are allocated only when the benchmark is selected; an
+// error skips that benchmark (reported in the output) instead of ending the run.
 inline void add(const std::string& op, const std::string& shape, const std::string& impl,
                 std::function<void(benchmark::State&)> body) {
   benchmark::RegisterBenchmark((op + "/" + shape + "/" + impl).c_str(),
-                               [body](benchmark::State& state) { body(state); })
+                               [body](benchmark::State& state) {
+                                 try {
+                                   body(state);
+                                 } catch (const std::exception& e) {
+                                   state.SkipWithError(e.what());
+                                 }
+                               })
       ->UseManualTime()
       ->Unit(benchmark::kMillisecond)
       ->MinTime(0.3);
