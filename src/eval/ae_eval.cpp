@@ -5,7 +5,6 @@
 #include <map>
 #include <sstream>
 
-#include "data/humanml3d.h"
 #include "train/ae_trainer.h"
 
 namespace coamd::eval {
@@ -75,10 +74,7 @@ AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
           "eval ae: batch must be positive and pad_to a positive multiple of 4");
   const train::AeCheckpoint ckpt = train::read_ae_checkpoint(o.checkpoint);
   auto ae = train::load_autoencoder(ctx, ckpt, o.ema);
-  data::HumanML3DOptions load;
-  load.split = o.split;
-  load.limit = o.limit;
-  const data::Dataset dataset = data::load_humanml3d(o.data_dir, load);
+  const data::Dataset dataset = train::load_motion_split(o.data_dir, o.split, o.limit);
   require(dataset.skeleton && dataset.skeleton->num_joints() == ckpt.config.joints,
           "eval ae: the dataset's skeleton does not match the checkpoint's model");
   const int J = ckpt.config.joints, F = ckpt.config.dims();

@@ -12,6 +12,7 @@
 #include <random>
 #include <sstream>
 
+#include "data/bandai.h"
 #include "data/humanml3d.h"
 #include "runtime/error.h"
 #include "train/optimizer.h"
@@ -88,7 +89,7 @@ std::vector<float> download_view(Context& ctx, const Tensor& flat, const ParamSt
 
 void save_checkpoint(Context& ctx, const std::string& path, const models::Autoencoder& ae,
                      const data::NormStats& stats, const AdamW& opt, const Tensor* ema,
-                     const std::mt19937_64& rng, const AeTrainOptions& o) {
+                     const std::mt19937_64& rng, uint64_t seed, const AeTrainOptions& o) {
   io::Safetensors f;
   const ParamStore& store = ae.params();
   for (const auto& e : store.entries()) {
@@ -106,7 +107,7 @@ void save_checkpoint(Context& ctx, const std::string& path, const models::Autoen
   f.metadata["train.step"] = std::to_string(opt.steps());
   f.metadata["train.rng"] = rng_state.str();
   f.metadata["train.options"] =
-      json{{"seed", o.seed},         {"batch", o.batch},   {"window", o.window},
+      json{{"seed", seed},         {"batch", o.batch},   {"window", o.window},
            {"lr", o.lr},             {"warmup", o.warmup}, {"milestones", o.milestones},
            {"gamma", o.gamma},       {"max_grad_norm", o.max_grad_norm},
            {"ema_decay", o.ema_decay}, {"data", o.data_dir}, {"split", o.split}}
@@ -177,17 +178,29 @@ std::unique_ptr<models::Autoencoder> load_autoencoder(Context& ctx, const AeChec
   return ae;
 }
 
+data::Dataset load_motion_split(const std::string& dir, const std::string& split, int limit) {
+  const std::filesystem::path root(dir);
+  if (std::filesystem::exists(root / "index.tsv") && std::filesystem::exists(root / "joints.npy")) {
+    data::BandaiOptions options;
+    options.split = split;
+    data::Dataset d = data::load_bandai(dir, options).data;
+    if (limit > 0 && d.entries.size() > static_cast<size_t>(limit)) d.entries.resize(limit);
+    return d;
+  }
+  data::HumanML3DOptions options;
+  options.split = split;
+  options.limit = limit;
+  return data::load_humanml3d(dir, options);
+}
+
 AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostream* progress) {
   require(!o.out.empty(), "train ae: an output checkpoint path is required");
   require(o.batch > 0 && o.steps >= 0 && o.window > 0 && o.window % 4 == 0,
           "train ae: batch and steps must be positive and the window a multiple of 4");
   require(o.ema_decay >= 0 && o.ema_decay < 1, "train ae: the EMA decay must be in [0, 1)");
 
-  data::HumanML3DOptions load;
-  load.split = o.split;
-  load.limit = o.limit;
-  const data::Dataset dataset = data::load_humanml3d(o.data_dir, load);
-  require(!dataset.clips.empty(), "train ae: no clips in split '" + o.split + "' of '" + o.data_dir + "'");
+  const data::Dataset dataset = load_motion_split(o.data_dir, o.split, o.limit);
+  require(!dataset.entries.empty(), "train ae: no clips in split '" + o.split + "' of '" + o.data_dir + "'");
 
   std::unique_ptr<AeCheckpoint> resumed;
   if (!o.resume.empty()) resumed = std::make_unique<AeCheckpoint>(read_ae_checkpoint(o.resume));
@@ -230,8 +243,15 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   }
   std::mt19937_64 rng(o.seed);
   int64_t step = 0;
+  uint64_t seed = o.seed;
   if (resumed) {
     const io::Safetensors& f = resumed->file;
+    // The run's own seed keeps drawing its dropout masks, whatever --seed the resume was given.
+    try {
+      seed = json::parse(f.meta("train.options")).at("seed").get<uint64_t>();
+    } catch (const json::exception& e) {
+      fail(Status::format_error, "'" + o.resume + "': train.options: " + e.what());
+    }
     load_flat(ctx, ae.params().flat_params(), ae.params(), f, "");
     const int64_t flat = static_cast<int64_t>(ae.params().size());
     upload(ctx, opt.m(), f.f32("optim.m", {flat}));
@@ -268,13 +288,13 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   std::vector<float> host;
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  auto checkpoint = [&] { save_checkpoint(ctx, o.out, ae, stats, opt, ema.empty() ? nullptr : &ema, rng, o); };
+  auto checkpoint = [&] { save_checkpoint(ctx, o.out, ae, stats, opt, ema.empty() ? nullptr : &ema, rng, seed, o); };
 
   while (step < o.steps) {
     sampler.sample(rng, o.batch, host);
     upload(ctx, x, host);
     ae.params().zero_grads(ctx);
-    const models::AeLoss loss = ae.forward(x, lengths, true, dropout_seed(o.seed, step));
+    const models::AeLoss loss = ae.forward(x, lengths, true, dropout_seed(seed, step));
     if (!std::isfinite(loss.total()))
       fail(Status::numeric_error, "train ae: the loss is " + std::to_string(loss.total()) + " at step " +
                                       std::to_string(step));

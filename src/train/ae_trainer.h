@@ -18,7 +18,7 @@
 namespace coamd::train {
 
 struct AeTrainOptions {
-  std::string data_dir;           // HumanML3D layout (data/humanml3d.h)
+  std::string data_dir;           // HumanML3D layout, or Bandai-2 (see load_motion_split)
   std::string split = "train";
   int limit = 0;                  // > 0: only the first `limit` ids of the split
   std::string preset = "tiny";    // models::AeConfig::preset; ignored on resume (the checkpoint's)
@@ -53,6 +53,10 @@ struct AeTrainReport {
 // Runs the training; progress lines go to `progress` when it is not null. Throws coamd::Error.
 AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& options,
                                 std::ostream* progress = nullptr);
+
+// The entries of a split: a directory with index.tsv and joints.npy is the Bandai-2 dataset
+// (data/bandai.h, its fixed stratified split), any other the HumanML3D layout (data/humanml3d.h).
+data::Dataset load_motion_split(const std::string& dir, const std::string& split, int limit);
 
 // A checkpoint's model part: the config, the normalisation statistics and the parameters.
 struct AeCheckpoint {
