@@ -1,6 +1,7 @@
-// Row-wise L2 normalisation y = x / max(|x|, eps), one work-item per row. `norm` saves the
-// denominator actually used. A row was clamped (|x| < eps) exactly when its output has norm below
-// one; the backward tells the cases apart that way, so it needs no eps.
+// Row-wise L2 normalisation y = x / max(|x|, eps), one work-item per row with float16 vectors.
+// `norm` saves the denominator actually used. A row was clamped (|x| < eps) exactly when its
+// output has norm below one; the backward tells the cases apart that way, so it needs no eps.
+#include "block16.clh"
 
 #define L2_CLAMPED_BELOW 0.999f  // |y|^2 of an unclamped row is 1 up to rounding
 
@@ -11,11 +12,17 @@ __kernel void l2_normalize_forward(TENSOR(out), TENSOR(norm), TENSOR(in), const 
   if (r >= rows) return;
   __global const float* x = in + (size_t)r * cols;
   __global float* y = out + (size_t)r * cols;
-  float ss = 0.0f;
-  for (int j = 0; j < cols; ++j) ss += x[j] * x[j];
-  const float n = fmax(sqrt(ss), eps);
+  float16 acc = 0.0f;
+  for (int j = 0; j < cols; j += 16) {
+    const float16 v = load16(x + j, min(16, cols - j));
+    acc += v * v;
+  }
+  const float n = fmax(sqrt(hsum16(acc)), eps);
   const float inv = 1.0f / n;
-  for (int j = 0; j < cols; ++j) y[j] = x[j] * inv;
+  for (int j = 0; j < cols; j += 16) {
+    const int w = min(16, cols - j);
+    store16(load16(x + j, w) * inv, y + j, w);
+  }
   norm[r] = n;
 }
 
@@ -29,12 +36,17 @@ __kernel void l2_normalize_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(out), TE
   __global const float* y = out + (size_t)r * cols;
   __global const float* dy = d_out + (size_t)r * cols;
   __global float* dx = d_in + (size_t)r * cols;
-  float yy = 0.0f, dot = 0.0f;
-  for (int j = 0; j < cols; ++j) {
-    yy += y[j] * y[j];
-    dot += y[j] * dy[j];
+  float16 acc_yy = 0.0f, acc_dot = 0.0f;
+  for (int j = 0; j < cols; j += 16) {
+    const int w = min(16, cols - j);
+    const float16 v = load16(y + j, w);
+    acc_yy += v * v;
+    acc_dot += v * load16(dy + j, w);
   }
-  if (yy < L2_CLAMPED_BELOW) dot = 0.0f;
+  const float dot = hsum16(acc_yy) < L2_CLAMPED_BELOW ? 0.0f : hsum16(acc_dot);
   const float inv = 1.0f / norm[r];
-  for (int j = 0; j < cols; ++j) dx[j] = (dy[j] - y[j] * dot) * inv;
+  for (int j = 0; j < cols; j += 16) {
+    const int w = min(16, cols - j);
+    store16((load16(dy + j, w) - load16(y + j, w) * dot) * inv, dx + j, w);
+  }
 }

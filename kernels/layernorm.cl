@@ -1,16 +1,11 @@
 // LayerNorm over the last dimension. One work-item per row with float16 vectors (PoCL runs that
 // fast; work-group reductions with barriers are slow there). Parameter gradients are column sums,
-// one work-item per column looping over the rows, so they are deterministic without atomics.
+// one work-item per block of 16 columns looping over the rows, so they are deterministic without
+// atomics.
+#include "block16.clh"
 
 #define LN_WEIGHT 1
 #define LN_BIAS 2
-
-float ln_hsum(const float16 v) {
-  const float8 a = v.lo + v.hi;
-  const float4 b = a.lo + a.hi;
-  const float2 c = b.lo + b.hi;
-  return c.x + c.y;
-}
 
 // flags: LN_WEIGHT and/or LN_BIAS when the affine parameters are present.
 __kernel void layernorm_forward(TENSOR(out), TENSOR(mean), TENSOR(rstd), TENSOR(in),
@@ -25,7 +20,7 @@ __kernel void layernorm_forward(TENSOR(out), TENSOR(mean), TENSOR(rstd), TENSOR(
 
   float16 acc = 0.0f;
   for (int i = 0; i < vec_end; i += 16) acc += vload16(0, x + i);
-  float sum = ln_hsum(acc);
+  float sum = hsum16(acc);
   for (int i = vec_end; i < C; ++i) sum += x[i];
   const float m = sum / C;
 
@@ -35,7 +30,7 @@ __kernel void layernorm_forward(TENSOR(out), TENSOR(mean), TENSOR(rstd), TENSOR(
     const float16 d = vload16(0, x + i) - m;
     acc += d * d;
   }
-  float var = ln_hsum(acc);
+  float var = hsum16(acc);
   for (int i = vec_end; i < C; ++i) var += (x[i] - m) * (x[i] - m);
   const float s = rsqrt(var / C + eps);
 
@@ -75,7 +70,7 @@ __kernel void layernorm_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(in), TENSOR
     acc_g += g;
     acc_gx += g * (vload16(0, x + i) - m) * s;
   }
-  float sum_g = ln_hsum(acc_g), sum_gx = ln_hsum(acc_gx);
+  float sum_g = hsum16(acc_g), sum_gx = hsum16(acc_gx);
   for (int i = vec_end; i < C; ++i) {
     const float g = (flags & LN_WEIGHT) ? dy[i] * weight[i] : dy[i];
     sum_g += g;
@@ -100,14 +95,16 @@ __kernel void layernorm_backward_params(TENSOR(d_weight), TENSOR(d_bias), TENSOR
                                         TENSOR(in), TENSOR(mean), TENSOR(rstd), const int rows,
                                         const int C, const int flags) {
   BIND(d_weight); BIND(d_bias); BIND(d_out); BIND(in); BIND(mean); BIND(rstd);
-  const int c = get_global_id(0);
+  const int c = get_global_id(0) * 16;
   if (c >= C) return;
-  float sw = 0.0f, sb = 0.0f;
+  const int w = min(16, C - c);
+  float16 sw = 0.0f, sb = 0.0f;
   for (int r = 0; r < rows; ++r) {
     const size_t i = (size_t)r * C + c;
-    sw += d_out[i] * (in[i] - mean[r]) * rstd[r];
-    sb += d_out[i];
+    const float16 g = load16(d_out + i, w);
+    sw += g * (load16(in + i, w) - mean[r]) * rstd[r];
+    sb += g;
   }
-  if (flags & LN_WEIGHT) d_weight[c] += sw;
-  if (flags & LN_BIAS) d_bias[c] += sb;
+  if (flags & LN_WEIGHT) store16(load16(d_weight + c, w) + sw, d_weight + c, w);
+  if (flags & LN_BIAS) store16(load16(d_bias + c, w) + sb, d_bias + c, w);
 }

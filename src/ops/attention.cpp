@@ -63,14 +63,15 @@ Tensor slot(const Tensor& ws, size_t at, size_t count, const char* name) {
   return ws.view(at, {static_cast<int64_t>(count)}, name);
 }
 
+// One work-item per (batch, head, token) row of Dh floats.
 void split_heads(Context& ctx, const Sizes& z, const Tensor& out, const Tensor& in, int stride) {
-  ctx.launch("attention", "attention_split_heads", Range::linear(z.tokens), out, in, z.B, z.L, z.H,
-             z.Dh, stride);
+  ctx.launch("attention", "attention_split_heads", Range::linear(z.tokens / z.Dh), out, in, z.B,
+             z.L, z.H, z.Dh, stride);
 }
 
 void merge_heads(Context& ctx, const Sizes& z, const Tensor& out, const Tensor& in, int stride) {
-  ctx.launch("attention", "attention_merge_heads", Range::linear(z.tokens), out, in, z.B, z.L, z.H,
-             z.Dh, stride);
+  ctx.launch("attention", "attention_merge_heads", Range::linear(z.tokens / z.Dh), out, in, z.B,
+             z.L, z.H, z.Dh, stride);
 }
 
 // C_i = alpha op(A_i) op(B_i) for every (batch, head) pair i; op(A) is rows x inner.

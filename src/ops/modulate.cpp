@@ -9,6 +9,8 @@ namespace {
 
 struct Dims {
   int B, L, C, stride;
+  // One work-item per (sample, block of 16 channels), see kernels/modulate.cl.
+  Range range() const { return Range::linear(size_t(B) * ((C + 15) / 16)); }
 };
 
 // x is [B, L, C]; every other token tensor must match it and every conditioning tensor must be
@@ -34,7 +36,7 @@ Dims check_dims(const char* op, const Tensor& x, std::initializer_list<const Ten
 void modulate_forward(Context& ctx, const Tensor& out, const Tensor& x, const Tensor& shift,
                       const Tensor& scale, int64_t cond_stride) {
   const Dims d = check_dims("modulate_forward", x, {&out}, {&shift, &scale}, cond_stride);
-  ctx.launch("modulate", "modulate_forward", Range::linear(x.numel()), out, x, shift, scale, d.B,
+  ctx.launch("modulate", "modulate_forward", d.range(), out, x, shift, scale, d.B,
              d.L, d.C, d.stride);
 }
 
@@ -43,14 +45,14 @@ void modulate_backward(Context& ctx, const Tensor& d_x, const Tensor& d_shift,
                        const Tensor& scale, int64_t cond_stride) {
   const Dims d =
       check_dims("modulate_backward", x, {&d_x, &d_out}, {&d_shift, &d_scale, &scale}, cond_stride);
-  ctx.launch("modulate", "modulate_backward", Range::linear(int64_t{d.B} * d.C), d_x, d_shift,
+  ctx.launch("modulate", "modulate_backward", d.range(), d_x, d_shift,
              d_scale, d_out, x, scale, d.B, d.L, d.C, d.stride);
 }
 
 void gate_residual_forward(Context& ctx, const Tensor& residual, const Tensor& x,
                            const Tensor& gate, int64_t cond_stride) {
   const Dims d = check_dims("gate_residual_forward", x, {&residual}, {&gate}, cond_stride);
-  ctx.launch("modulate", "gate_residual_forward", Range::linear(x.numel()), residual, x, gate, d.B,
+  ctx.launch("modulate", "gate_residual_forward", d.range(), residual, x, gate, d.B,
              d.L, d.C, d.stride);
 }
 
@@ -59,7 +61,7 @@ void gate_residual_backward(Context& ctx, const Tensor& d_x, const Tensor& d_gat
                             int64_t cond_stride) {
   const Dims d =
       check_dims("gate_residual_backward", x, {&d_x, &d_residual}, {&d_gate, &gate}, cond_stride);
-  ctx.launch("modulate", "gate_residual_backward", Range::linear(int64_t{d.B} * d.C), d_x, d_gate,
+  ctx.launch("modulate", "gate_residual_backward", d.range(), d_x, d_gate,
              d_residual, x, gate, d.B, d.L, d.C, d.stride);
 }
 
