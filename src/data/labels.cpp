@@ -41,10 +41,13 @@ const std::map<std::string, std::string>& modifiers() {
   return words;
 }
 
-// Words that end a verb's phrase: what follows belongs to another clause.
-bool ends_phrase(const TaggedWord& w) {
-  static const std::set<std::string> words = {"then", "before", "after", "while", "until", "as", "when", "and", "or"};
-  return w.pos == "VERB" || w.pos == "CCONJ" || w.pos == "SCONJ" || w.pos == "PUNCT" || words.count(w.word);
+// Whether words[j] ends a verb's phrase: what follows belongs to another clause. "or" between
+// objects ("kicks something or someone with his left leg") does not end it.
+bool ends_phrase(const std::vector<TaggedWord>& words, size_t j) {
+  static const std::set<std::string> stops = {"then", "before", "after", "while", "until", "as", "when", "and"};
+  const TaggedWord& w = words[j];
+  if (w.word == "or") return j + 1 == words.size() || words[j + 1].pos == "VERB";
+  return w.pos == "VERB" || w.pos == "CCONJ" || w.pos == "SCONJ" || w.pos == "PUNCT" || stops.count(w.word);
 }
 
 std::string lower(std::string s) {
@@ -78,7 +81,7 @@ std::vector<std::string> extract_phrases(const std::vector<TaggedWord>& words) {
     if (words[i].pos != "VERB" || light_verbs().count(words[i].word)) continue;
     std::string phrase = words[i].word;
     std::vector<std::string> kept;
-    for (size_t j = i + 1; j < words.size() && kept.size() < 3 && !ends_phrase(words[j]); ++j) {
+    for (size_t j = i + 1; j < words.size() && kept.size() < 3 && !ends_phrase(words, j); ++j) {
       const auto it = modifiers().find(words[j].word);
       if (it != modifiers().end() && std::find(kept.begin(), kept.end(), it->second) == kept.end())
         kept.push_back(it->second);

@@ -27,7 +27,8 @@ std::vector<TaggedWord> split_tagged(const std::vector<std::string>& tokens, con
 
 // The verb phrases of one tagged caption, in order. A phrase is a VERB (not an auxiliary-like
 // verb such as be / start / continue) followed by up to three of its direction, body-part and
-// particle words, read up to the next verb, conjunction, "then" or subordinating word.
+// particle words, read up to the next verb, conjunction ("or" only before a verb), "then" or
+// subordinating word.
 std::vector<std::string> extract_phrases(const std::vector<TaggedWord>& words);
 
 // Whether a class name covers a label's key phrase: the same verb, and every word of the key.

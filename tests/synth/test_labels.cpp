@@ -37,6 +37,9 @@ TEST(SynthLabels, PhrasesFromHandmadeLines) {
             (V{"jog counterclockwise circle"}));
   EXPECT_EQ(extract_phrases(tagged("person/NOUN raise/VERB both/DET arms/NOUN above/ADP head/NOUN and/CCONJ hold/VERB")),
             (V{"raise both arm head", "hold"}));
+  EXPECT_EQ(extract_phrases(tagged("a/DET man/NOUN kick/VERB something/PRON or/CCONJ someone/PRON with/ADP his/DET left/ADJ leg/NOUN")),
+            (V{"kick left leg"}));
+  EXPECT_EQ(extract_phrases(tagged("he/PRON jog/VERB or/CCONJ run/VERB forward/ADV")), (V{"jog", "run forward"}));
   EXPECT_EQ(extract_phrases(tagged("Person/NOUN SIT/VERB")), (V{"sit"}));
   EXPECT_TRUE(extract_phrases(tagged("a/DET man/NOUN")).empty());
   test::expect_error([] { tagged("a/DET walk"); }, Status::format_error, {"test", "'walk'"});
