@@ -6,6 +6,10 @@
 // (top - x_target) + lg is a sum of two non-negative terms, and p(target) - 1 =
 // expm1(x_target - top - lg): both stay accurate when the target is confidently right, where
 // lse - x_target and p - 1 would cancel to a few correct digits in float.
+//
+// No FMA contraction: the positive logit must round exactly as it did when `top` was taken, or
+// top - x_positive leaves the product's rounding error (~1e-7) in a loss that may be ~1e-7.
+#pragma OPENCL FP_CONTRACT OFF
 
 typedef struct {
   float top, lg;

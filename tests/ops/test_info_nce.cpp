@@ -58,7 +58,7 @@ TEST(InfoNce, ConfidentPositivesKeepRelativeAccuracy) {
   const uint64_t seed = fresh_seed();
   SCOPED_TRACE("seed=" + std::to_string(seed));
   ref::Mat s = random_mat(n, n, seed, -0.1, 0.1);
-  s.diagonal().setConstant(1.0);
+  s.diagonal() = random_vec(n, seed + 1, 0.85, 0.95);  // inexact products with 1 / temperature
   Guarded sim({n, n}, "sim"), loss({1}, "loss"), d_sim({n, n}, "d_sim");
   sim.set(s);
   ops::info_nce_forward(ctx(), loss, sim, Tensor{}, 0.1f);
