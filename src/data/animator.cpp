@@ -746,7 +746,15 @@ class Animator {
     forward_kinematics(p);
     double lowest = 1e9;
     for (int f = 0; f < 2; ++f) lowest = std::min({lowest, rel_[kAnkle[f]].y, rel_[kToe[f]].y});
-    root_.y = kToeClearance - lowest + p.lift;
+    // In flight the body keeps at least the height it took off with (plus the ballistic lift):
+    // tucked legs do not pull it down, and a leg reaching for the floor does not skim it.
+    const double standing = kToeClearance - lowest;
+    if (!p.contact[0] && !p.contact[1] && !first) {
+      root_.y = std::max(standing, takeoff_height_) + p.lift;
+    } else {
+      root_.y = standing + p.lift;
+      takeoff_height_ = standing;
+    }
 
     // Feet stay planted while the action wants them down; a foot is planted when it reaches the
     // floor flat (toe and ankle low).
@@ -819,7 +827,7 @@ class Animator {
   const std::vector<Plan>& plans_;
   const std::array<V3, J>& off_;
   const std::array<Sway, J>& sway_;
-  double heading_ = 0;
+  double heading_ = 0, takeoff_height_ = 0;
   V3 root_, velocity_;
   std::array<V3, J> rel_, pos_;
   std::array<Quat, 2> foot_rot_;
