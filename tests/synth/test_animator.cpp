@@ -121,6 +121,17 @@ TEST(SynthAnimator, ActionsMoveTheWayTheirNamesSay) {
   }
   EXPECT_GT(right_hand, 0.0) << "waving the right hand lifts it above the head";
   EXPECT_LT(left_hand, -0.3);
+  // Sides of the legs: a right kick lifts the right foot, a hop on the left leg lifts the right one.
+  auto highest = [&](const SynthClip& c, int joint) {
+    double h = 0;
+    for (int t = 0; t < frames; ++t) h = std::max<double>(h, c.motion.at(t, joint)[1]);
+    return h;
+  };
+  const SynthClip kick = run(SynthAction::kick, Side::right);
+  EXPECT_GT(highest(kick, 8), highest(kick, 7) + 0.2);
+  const SynthClip hop = run(SynthAction::hop, Side::left);
+  EXPECT_GT(highest(hop, 8), 0.25);
+  EXPECT_LT(highest(hop, 7), highest(hop, 8) - 0.1);
 }
 
 TEST(SynthAnimator, EveryActionAndLabelAppearsInAFewHundredClips) {
