@@ -40,6 +40,10 @@ std::vector<Case> cases() {
         const float p = Dh == 33 && L > 1 ? 0.25f : 0.0f;
         out.push_back({{B, L, H, Dh, fused ? 3 * H * Dh : 0}, lengths, fused, p});
       }
+  // The model's shapes: the generator (49 tokens, 16 heads of 64, fused QKV, inference without
+  // dropout) and the recognizer (query token + 196 frames, 8 heads of 64, attention dropout 0.2).
+  out.push_back({{2, 49, 16, 64, 3 * 16 * 64}, {49, 30}, true, 0.0f});
+  out.push_back({{2, 197, 8, 64, 0}, {197, 101}, false, 0.2f});
   return out;
 }
 
