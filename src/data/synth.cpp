@@ -79,9 +79,9 @@ SynthStats write_synth_dataset(const SynthDatasetOptions& options) {
       next = clips;
     }
   };
-  const int threads = std::clamp(options.threads > 0 ? options.threads
-                                                     : static_cast<int>(std::thread::hardware_concurrency()),
-                                 1, std::max(1, clips));
+  // Writing is bound by each file's fsync, not by the CPU: by default several writers per core.
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = std::clamp(options.threads > 0 ? options.threads : std::max(8, 4 * cores), 1, clips);
   std::vector<std::thread> pool;
   for (int t = 1; t < threads; ++t) pool.emplace_back(work);
   work();

@@ -19,7 +19,7 @@ struct SynthDatasetOptions {
   int clips = 1000;
   uint64_t seed = 0;
   SynthOptions clip;    // frame range
-  int threads = 0;      // 0: one per hardware thread
+  int threads = 0;      // 0: 4 per hardware thread, at least 8 (the writes wait on fsync)
 };
 
 struct SynthStats {

@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
   synth_cmd->add_option("--seed", synth_options.seed, "Dataset seed")->capture_default_str();
   synth_cmd->add_option("--min-frames", synth_options.clip.min_frames, "Shortest clip")->capture_default_str();
   synth_cmd->add_option("--max-frames", synth_options.clip.max_frames, "Longest clip")->capture_default_str();
-  synth_cmd->add_option("--threads", synth_options.threads, "Worker threads (0: all)")->capture_default_str();
+  synth_cmd->add_option("--threads", synth_options.threads, "Worker threads (0: 4 per core, at least 8)")->capture_default_str();
   synth_cmd->callback([&] {
     const auto stats = coamd::data::write_synth_dataset(synth_options);
     std::printf("wrote %d clips (%lld frames) to %s in %.2f s: %.0f clips/s\n", stats.clips,
