@@ -882,9 +882,17 @@ std::string synth_label_key(const std::string& label) {
   return label;
 }
 
+const char* side_name(Side side) {
+  static const char* names[3] = {"left", "right", "both"};
+  return names[static_cast<int>(side)];
+}
+
+bool can_use_both(SynthAction kind) {
+  return kind == SynthAction::wave || kind == SynthAction::raise || kind == SynthAction::punch;
+}
+
 std::vector<std::string> action_labels(const ActionInstance& action) {
-  static const char* side_word[3] = {"left", "right", "both"};
-  const std::string side = side_word[static_cast<int>(action.side)];
+  const std::string side = side_name(action.side);
   switch (action.kind) {
     case SynthAction::walk_forward: return {"walk forward"};
     case SynthAction::walk_backward: return {"walk backward"};
@@ -942,8 +950,7 @@ SynthClip synthesize_clip(uint64_t seed, uint64_t index, const SynthOptions& opt
     for (int k = 0; k < kSynthActionCount; ++k)
       if (k != previous && min_duration(static_cast<SynthAction>(k)) <= a.duration + 1e-6) fits.push_back(k);
     a.kind = static_cast<SynthAction>(fits[std::uniform_int_distribution<size_t>(0, fits.size() - 1)(rng)]);
-    const bool can_both = a.kind == SynthAction::wave || a.kind == SynthAction::raise || a.kind == SynthAction::punch;
-    a.side = static_cast<Side>(std::uniform_int_distribution<int>(0, can_both ? 2 : 1)(rng));
+    a.side = static_cast<Side>(std::uniform_int_distribution<int>(0, can_use_both(a.kind) ? 2 : 1)(rng));
     for (double& x : a.vary) x = uni(rng);
     actions.push_back(a);
     previous = static_cast<int>(a.kind);

@@ -23,6 +23,8 @@ constexpr int kSynthActionCount = static_cast<int>(SynthAction::count);
 
 // Which limb or direction an action uses: left/right (= the subject's), both (wave, raise, punch).
 enum class Side : int { left, right, both };
+const char* side_name(Side side);  // "left", "right", "both"
+bool can_use_both(SynthAction kind);  // whether Side::both is one of the action's sides
 
 // One action of a clip: the kind, its side, where it sits in the clip (seconds) and its own
 // variation (values in [0, 1) that each action maps to amplitudes, speeds and counts).

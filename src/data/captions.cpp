@@ -111,8 +111,7 @@ class Builder {
   int pick(int n) { return std::uniform_int_distribution<int>(0, n - 1)(rng_); }
 
   void expand(const std::string& token, std::vector<Word>& out) {
-    static const char* side_word[3] = {"left", "right", "both"};
-    const std::string side = side_word[static_cast<int>(action_.side)];
+    const std::string side = side_name(action_.side);
     if (token[0] == '*') {
       const std::string verb = token.substr(1);
       const bool ing = progressive_ || (!out.empty() && out.back().surface == "while");

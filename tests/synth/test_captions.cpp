@@ -16,8 +16,7 @@ std::vector<ActionInstance> every_action() {
   for (int k = 0; k < kSynthActionCount; ++k)
     for (Side side : {Side::left, Side::right, Side::both}) {
       const auto kind = static_cast<SynthAction>(k);
-      const bool can_both = kind == SynthAction::wave || kind == SynthAction::raise || kind == SynthAction::punch;
-      if (side == Side::both && !can_both) continue;
+      if (side == Side::both && !can_use_both(kind)) continue;
       ActionInstance a;
       a.kind = kind;
       a.side = side;
