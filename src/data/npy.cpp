@@ -1,5 +1,6 @@
 #include "data/npy.h"
 
+#include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <cstring>
@@ -147,7 +148,8 @@ void write_any(const std::string& path, const T* data, const std::vector<int64_t
   else if (!shape.empty()) dims.resize(dims.size() - 2);
   std::string header = std::string("{'descr': '") + descr + "', 'fortran_order': False, 'shape': (" + dims + "), }";
   // Pad with spaces and a final newline so the data starts on a 64-byte boundary.
-  const bool v2 = header.size() + 1 + kMagicSize + 4 > 65535;
+  // Version 1.0 stores the padded header length in 16 bits; padding adds at most 64 bytes.
+  const bool v2 = header.size() + 64 > 65535;
   const size_t prefix = kMagicSize + 2 + (v2 ? 4 : 2);
   header.append((64 - (prefix + header.size() + 1) % 64) % 64, ' ');
   header += '\n';

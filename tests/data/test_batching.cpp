@@ -27,6 +27,14 @@ data::Dataset make_dataset(uint64_t seed) {
   return d;
 }
 
+data::BatchOptions options_of(int batch_size, int window, uint64_t seed) {
+  data::BatchOptions options;
+  options.batch_size = batch_size;
+  options.window = window;
+  options.seed = seed;
+  return options;
+}
+
 TEST(Batching, CropsPadsAndDrawsCaptionsFromTheEntry) {
   const uint64_t seed = std::random_device{}();
   SCOPED_TRACE("seed " + std::to_string(seed));
@@ -35,10 +43,7 @@ TEST(Batching, CropsPadsAndDrawsCaptionsFromTheEntry) {
   stats.mean.assign(66, 0.25f);
   stats.std.assign(66, 0.5f);
   for (const bool normalise : {false, true}) {
-    data::BatchOptions options;
-    options.batch_size = 5;
-    options.window = 64;
-    options.seed = seed;
+    auto options = options_of(5, 64, seed);
     options.stats = normalise ? &stats : nullptr;
     data::BatchSampler sampler(d, options);
     std::map<int, int> drawn;
@@ -74,10 +79,7 @@ TEST(Batching, CropsPadsAndDrawsCaptionsFromTheEntry) {
 
 TEST(Batching, IsDeterministicBySeed) {
   const auto d = make_dataset(7);
-  data::BatchOptions options;
-  options.batch_size = 3;
-  options.window = 196;
-  options.seed = 42;
+  auto options = options_of(3, 196, 42);
   data::BatchSampler a(d, options), b(d, options);
   options.seed = 43;
   data::BatchSampler c(d, options);
@@ -95,10 +97,7 @@ TEST(Batching, IsDeterministicBySeed) {
 
 TEST(Batching, PrefetcherYieldsTheSamplersSequence) {
   const auto d = make_dataset(11);
-  data::BatchOptions options;
-  options.batch_size = 4;
-  options.window = 128;
-  options.seed = 5;
+  const auto options = options_of(4, 128, 5);
   data::BatchSampler reference(d, options);
   {
     data::Prefetcher prefetch(data::BatchSampler(d, options), 3);
