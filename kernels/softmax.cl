@@ -53,6 +53,29 @@ __kernel void softmax_masked_forward(TENSOR(out), TENSOR(in), ITENSOR(lengths), 
   softmax_row(out + (size_t)r * cols, in + (size_t)r * cols, valid, cols);
 }
 
+// Through softmax then dropout, kept = dropout(out): with the mask m, d_in = out * (m * d_kept -
+// <m * d_kept, out>), and since m * out = kept that is kept * d_kept - out * <d_kept, kept>: no
+// mask needed. Overwrites; d_in == d_kept is allowed.
+__kernel void softmax_dropout_backward(TENSOR(d_in), TENSOR(d_kept), TENSOR(out), TENSOR(kept),
+                                       const int rows, const int cols) {
+  BIND(d_in); BIND(d_kept); BIND(out); BIND(kept);
+  const int r = get_global_id(0);
+  if (r >= rows) return;
+  const size_t row = (size_t)r * cols;
+  float16 acc = 0.0f;
+  for (int j = 0; j < cols; j += 16) {
+    const int w = min(16, cols - j);
+    acc += load16(d_kept + row + j, w) * load16(kept + row + j, w);
+  }
+  const float dot = hsum16(acc);
+  for (int j = 0; j < cols; j += 16) {
+    const int w = min(16, cols - j);
+    const float16 g = load16(kept + row + j, w) * load16(d_kept + row + j, w) -
+                      load16(out + row + j, w) * dot;
+    store16(g, d_in + row + j, w);
+  }
+}
+
 // d_in = out * (d_out - <d_out, out>) (overwrites; d_in == d_out is allowed).
 __kernel void softmax_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(out), const int rows,
                                const int cols) {

@@ -158,12 +158,14 @@ void attention_backward(Context& ctx, const AttentionShape& shape, const Tensor&
            z.head);
   merge_heads(ctx, z, d_v, grad, z.stride);
 
-  // d_scores = softmax'(d_out v^T through the dropout mask); the 1/sqrt(Dh) of the scores goes
-  // into the GEMMs below.
+  // d_scores = softmax'(d_out v^T through the dropout); the 1/sqrt(Dh) of the scores goes into
+  // the GEMMs below.
   per_head(ctx, z, Trans::no, Trans::yes, z.L, z.L, z.Dh, 1.0f, doh, z.head, vh, z.head, d_scores,
            z.square);
-  if (dropout) dropout_backward(ctx, d_scores, d_scores, dropout_p, seed, offset);
-  softmax_backward(ctx, d_scores, d_scores, probs, z.L);
+  if (dropout)
+    softmax_dropout_backward(ctx, d_scores, d_scores, probs, kept, z.L);
+  else
+    softmax_backward(ctx, d_scores, d_scores, probs, z.L);
 
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(z.Dh)));
   per_head(ctx, z, Trans::no, Trans::no, z.L, z.Dh, z.L, scale, d_scores, z.square, kh, z.head,

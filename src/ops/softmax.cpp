@@ -48,4 +48,16 @@ void softmax_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, con
   ctx.launch("softmax", "softmax_backward", Range::linear(rows), d_in, d_out, out, rows, cols);
 }
 
+void softmax_dropout_backward(Context& ctx, const Tensor& d_in, const Tensor& d_kept,
+                              const Tensor& out, const Tensor& kept, int cols) {
+  const char* op = "softmax_dropout_backward";
+  require_same_numel(op, d_in, out);
+  require_same_numel(op, d_kept, out);
+  require_same_numel(op, kept, out);
+  const int rows = rows_of(op, out, cols);
+  checked_int(op, out.numel());
+  ctx.launch("softmax", "softmax_dropout_backward", Range::linear(rows), d_in, d_kept, out, kept,
+             rows, cols);
+}
+
 }  // namespace coamd::ops

@@ -17,4 +17,10 @@ void softmax_masked_forward(Context& ctx, const Tensor& out, const Tensor& in,
 void softmax_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, const Tensor& out,
                       int cols);
 
+// The gradient through softmax followed by dropout, from out = softmax(x), kept = dropout(out)
+// and d_kept: d_in = kept * d_kept - out * <d_kept, kept> per row, which needs no mask (attention
+// saves a second pass over its Philox stream). Overwrites; d_in may alias d_kept.
+void softmax_dropout_backward(Context& ctx, const Tensor& d_in, const Tensor& d_kept,
+                              const Tensor& out, const Tensor& kept, int cols);
+
 }  // namespace coamd::ops

@@ -38,4 +38,9 @@ Mat softmax_backward(const Mat& d_out, const Mat& out) {
   return out.array() * (d_out.colwise() - dot).array();
 }
 
+Mat softmax_dropout_backward(const Mat& d_kept, const Mat& out, const Mat& kept) {
+  const Vec dot = d_kept.cwiseProduct(kept).rowwise().sum();
+  return kept.cwiseProduct(d_kept) - Mat(out.array().colwise() * dot.array());
+}
+
 }  // namespace coamd::ref

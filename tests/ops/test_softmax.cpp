@@ -90,6 +90,34 @@ TEST(Softmax, BackwardMatchesReference) {
     }
 }
 
+// A dropout multiplier matrix (0 or 1 / (1 - p)) with about one entry in four dropped.
+ref::Mat dropout_mask(int rows, int cols, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  ref::Mat m(rows, cols);
+  for (int64_t i = 0; i < m.size(); ++i) m.data()[i] = rng() % 4 == 0 ? 0.0 : 1.0 / 0.75;
+  return m;
+}
+
+TEST(Softmax, DropoutBackwardMatchesTheMaskedGradient) {
+  for (int cols : {1, 15, 16, 17, 65, 197})
+    for (int rows : {1, 17}) {
+      const uint64_t seed = fresh_seed();
+      SCOPED_TRACE(describe(rows, cols, seed));
+      const ref::Mat y = ref::softmax_forward(random_mat(rows, cols, seed, -3.0, 3.0));
+      const ref::Mat mask = dropout_mask(rows, cols, seed + 1);
+      const ref::Mat kept = y.cwiseProduct(mask), g = random_mat(rows, cols, seed + 2);
+      // The independent route: through the mask, then the plain softmax backward.
+      const ref::Mat want = ref::softmax_backward(g.cwiseProduct(mask), y);
+      EXPECT_LE((ref::softmax_dropout_backward(g, y, kept) - want).cwiseAbs().maxCoeff(), 1e-14);
+      Guarded out({rows, cols}, "out"), gk({rows, cols}, "kept"), d({rows, cols}, "d_kept");
+      out.set(y);
+      gk.set(kept);
+      d.set(g);
+      ops::softmax_dropout_backward(ctx(), d, d, out, gk, cols);  // in place
+      expect_nmse(d.get_mat(rows, cols), want, 1e-10, "d_in");
+    }
+}
+
 TEST(Softmax, ReferenceBackwardMatchesFiniteDifferences) {
   const int rows = 3, cols = 6;
   const uint64_t seed = fresh_seed();
