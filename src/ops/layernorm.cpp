@@ -56,7 +56,9 @@ void layernorm_backward(Context& ctx, const Tensor& d_in, const Tensor& d_weight
              weight.empty() ? in : weight, s.rows, s.cols, weight.empty() ? 0 : kWeight);
   const int param_flags = (d_weight.empty() ? 0 : kWeight) | (d_bias.empty() ? 0 : kBias);
   if (param_flags != 0)
-    ctx.launch("layernorm", "layernorm_backward_params", Range::linear((s.cols + 15) / 16),
+    // Few work-items (one per 16 columns), each a long loop: small work-groups spread them over
+    // all compute units.
+    ctx.launch("layernorm", "layernorm_backward_params", Range::linear((s.cols + 15) / 16, 4),
                d_weight.empty() ? d_bias : d_weight, d_bias.empty() ? d_weight : d_bias, d_out, in,
                mean, rstd, s.rows, s.cols, param_flags);
 }
