@@ -19,6 +19,7 @@ struct Sizes {
   size_t scores;  // B*H*L*L
   size_t head;    // L*Dh: stride between the head-major matrices
   size_t square;  // L*L
+  float scale;    // 1/sqrt(Dh) of the scores
 };
 
 Sizes sizes_of(const char* op, const AttentionShape& s) {
@@ -32,6 +33,7 @@ Sizes sizes_of(const char* op, const AttentionShape& s) {
   z.scores = static_cast<size_t>(checked_int(op, int64_t{z.B} * z.H * z.L * z.L));
   z.head = static_cast<size_t>(z.L) * z.Dh;
   z.square = static_cast<size_t>(z.L) * z.L;
+  z.scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(z.Dh)));
   return z;
 }
 
@@ -108,8 +110,7 @@ void attention_forward(Context& ctx, const AttentionShape& shape, const Tensor& 
   split_heads(ctx, z, kh, k, z.stride);
   split_heads(ctx, z, vh, v, z.stride);
 
-  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(z.Dh)));
-  per_head(ctx, z, Trans::no, Trans::yes, z.L, z.L, z.Dh, scale, qh, z.head, kh, z.head, probs,
+  per_head(ctx, z, Trans::no, Trans::yes, z.L, z.L, z.Dh, z.scale, qh, z.head, kh, z.head, probs,
            z.square);
   softmax_masked_forward(ctx, probs, probs, lengths, z.L, z.H * z.L);
 
@@ -167,11 +168,10 @@ void attention_backward(Context& ctx, const AttentionShape& shape, const Tensor&
   else
     softmax_backward(ctx, d_scores, d_scores, probs, z.L);
 
-  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(z.Dh)));
-  per_head(ctx, z, Trans::no, Trans::no, z.L, z.Dh, z.L, scale, d_scores, z.square, kh, z.head,
+  per_head(ctx, z, Trans::no, Trans::no, z.L, z.Dh, z.L, z.scale, d_scores, z.square, kh, z.head,
            grad, z.head);
   merge_heads(ctx, z, d_q, grad, z.stride);
-  per_head(ctx, z, Trans::yes, Trans::no, z.L, z.Dh, z.L, scale, d_scores, z.square, qh, z.head,
+  per_head(ctx, z, Trans::yes, Trans::no, z.L, z.Dh, z.L, z.scale, d_scores, z.square, qh, z.head,
            grad, z.head);
   merge_heads(ctx, z, d_k, grad, z.stride);
 }
