@@ -194,22 +194,24 @@ void Autoencoder::prepare(int batch, int frames) {
   add("y.bone", T, F);
   add("y.motion", T, F);
 
-  size_t elements = 0, workspace = 0;
-  for (const auto& s : shapes) elements += (static_cast<size_t>(shape_numel(s.second)) + 63) / 64 * 64;
+  // Arena::alloc rounds every view up to 64 elements.
+  const auto aligned = [](int64_t n) { return (static_cast<size_t>(n) + 63) / 64 * 64; };
+  size_t elements = 0, workspace = 1;
+  for (const auto& s : shapes) elements += aligned(shape_numel(s.second));
   for (const auto& c : m.convs)
     workspace = std::max(workspace, ops::conv1d_workspace_size(c.second.spec.shape(batch, frames)));
-  const size_t masks = 2 * ((B * T + 63) / 64 * 64) + 64;
+  const size_t extras = aligned(static_cast<int64_t>(workspace)) + 2 * aligned(B * T) + aligned(B);
   m.act.clear();
   m.grad.clear();
   m.act_arena.reset();
   m.grad_arena.reset();
-  m.act_arena = std::make_unique<Arena>(ctx_, elements + workspace + masks + 64, "ae.activations");
+  m.act_arena = std::make_unique<Arena>(ctx_, elements + extras, "ae.activations");
   m.grad_arena = std::make_unique<Arena>(ctx_, elements, "ae.gradients");
   for (const auto& [name, shape] : shapes) {
     m.act[name] = m.act_arena->alloc(shape, name);
     m.grad[name] = m.grad_arena->alloc(shape, "d_" + name);
   }
-  m.workspace = m.act_arena->alloc({static_cast<int64_t>(std::max<size_t>(workspace, 1))}, "ae.workspace");
+  m.workspace = m.act_arena->alloc({static_cast<int64_t>(workspace)}, "ae.workspace");
   m.mask_joint = m.act_arena->alloc({B * T}, "ae.mask_joint");
   m.mask_motion = m.act_arena->alloc({B * T}, "ae.mask_motion");
   m.lengths = m.act_arena->alloc({B}, "ae.lengths", DType::i32);

@@ -145,6 +145,20 @@ TEST(Autoencoder, ReferenceGradientMatchesFiniteDifferences) {
   }
 }
 
+// Batches wider than the arena's 64-element alignment, and re-sizing between passes.
+TEST(Autoencoder, ArenasFitEveryBatchShape) {
+  Autoencoder ae(ctx(), micro_config(), 2);
+  for (const auto& [batch, frames] : std::vector<std::pair<int, int>>{{130, 4}, {3, 8}}) {
+    SCOPED_TRACE("batch=" + std::to_string(batch) + " frames=" + std::to_string(frames));
+    Guarded x({batch, frames, 66}, "x");
+    x.set(random_vec(int64_t{batch} * frames * 66, fresh_seed()));
+    const models::AeLoss loss = ae.forward(x, std::vector<int>(batch, frames), true, 1);
+    EXPECT_TRUE(std::isfinite(loss.total()));
+    ae.backward();
+    EXPECT_EQ(ae.batch(), batch);
+  }
+}
+
 TEST(Autoencoder, ShapeErrorsAreClear) {
   Autoencoder ae(ctx(), micro_config(), 1);
   Guarded bad({2, 10, 66}, "x10"), wide({2, 8, 65}, "x65");
