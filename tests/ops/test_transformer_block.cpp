@@ -385,6 +385,15 @@ TEST(TransformerBlock, DeviceForwardAndBackwardMatchReference) {
     for (int64_t j = 0; j < n; ++j) got[j] = g_host[e.offset + j] - grads0[e.offset + j];
     expect_nmse(got, want.grads.segment(e.offset, n), 1e-8, "gradient of " + e.name);
   }
+
+  // No atomics anywhere: a second pass from the same state is bit-identical.
+  const ref::Vec d_x_first = d_x.get();
+  upload(ctx(), store.flat_grads(),
+         std::vector<float>(grads0.data(), grads0.data() + grads0.size()));
+  device.forward(gx, gc);
+  device.backward(d_x, d_c, gG, gx, gc);
+  EXPECT_TRUE(download(ctx(), store.flat_grads()) == g_host) << "parameter gradients differ";
+  EXPECT_TRUE(d_x.get() == d_x_first) << "d_x differs";
 }
 
 }  // namespace
