@@ -1,8 +1,10 @@
-// Cross-entropies over logits. Symmetric InfoNCE (CLIP-style contrastive cross-entropy) over a
-// similarity matrix sim [N, N]: row i = motion i, column j = text j, positives on the diagonal.
-// With logits l = sim / temperature, loss = 0.5 * (mean_i CE(row i -> i) + mean_j CE(column j ->
-// j)). exclude [N, N] (or empty): a nonzero off-diagonal entry is a false negative, removed from
-// both softmaxes; the diagonal is never excluded. The loss stays on the device.
+// Cross-entropies over logits, the loss staying on the device.
+//
+// Symmetric InfoNCE (CLIP-style) over a similarity matrix sim [N, N]: row i = motion i, column
+// j = text j, positives on the diagonal. With logits l = sim / temperature,
+//   loss = 0.5 * (mean_i CE(row i -> i) + mean_j CE(column j -> j)).
+// exclude [N, N] (or empty): a nonzero off-diagonal entry is a false negative, removed from both
+// softmaxes; the diagonal is never excluded.
 #pragma once
 
 #include "runtime/context.h"
