@@ -15,59 +15,66 @@ double distance(const float* a, const float* b) {
   return std::sqrt(dx * dx + dy * dy + dz * dz);
 }
 
-// Sums of errors in metres, turned into means at the end.
-struct Accumulator {
-  std::vector<double> joint;
-  double frames = 0, bone = 0, bone_count = 0, motion = 0, motion_count = 0, mean_pose = 0;
-};
-
-// One reconstructed clip: pred and truth [frames, joints, 3] in metres.
-void accumulate(Accumulator& acc, const float* pred, const float* truth, const float* mean_pose,
-                int frames, const std::vector<int>& bone_ref) {
-  const int J = static_cast<int>(bone_ref.size());
-  for (int t = 0; t < frames; ++t) {
-    const float* p = pred + size_t(t) * J * 3;
-    const float* g = truth + size_t(t) * J * 3;
-    for (int j = 0; j < J; ++j) {
-      acc.joint[j] += distance(p + 3 * j, g + 3 * j);
-      acc.mean_pose += distance(mean_pose + 3 * j, g + 3 * j) / J;
-      if (bone_ref[j] != j) {
-        float bp[3], bg[3];
-        for (int c = 0; c < 3; ++c) {
-          bp[c] = p[3 * j + c] - p[3 * bone_ref[j] + c];
-          bg[c] = g[3 * j + c] - g[3 * bone_ref[j] + c];
-        }
-        acc.bone += distance(bp, bg);
-        acc.bone_count += 1;
-      }
-      if (t > 0) {
-        float vp[3], vg[3];
-        for (int c = 0; c < 3; ++c) {
-          vp[c] = p[3 * j + c] - p[3 * (j - J) + c];
-          vg[c] = g[3 * j + c] - g[3 * (j - J) + c];
-        }
-        acc.motion += distance(vp, vg);
-        acc.motion_count += 1;
-      }
-    }
-  }
-  acc.frames += frames;
-}
-
-// MPJPE (metres) of frames [first, last) of one clip.
-double mpjpe(const float* pred, const float* truth, int first, int last, int J) {
-  double sum = 0;
-  for (int t = first; t < last; ++t)
-    for (int j = 0; j < J; ++j) sum += distance(pred + (size_t(t) * J + j) * 3, truth + (size_t(t) * J + j) * 3);
-  return sum / (double(last - first) * J);
-}
-
 struct Clip {
   const float* truth;  // [frames, J, 3] metres
   int frames;          // cropped to a multiple of 4
 };
 
 }  // namespace
+
+ReconstructionErrors::ReconstructionErrors(std::vector<int> bone_ref)
+    : bone_ref_(std::move(bone_ref)), joint_(bone_ref_.size(), 0.0) {}
+
+void ReconstructionErrors::add(const float* pred, const float* truth, int frames) {
+  const int J = static_cast<int>(bone_ref_.size());
+  // The difference of two joints of a pose (a bone, or one joint across consecutive frames).
+  auto difference = [](const float* pose, int a, int b, float* out) {
+    for (int c = 0; c < 3; ++c) out[c] = pose[3 * a + c] - pose[3 * b + c];
+  };
+  for (int t = 0; t < frames; ++t) {
+    const float* p = pred + size_t(t) * J * 3;
+    const float* g = truth + size_t(t) * J * 3;
+    for (int j = 0; j < J; ++j) {
+      joint_[j] += distance(p + 3 * j, g + 3 * j);
+      float dp[3], dg[3];
+      if (bone_ref_[j] != j) {
+        difference(p, j, bone_ref_[j], dp);
+        difference(g, j, bone_ref_[j], dg);
+        bone_ += distance(dp, dg);
+        ++bones_;
+      }
+      if (t > 0) {  // index j - J of this frame is joint j of the previous one
+        difference(p, j, j - J, dp);
+        difference(g, j, j - J, dg);
+        motion_ += distance(dp, dg);
+        ++motions_;
+      }
+    }
+  }
+  frames_ += frames;
+}
+
+std::vector<double> ReconstructionErrors::per_joint_mm() const {
+  std::vector<double> out(joint_.size());
+  for (size_t j = 0; j < out.size(); ++j) out[j] = 1000.0 * joint_[j] / std::max<int64_t>(1, frames_);
+  return out;
+}
+
+double ReconstructionErrors::mpjpe_mm() const {
+  double sum = 0;
+  for (double e : per_joint_mm()) sum += e;
+  return sum / std::max<size_t>(1, joint_.size());
+}
+
+double ReconstructionErrors::bone_mm() const { return 1000.0 * bone_ / std::max<int64_t>(1, bones_); }
+double ReconstructionErrors::motion_mm() const { return 1000.0 * motion_ / std::max<int64_t>(1, motions_); }
+
+double mpjpe_mm(const float* pred, const float* truth, int first, int last, int J) {
+  double sum = 0;
+  for (int t = first; t < last; ++t)
+    for (int j = 0; j < J; ++j) sum += distance(pred + (size_t(t) * J + j) * 3, truth + (size_t(t) * J + j) * 3);
+  return 1000.0 * sum / (std::max(1, last - first) * double(J));
+}
 
 AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
   require(o.batch > 0 && o.pad_to > 0 && o.pad_to % 4 == 0,
@@ -107,12 +114,11 @@ AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
     return y;
   };
 
-  std::vector<float> mean_pose = ckpt.stats.mean;
-  Accumulator acc;
-  acc.joint.assign(J, 0.0);
+  ReconstructionErrors errors(bone_ref), baseline(bone_ref);
+  std::vector<float> mean_poses;  // the training mean pose at every frame
   std::map<int, std::vector<const Clip*>> by_length;
   for (const Clip& c : clips) by_length[c.frames].push_back(&c);
-  std::map<const Clip*, std::pair<double, double>> alone_tail;  // last 4 / 8 frames, metres
+  std::map<const Clip*, std::pair<double, double>> alone_tail;  // last 4 / 8 frames, mm
   for (const auto& [frames, group] : by_length)
     for (size_t first = 0; first < group.size(); first += o.batch) {
       const std::vector<const Clip*> batch(group.begin() + first,
@@ -120,25 +126,23 @@ AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
       const std::vector<float> y = reconstruct(batch, frames);
       for (size_t b = 0; b < batch.size(); ++b) {
         const float* pred = y.data() + b * frames * F;
-        accumulate(acc, pred, batch[b]->truth, mean_pose.data(), frames, bone_ref);
-        alone_tail[batch[b]] = {mpjpe(pred, batch[b]->truth, frames - 4, frames, J),
-                                mpjpe(pred, batch[b]->truth, frames - 8, frames, J)};
+        errors.add(pred, batch[b]->truth, frames);
+        for (int t = static_cast<int>(mean_poses.size()) / F; t < frames; ++t)
+          mean_poses.insert(mean_poses.end(), ckpt.stats.mean.begin(), ckpt.stats.mean.end());
+        baseline.add(mean_poses.data(), batch[b]->truth, frames);
+        alone_tail[batch[b]] = {mpjpe_mm(pred, batch[b]->truth, frames - 4, frames, J),
+                                mpjpe_mm(pred, batch[b]->truth, frames - 8, frames, J)};
       }
     }
 
   AeEvalReport r;
   r.clips = static_cast<int>(clips.size());
-  r.frames = static_cast<int64_t>(acc.frames);
-  r.per_joint_mm.resize(J);
-  double total = 0;
-  for (int j = 0; j < J; ++j) {
-    r.per_joint_mm[j] = 1000.0 * acc.joint[j] / acc.frames;
-    total += acc.joint[j];
-  }
-  r.mpjpe_mm = 1000.0 * total / (acc.frames * J);
-  r.bone_mm = 1000.0 * acc.bone / std::max(1.0, acc.bone_count);
-  r.motion_mm = 1000.0 * acc.motion / std::max(1.0, acc.motion_count);
-  r.mean_pose_mpjpe_mm = 1000.0 * acc.mean_pose / acc.frames;
+  r.frames = errors.frames();
+  r.per_joint_mm = errors.per_joint_mm();
+  r.mpjpe_mm = errors.mpjpe_mm();
+  r.bone_mm = errors.bone_mm();
+  r.motion_mm = errors.motion_mm();
+  r.mean_pose_mpjpe_mm = baseline.mpjpe_mm();
 
   // Padding corruption: the same clips zero-padded to pad_to frames in one batch shape.
   std::vector<const Clip*> short_clips;
@@ -153,18 +157,18 @@ AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
       const float* pred = y.data() + b * size_t(o.pad_to) * F;
       const int L = batch[b]->frames;
       sums[0] += alone_tail[batch[b]].first;
-      sums[1] += mpjpe(pred, batch[b]->truth, L - 4, L, J);
+      sums[1] += mpjpe_mm(pred, batch[b]->truth, L - 4, L, J);
       sums[2] += alone_tail[batch[b]].second;
-      sums[3] += mpjpe(pred, batch[b]->truth, L - 8, L, J);
+      sums[3] += mpjpe_mm(pred, batch[b]->truth, L - 8, L, J);
     }
   }
   r.padded_clips = static_cast<int>(short_clips.size());
   r.pad_to = o.pad_to;
   const double n = std::max<size_t>(1, short_clips.size());
-  r.last4_alone_mm = 1000.0 * sums[0] / n;
-  r.last4_padded_mm = 1000.0 * sums[1] / n;
-  r.last8_alone_mm = 1000.0 * sums[2] / n;
-  r.last8_padded_mm = 1000.0 * sums[3] / n;
+  r.last4_alone_mm = sums[0] / n;
+  r.last4_padded_mm = sums[1] / n;
+  r.last8_alone_mm = sums[2] / n;
+  r.last8_padded_mm = sums[3] / n;
   return r;
 }
 

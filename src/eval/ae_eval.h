@@ -5,6 +5,7 @@
 // encoded zero-padded to `pad_to` frames against when it is encoded alone.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,29 @@ struct AeEvalReport {
 };
 
 AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& options);
+
+// Error sums over reconstructed clips of positions [frames, joints, 3] in metres; the means are
+// in millimetres. Bones are P_j - P_bone_ref(j) (self-referring joints skipped), motion the
+// frame-to-frame displacement.
+class ReconstructionErrors {
+ public:
+  explicit ReconstructionErrors(std::vector<int> bone_ref);
+  void add(const float* pred, const float* truth, int frames);
+  double mpjpe_mm() const;
+  std::vector<double> per_joint_mm() const;
+  double bone_mm() const;
+  double motion_mm() const;
+  int64_t frames() const { return frames_; }
+
+ private:
+  std::vector<int> bone_ref_;
+  std::vector<double> joint_;
+  double bone_ = 0, motion_ = 0;
+  int64_t frames_ = 0, bones_ = 0, motions_ = 0;
+};
+
+// MPJPE in millimetres of frames [first, last) of one clip.
+double mpjpe_mm(const float* pred, const float* truth, int first, int last, int joints);
 
 // A readable multi-line summary (the CLI prints it).
 std::string format_report(const AeEvalReport& report, const std::vector<std::string>& joint_names);

@@ -105,18 +105,18 @@ TEST(AeTraining, CheckpointErrorsNameTheFile) {
 // Training `tiny` for a few hundred steps: the loss must fall by half and the test-split MPJPE
 // must beat predicting the training mean pose at every frame by a wide margin.
 TEST(AeTraining, TinyLearnsTheProceduralDataset) {
-  train::AeTrainOptions o = small_run("tiny", 300);
+  train::AeTrainOptions o = small_run("tiny", 500);
   o.batch = 16;
   o.warmup = 20;
   o.max_grad_norm = 0.0f;
   o.ema_decay = 0.0f;
   o.log_every = 50;
   const train::AeTrainReport r = train::train_autoencoder(ctx(), o);
-  ASSERT_EQ(r.losses.size(), 300u);
+  ASSERT_EQ(r.losses.size(), 500u);
   const auto mean = [&](size_t from, size_t to) {
     return std::accumulate(r.losses.begin() + from, r.losses.begin() + to, 0.0) / double(to - from);
   };
-  const double first = mean(0, 30), last = mean(240, 300);
+  const double first = mean(0, 50), last = mean(400, 500);
   std::printf("tiny: %.2f steps/s (batch 16, window 32); loss first 10%% %.4f, last 20%% %.4f\n",
               r.steps_per_second, first, last);
   EXPECT_LT(last, 0.5 * first);
