@@ -93,19 +93,32 @@ inline void gemm_store_row(__global float* crow, const int cols, const float16 l
 #define GEMM_ROW_FMA(r)                          \
   c##r##a = fma((float16)(av.s##r), b0, c##r##a); \
   c##r##b = fma((float16)(av.s##r), b1, c##r##b);
+#define GEMM_K_LOOP(load_a)                                                  \
+  for (int p = 0; p < kb; ++p) {                                             \
+    const float8 av = load_a;                                                \
+    const float16 b0 = vload16(2 * p, pb);                                   \
+    const float16 b1 = vload16(2 * p + 1, pb);                               \
+    GEMM_ROW_FMA(0) GEMM_ROW_FMA(1) GEMM_ROW_FMA(2) GEMM_ROW_FMA(3)          \
+    GEMM_ROW_FMA(4) GEMM_ROW_FMA(5) GEMM_ROW_FMA(6) GEMM_ROW_FMA(7)          \
+  }
+// Unpacked A: row r of the tile, clamped to the last row of A (its results are not stored).
+#define GEMM_A_ROW(r) const __global float* a##r = a_tile + (size_t)min(r, last) * a_rs;
 #define GEMM_ROW_STORE(r) \
   if (row + r < m) gemm_store_row(crow + (size_t)(r) * ldc, cols, c##r##a, c##r##b, alpha, beta);
 
 // One K-block [k0, k0 + kb) of C = alpha * op(A) op(B) + beta * C for one 8 x 32 tile of one batch
 // item; later blocks pass beta = 1. Consecutive work-items share one panel and stream the other
 // operand's panels: with a_fast they walk A panels (work-item (A panel, B panel + b_panels *
-// item)), otherwise B panels (work-item (B panel, A panel + a_panels * item)).
-__kernel void gemm_packed_tile(TENSOR(c), TENSOR(ap), TENSOR(bp), const int m, const int n,
+// item)), otherwise B panels (work-item (B panel, A panel + a_panels * item)). A is either packed
+// (a_packed) or read in place, op(A)(i, p) at a[i * a_rs + p * a_cs]: small items gain nothing
+// from packing, whose cost then matches the product's.
+__kernel void gemm_packed_tile(TENSOR(c), TENSOR(a), TENSOR(bp), const int m, const int n,
                                const int k, const int k0, const int kb, const int ldc,
                                const int a_panels, const int b_panels, const int items,
-                               const int a_fast, const ulong c_stride, const ulong ap_stride,
+                               const int a_fast, const int a_packed, const int a_rs,
+                               const int a_cs, const ulong c_stride, const ulong a_stride,
                                const ulong bp_stride, const float alpha, const float beta) {
-  BIND(c); BIND(ap); BIND(bp);
+  BIND(c); BIND(a); BIND(bp);
   const int fast = get_global_id(0);
   const int g = get_global_id(1);
   const int slow_panels = a_fast ? b_panels : a_panels;
@@ -113,18 +126,21 @@ __kernel void gemm_packed_tile(TENSOR(c), TENSOR(ap), TENSOR(bp), const int m, c
   const int iq = a_fast ? fast : g % slow_panels;
   const int jq = a_fast ? g % slow_panels : fast;
   if (item >= items || iq >= a_panels || jq >= b_panels) return;
-  const __global float* pa = ap + item * ap_stride + ((size_t)iq * k + k0) * PANEL_ROWS;
+  const int row = iq * PANEL_ROWS;
   const __global float* pb = bp + item * bp_stride + ((size_t)jq * k + k0) * PANEL_COLS;
   GEMM_ROW_DECL(0) GEMM_ROW_DECL(1) GEMM_ROW_DECL(2) GEMM_ROW_DECL(3)
   GEMM_ROW_DECL(4) GEMM_ROW_DECL(5) GEMM_ROW_DECL(6) GEMM_ROW_DECL(7)
-  for (int p = 0; p < kb; ++p) {
-    const float8 av = vload8(p, pa);
-    const float16 b0 = vload16(2 * p, pb);
-    const float16 b1 = vload16(2 * p + 1, pb);
-    GEMM_ROW_FMA(0) GEMM_ROW_FMA(1) GEMM_ROW_FMA(2) GEMM_ROW_FMA(3)
-    GEMM_ROW_FMA(4) GEMM_ROW_FMA(5) GEMM_ROW_FMA(6) GEMM_ROW_FMA(7)
+  if (a_packed) {
+    const __global float* pa = a + item * a_stride + ((size_t)iq * k + k0) * PANEL_ROWS;
+    GEMM_K_LOOP(vload8(p, pa))
+  } else {
+    const __global float* a_tile = a + item * a_stride + (size_t)row * a_rs + (size_t)k0 * a_cs;
+    const int last = min(PANEL_ROWS, m - row) - 1;
+    GEMM_A_ROW(0) GEMM_A_ROW(1) GEMM_A_ROW(2) GEMM_A_ROW(3)
+    GEMM_A_ROW(4) GEMM_A_ROW(5) GEMM_A_ROW(6) GEMM_A_ROW(7)
+    GEMM_K_LOOP(((float8)(a0[p * a_cs], a1[p * a_cs], a2[p * a_cs], a3[p * a_cs],
+                          a4[p * a_cs], a5[p * a_cs], a6[p * a_cs], a7[p * a_cs])))
   }
-  const int row = iq * PANEL_ROWS;
   const int col = jq * PANEL_COLS;
   const int cols = min(PANEL_COLS, n - col);
   __global float* crow = c + item * c_stride + (size_t)row * ldc + col;

@@ -14,6 +14,10 @@ namespace {
 // all tiles pass over it, and C is read and written once per block.
 constexpr size_t kDepthBlock = 256;
 
+// op(A) items of at most this many elements (256 KiB) are read in place: they stay in cache
+// anyway, and packing them would cost as much as the product (attention's 49 x 64 heads).
+constexpr size_t kInPlaceA = 64 * 1024;
+
 // Depth of p handled by one work-item of the packing kernels (PACK_DEPTH in the kernel).
 constexpr size_t kPackDepth = 16;
 
@@ -101,6 +105,36 @@ PackedOperand pack_b(Context& ctx, const GemmShape& s, const Tensor& b, size_t s
               into);
 }
 
+namespace {
+
+// A as the tile kernel reads it: packed panels, or op(A)(i, p) at data[i * rs + p * cs] in place.
+struct TileA {
+  Tensor data;
+  bool packed;
+  size_t rs, cs, item_stride;
+};
+
+void tiles(Context& ctx, const GemmShape& s, float alpha, const TileA& a, const PackedOperand& b,
+           float beta, const Tensor& c, size_t stride_c, size_t batch) {
+  const int m = as_int(s.m), n = as_int(s.n), k = as_int(s.k), ldc = as_int(s.ldc);
+  const size_t a_panels = ceil_div(s.m, kPanelRows);
+  // Stream the operand whose K-block is smaller (it stays in L2); the other's panel stays in L1.
+  const bool a_fast = s.m < s.n;
+  const size_t fast = a_fast ? a_panels : b.panels;
+  const size_t slow = static_cast<size_t>(as_int((a_fast ? b.panels : a_panels) * batch));
+  // K = 0 still runs one (empty) block: C = beta * C.
+  for (size_t k0 = 0; k0 == 0 || k0 < s.k; k0 += kDepthBlock) {
+    const int kb = as_int(std::min(kDepthBlock, s.k - k0));
+    ctx.launch("gemm_packed", "gemm_packed_tile", Range::grid(fast, slow, 1, 1), c, a.data, b.data,
+               m, n, k, as_int(k0), kb, ldc, as_int(a_panels), as_int(b.panels), as_int(batch),
+               static_cast<int>(a_fast), static_cast<int>(a.packed), as_int(a.rs), as_int(a.cs),
+               static_cast<uint64_t>(stride_c), static_cast<uint64_t>(a.item_stride),
+               static_cast<uint64_t>(b.item_stride()), alpha, k0 == 0 ? beta : 1.0f);
+  }
+}
+
+}  // namespace
+
 void gemm_packed(Context& ctx, const GemmShape& s, float alpha, const PackedOperand& a,
                  const PackedOperand& b, float beta, const Tensor& c, size_t stride_c,
                  size_t batch) {
@@ -110,29 +144,22 @@ void gemm_packed(Context& ctx, const GemmShape& s, float alpha, const PackedOper
   require((a.shared || batch <= a.items) && (b.shared || batch <= b.items),
           "gemm_packed: packed operands hold fewer items than the batch of C '" + c.name + "'");
   if (s.m == 0 || s.n == 0 || batch == 0) return;
-  const int m = as_int(s.m), n = as_int(s.n), k = as_int(s.k), ldc = as_int(s.ldc);
-  const int a_panels = as_int(a.panels), b_panels = as_int(b.panels), items = as_int(batch);
-  // Stream the operand whose K-block is smaller (it stays in L2); the other's panel stays in L1.
-  const bool a_fast = s.m < s.n;
-  const size_t fast = a_fast ? a.panels : b.panels;
-  const size_t slow = static_cast<size_t>(as_int((a_fast ? b.panels : a.panels) * batch));
-  // K = 0 still runs one (empty) block: C = beta * C.
-  for (size_t k0 = 0; k0 == 0 || k0 < s.k; k0 += kDepthBlock) {
-    const int kb = as_int(std::min(kDepthBlock, s.k - k0));
-    ctx.launch("gemm_packed", "gemm_packed_tile", Range::grid(fast, slow, 1, 1), c, a.data, b.data,
-               m, n, k, as_int(k0), kb, ldc, a_panels, b_panels, items, static_cast<int>(a_fast),
-               static_cast<uint64_t>(stride_c), static_cast<uint64_t>(a.item_stride()),
-               static_cast<uint64_t>(b.item_stride()), alpha, k0 == 0 ? beta : 1.0f);
-  }
+  tiles(ctx, s, alpha, {a.data, true, 1, kPanelRows, a.item_stride()}, b, beta, c, stride_c, batch);
 }
 
 void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const Tensor& a,
                           size_t stride_a, const Tensor& b, size_t stride_b, float beta,
                           const Tensor& c, size_t stride_c, size_t batch) {
-  const Tensor sa = scratch(ctx, 0, packed_a_layout(s, stride_a, batch).size());
   const Tensor sb = scratch(ctx, 1, packed_b_layout(s, stride_b, batch).size());
-  gemm_packed(ctx, s, alpha, pack_a(ctx, s, a, stride_a, batch, sa),
-              pack_b(ctx, s, b, stride_b, batch, sb), beta, c, stride_c, batch);
+  const PackedOperand pb = pack_b(ctx, s, b, stride_b, batch, sb);
+  if (s.m * s.k <= kInPlaceA) {
+    const bool t = s.trans_a == Trans::yes;
+    tiles(ctx, s, alpha, {a, false, t ? 1 : s.lda, t ? s.lda : 1, stride_a}, pb, beta, c, stride_c,
+          batch);
+    return;
+  }
+  const Tensor sa = scratch(ctx, 0, packed_a_layout(s, stride_a, batch).size());
+  gemm_packed(ctx, s, alpha, pack_a(ctx, s, a, stride_a, batch, sa), pb, beta, c, stride_c, batch);
 }
 
 }  // namespace coamd::gemm_cpu

@@ -1,6 +1,6 @@
 // The register-blocked GEMM for CPU OpenCL devices (kernels/gemm_packed.cl). Operands are packed
-// first (separate kernels, their cost is part of every call), then one launch per K-block computes
-// 8 x 32 tiles of C. Packing is a step of its own, into a tensor the caller provides, so that a
+// first (separate kernels, their cost is part of every call; a small op(A) is read in place), then
+// one launch per K-block computes 8 x 32 tiles of C. Packing is a step of its own, into a tensor the caller provides, so that a
 // weight matrix can later be packed once per update and reused across calls (not done yet:
 // gemm_strided_batched packs both operands on every call, into a per-context scratch).
 #pragma once
@@ -44,7 +44,8 @@ void gemm_packed(Context& ctx, const GemmShape& shape, float alpha, const Packed
                  const PackedOperand& b, float beta, const Tensor& c, size_t stride_c,
                  size_t batch);
 
-// Packs both operands into the context's scratch and computes; gemm.cpp has checked the operands.
+// Packs B (and A unless it is small) into the context's scratch and computes; gemm.cpp has checked
+// the operands.
 void gemm_strided_batched(Context& ctx, const GemmShape& shape, float alpha, const Tensor& a,
                           size_t stride_a, const Tensor& b, size_t stride_b, float beta,
                           const Tensor& c, size_t stride_c, size_t batch);

@@ -127,15 +127,21 @@ TEST_P(GemmTest, MatchesReferenceForEveryTransposeWithStridesAndOffsets) {
     }
 }
 
-// beta = 0 ignores NaN in C, beta = 1 accumulates (parameter gradients), several K-blocks.
+// beta = 0 ignores NaN in C, beta = 1 accumulates (parameter gradients), several K-blocks; the
+// packed kernel reads small A in place and packs larger A (m = 129 here), both are covered.
 TEST_P(GemmTest, HandlesAlphaBetaAndLongK) {
-  for (float beta : {0.0f, 1.0f, -0.25f})
-    for (int k : {1, 256, 257, 600}) {
-      Case c{20, 40, k, Trans::yes, Trans::no};
-      c.alpha = beta == 1.0f ? 1.0f : -1.5f;
-      c.beta = beta;
-      check(c);
-    }
+  for (int m : {20, 129})
+    for (float beta : {0.0f, 1.0f, -0.25f})
+      for (int k : {1, 256, 257, 600}) {
+        Case c{m, 40, k, m == 20 ? Trans::yes : Trans::no, Trans::no};
+        c.alpha = beta == 1.0f ? 1.0f : -1.5f;
+        c.beta = beta;
+        check(c);
+      }
+  Case packed_transposed{129, 33, 600, Trans::yes, Trans::yes};
+  packed_transposed.pad = 3;
+  packed_transposed.offset = 5;
+  check(packed_transposed);
 }
 
 TEST_P(GemmTest, StridedBatchedMatchesReference) {
@@ -145,11 +151,13 @@ TEST_P(GemmTest, StridedBatchedMatchesReference) {
     bool shared_b;  // stride_b = 0: every item multiplies by the same B
     float beta;
   };
-  // Attention shapes (scores Q K^T and weights times V) plus edges and a broadcast operand.
+  // Attention shapes (scores Q K^T and weights times V) plus edges, a broadcast operand and items
+  // large enough for the packed kernel to pack A.
   const BatchCase cases[] = {{6, 49, 49, 64, Trans::no, Trans::yes, false, 0.0f},
                              {3, 49, 64, 49, Trans::no, Trans::no, false, 1.0f},
                              {4, 17, 33, 65, Trans::yes, Trans::yes, false, 0.5f},
-                             {5, 40, 9, 15, Trans::yes, Trans::no, true, 0.0f}};
+                             {5, 40, 9, 15, Trans::yes, Trans::no, true, 0.0f},
+                             {2, 65, 33, 1100, Trans::no, Trans::no, false, 1.0f}};
   for (const auto& bc : cases) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE("batch=" + std::to_string(bc.batch) + " m=" + std::to_string(bc.m) +
