@@ -1,8 +1,9 @@
 // Register-blocked SGEMM for CPU OpenCL devices (PoCL), where local memory is plain RAM and
 // barriers are expensive: each work-item keeps an 8 x 32 tile of C in sixteen float16 registers
 // (float16 is the device's preferred width) and streams packed operands that hold, per k, the 8
-// values of A and the 32 values of B it needs side by side. The host splits K into blocks, one
-// launch each, so a block of every panel stays in cache while all tiles pass over it.
+// values of A and the 32 values of B it needs side by side (a small A is read in place). The host
+// splits K into blocks, one launch each, so a block of every panel stays in cache while all tiles
+// pass over it.
 
 #define PANEL_ROWS 8
 #define PANEL_COLS 32
