@@ -69,11 +69,11 @@ __kernel void gemm_pack_transpose(TENSOR(out), TENSOR(x), const int rows, const 
     for (int r = 0; r < width; ++r) dst[t * width + r] = tile[r * PACK_DEPTH + t];
 }
 
-// Writes one row of a tile: C = alpha * acc + beta * C over the `cols` valid columns. beta = 0
-// never reads C, so whatever C held before (NaN included) is ignored.
-inline void gemm_store_row(__global float* crow, const int cols, const float16 lo,
+// Writes one row of a tile: C = alpha * acc + beta * C over the `cols` valid columns, which lie
+// `cs` apart. beta = 0 never reads C, so whatever C held before (NaN included) is ignored.
+inline void gemm_store_row(__global float* crow, const int cols, const int cs, const float16 lo,
                            const float16 hi, const float alpha, const float beta) {
-  if (cols == PANEL_COLS) {
+  if (cols == PANEL_COLS && cs == 1) {
     float16 x0 = alpha * lo, x1 = alpha * hi;
     if (beta != 0.0f) {
       x0 += beta * vload16(0, crow);
@@ -86,8 +86,10 @@ inline void gemm_store_row(__global float* crow, const int cols, const float16 l
   float v[PANEL_COLS];
   vstore16(lo, 0, v);
   vstore16(hi, 1, v);
-  for (int j = 0; j < cols; ++j)
-    crow[j] = beta != 0.0f ? alpha * v[j] + beta * crow[j] : alpha * v[j];
+  for (int j = 0; j < cols; ++j) {
+    __global float* x = crow + (size_t)j * cs;
+    *x = beta != 0.0f ? alpha * v[j] + beta * *x : alpha * v[j];
+  }
 }
 
 #define GEMM_ROW_DECL(r) float16 c##r##a = 0.0f, c##r##b = 0.0f;
@@ -104,17 +106,20 @@ inline void gemm_store_row(__global float* crow, const int cols, const float16 l
   }
 // Unpacked A: row r of the tile, clamped to the last row of A (its results are not stored).
 #define GEMM_A_ROW(r) const __global float* a##r = a_tile + (size_t)min(r, last) * a_rs;
-#define GEMM_ROW_STORE(r) \
-  if (row + r < m) gemm_store_row(crow + (size_t)(r) * ldc, cols, c##r##a, c##r##b, alpha, beta);
+#define GEMM_ROW_STORE(r)                                                                  \
+  if (row + r < m)                                                                         \
+    gemm_store_row(crow + (size_t)(r) * c_rs, cols, c_cs, c##r##a, c##r##b, alpha, beta);
 
 // One K-block [k0, k0 + kb) of C = alpha * op(A) op(B) + beta * C for one 8 x 32 tile of one batch
 // item; later blocks pass beta = 1. Consecutive work-items share one panel and stream the other
 // operand's panels: with a_fast they walk A panels (work-item (A panel, B panel + b_panels *
 // item)), otherwise B panels (work-item (B panel, A panel + a_panels * item)). A is either packed
 // (a_packed) or read in place, op(A)(i, p) at a[i * a_rs + p * a_cs]: small items gain nothing
-// from packing, whose cost then matches the product's.
+// from packing, whose cost then matches the product's. Element (i, j) of the product goes to
+// c[i * c_rs + j * c_cs]: c_cs = 1 normally, c_rs = 1 when the host computes C^T = B^T A^T.
 __kernel void gemm_packed_tile(TENSOR(c), TENSOR(a), TENSOR(bp), const int m, const int n,
-                               const int k, const int k0, const int kb, const int ldc,
+                               const int k, const int k0, const int kb, const int c_rs,
+                               const int c_cs,
                                const int a_panels, const int b_panels, const int items,
                                const int a_fast, const int a_packed, const int a_rs,
                                const int a_cs, const ulong c_stride, const ulong a_stride,
@@ -144,7 +149,7 @@ __kernel void gemm_packed_tile(TENSOR(c), TENSOR(a), TENSOR(bp), const int m, co
   }
   const int col = jq * PANEL_COLS;
   const int cols = min(PANEL_COLS, n - col);
-  __global float* crow = c + item * c_stride + (size_t)row * ldc + col;
+  __global float* crow = c + item * c_stride + (size_t)row * c_rs + (size_t)col * c_cs;
   GEMM_ROW_STORE(0) GEMM_ROW_STORE(1) GEMM_ROW_STORE(2) GEMM_ROW_STORE(3)
   GEMM_ROW_STORE(4) GEMM_ROW_STORE(5) GEMM_ROW_STORE(6) GEMM_ROW_STORE(7)
 }

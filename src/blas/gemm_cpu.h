@@ -1,6 +1,7 @@
 // The register-blocked GEMM for CPU OpenCL devices (kernels/gemm_packed.cl). Operands are packed
-// first (separate kernels, their cost is part of every call; a small op(A) is read in place), then
-// one launch per K-block computes 8 x 32 tiles of C. Packing is a step of its own, into a tensor the caller provides, so that a
+// first (separate kernels, their cost is part of every call; a small op(A) is read in place, and
+// with at most 32 rows C^T = B^T A^T is computed so that the large B is read in place), then one
+// launch per K-block computes 8 x 32 tiles of C. Packing is a step of its own, into a tensor the caller provides, so that a
 // weight matrix can later be packed once per update and reused across calls (not done yet:
 // gemm_strided_batched packs both operands on every call, into a per-context scratch).
 #pragma once

@@ -117,14 +117,16 @@ TEST_P(GemmTest, MatchesReferenceAtEdgeSizes) {
     }
 }
 
+// m = 13 takes the packed kernel's C^T = B^T A^T path (few rows), m = 37 the direct one.
 TEST_P(GemmTest, MatchesReferenceForEveryTransposeWithStridesAndOffsets) {
-  for (Trans ta : {Trans::no, Trans::yes})
-    for (Trans tb : {Trans::no, Trans::yes}) {
-      Case c{37, 70, 45, ta, tb};
-      c.pad = 5;
-      c.offset = 3;
-      check(c);
-    }
+  for (int m : {37, 13})
+    for (Trans ta : {Trans::no, Trans::yes})
+      for (Trans tb : {Trans::no, Trans::yes}) {
+        Case c{m, 70, 45, ta, tb};
+        c.pad = 5;
+        c.offset = 3;
+        check(c);
+      }
 }
 
 // beta = 0 ignores NaN in C, beta = 1 accumulates (parameter gradients), several K-blocks; the
@@ -157,6 +159,7 @@ TEST_P(GemmTest, StridedBatchedMatchesReference) {
                              {3, 49, 64, 49, Trans::no, Trans::no, false, 1.0f},
                              {4, 17, 33, 65, Trans::yes, Trans::yes, false, 0.5f},
                              {5, 40, 9, 15, Trans::yes, Trans::no, true, 0.0f},
+                             {3, 7, 50, 20, Trans::no, Trans::yes, true, 0.5f},
                              {2, 65, 33, 1100, Trans::no, Trans::no, false, 1.0f}};
   for (const auto& bc : cases) {
     const uint64_t seed = fresh_seed();
