@@ -28,6 +28,16 @@ fs::path scratch() {
   return dir;
 }
 
+// Removes the scratch directory (dataset, checkpoints, logs) when the test program ends.
+class ScratchCleanup : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    std::error_code ignored;
+    fs::remove_all(scratch(), ignored);
+  }
+};
+const auto* const kCleanup = ::testing::AddGlobalTestEnvironment(new ScratchCleanup);
+
 // The procedural HumanML3D-layout dataset (coamd synth), written once per process.
 const std::string& synth_dir() {
   static const std::string dir = [] {
