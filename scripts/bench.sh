@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs the benchmarks (benchmarks/, binary coamd_bench) and prints one table: each coamd result
 # beside its peer (OpenBLAS) and the machine's ceilings measured in the same run (FMA peak for
-# GFLOP/s, STREAM triad for GB/s). With repetitions, each row shows the best one.
+# GFLOP/s, STREAM triad for GB/s). ratio = peer time / coamd time (> 1: coamd is faster). With
+# repetitions, each row shows the best one.
 #   scripts/bench.sh [build-dir] [coamd_bench flags, e.g. --benchmark_filter=gemm --benchmark_repetitions=3]
 # The OpenBLAS peer uses OPENBLAS_NUM_THREADS (default: every core, like PoCL).
 set -euo pipefail
@@ -28,8 +29,9 @@ def best_runs(path):
     for b in json.load(open(path))["benchmarks"]:
         if b.get("run_type", "iteration") != "iteration" or b.get("error_occurred"):
             continue
+        # Drop Google Benchmark's suffixes (min_time:, iterations:, repeats:, manual_time, ...).
         parts = [p for p in b["run_name"].split("/")
-                 if not p.startswith("min_time:") and p not in ("manual_time", "real_time")]
+                 if ":" not in p and p not in ("manual_time", "real_time", "process_time")]
         if len(parts) < 3:
             continue
         scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
@@ -55,12 +57,14 @@ for (op, shape, impl), r in runs.items():
         continue
     value, unit, ceiling = rate(r)
     peer = next((runs[(op, shape, p)] for p in peers if (op, shape, p) in runs), None)
-    peer_value = rate(peer)[0] if peer else None
-    rows.append((op, shape, impl, "%.3f" % r[3], "%.1f" % value, unit,
+    peer_value = rate(peer)[0] if peer else 0.0
+    timed_only = value == 0  # no rate counter: compare times
+    rows.append((op, shape, impl, "%.3f" % r[3], "-" if timed_only else "%.1f" % value,
+                 "ms" if timed_only else unit,
                  "%s %.3f ms" % (peer[2], peer[3]) if peer else "-",
-                 "%.1f" % peer_value if peer else "-",
-                 "%.2f" % (value / peer_value) if peer and peer_value else "-",
-                 "%.0f%%" % (100 * value / ceiling) if ceiling else "-"))
+                 "%.1f" % peer_value if peer and peer_value else "-",
+                 "%.2f" % (peer[3] / r[3]) if peer and r[3] > 0 else "-",
+                 "%.0f%%" % (100 * value / ceiling) if ceiling and value else "-"))
 widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
 print("ceilings: FMA peak %.1f GFLOP/s, STREAM triad %.1f GB/s (2 threads); OPENBLAS_NUM_THREADS=%s"
       % (peak, triad, sys.argv[3]))
