@@ -1,8 +1,8 @@
 // models::transformer_block (one DiT adaLN-Zero block with separate Q, K, V, O projections) against
 // a double reference composed of the ref:: functions: forward output, d_x, d_c and every parameter
 // gradient (accumulated onto what the store held; the key bias, whose true gradient is zero, by
-// magnitude), with and without attention dropout. The
-// composed reference backward is itself checked by finite differences.
+// magnitude), with and without attention dropout. The composed reference backward is itself
+// checked by finite differences.
 #include <cmath>
 #include <limits>
 #include <vector>

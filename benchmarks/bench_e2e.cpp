@@ -1,0 +1,166 @@
+// End-to-end steps at the shapes of benchmarks/peer/pytorch_peer.py: one autoencoder training
+// step (zero grads, forward with the three-stream loss, backward, AdamW) for the tiny / small /
+// paper presets (window 64), and one DiT adaLN block forward + backward (B = 32, L = 49, random
+// key-padding lengths) at widths 128 / 384 / 1024. Wall-clock time per step, each step ending with
+// a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
+// the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
+// beside the peer's.
+#include <algorithm>
+#include <chrono>
+#include <functional>
+#include <map>
+#include <random>
+#include <sstream>
+
+#include "bench_util.h"
+#include "models/autoencoder.h"
+#include "models/transformer_block.h"
+#include "train/optimizer.h"
+
+namespace coamd::bench {
+namespace {
+
+// Without profiling events unless COAMD_PROFILE=1: the timed steps are the library as used.
+Context& e2e_ctx() {
+  static Context context;
+  return context;
+}
+
+std::vector<float> random_host(size_t n, float bound, uint64_t seed) {
+  std::mt19937 rng(static_cast<unsigned>(seed));
+  std::uniform_real_distribution<float> dist(-bound, bound);
+  std::vector<float> host(n);
+  for (float& v : host) v = dist(rng);
+  return host;
+}
+
+Tensor uploaded(Context& c, const Shape& shape, const std::string& name, uint64_t seed) {
+  Tensor t = make_tensor(c, shape, name);
+  upload(c, t, random_host(static_cast<size_t>(shape_numel(shape)), 1.0f, seed));
+  return t;
+}
+
+// "kernels 120.3 ms/step: name 41%, name 22%, ..." (the five with the most device time); the
+// difference to the wall time is launch overhead and idle device.
+std::string top_kernels(const std::vector<KernelTiming>& timings, double steps) {
+  std::map<std::string, double> by_name;
+  double total = 0;
+  for (const KernelTiming& t : timings) {
+    by_name[t.name] += t.milliseconds;
+    total += t.milliseconds;
+  }
+  std::vector<std::pair<double, std::string>> sorted;
+  for (const auto& [name, ms] : by_name) sorted.emplace_back(ms, name);
+  std::sort(sorted.rbegin(), sorted.rend());
+  std::ostringstream out;
+  out.precision(1);
+  out << "kernels " << std::fixed << total / steps << " ms/step: ";
+  for (size_t i = 0; i < std::min<size_t>(5, sorted.size()); ++i)
+    out << (i ? ", " : "") << sorted[i].second << " " << int(100 * sorted[i].first / total + 0.5)
+        << "%";
+  return out.str();
+}
+
+// Two warm-up steps (kernel builds, page faults), then wall time per step including a finish.
+void run_steps(benchmark::State& state, const std::function<void()>& step) {
+  Context& c = e2e_ctx();
+  for (int i = 0; i < 2; ++i) step();
+  c.finish();
+  if (c.profiling()) c.take_timings();
+  const uint64_t launches0 = c.launch_count();
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    step();
+    c.finish();
+    state.SetIterationTime(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  state.counters["launches"] =
+      double(c.launch_count() - launches0) / static_cast<double>(state.iterations());
+  if (c.profiling()) state.SetLabel(top_kernels(c.take_timings(), double(state.iterations())));
+}
+
+void ae_step(benchmark::State& state, const std::string& preset, int batch) {
+  Context& c = e2e_ctx();
+  const int window = 64;
+  const models::AeConfig config = models::AeConfig::preset(preset);
+  models::Autoencoder ae(c, config, 0);
+  train::AdamW opt(c, ae.params(), train::AdamWConfig{});  // betas 0.9 / 0.99, no decay, as the peer
+  const Tensor x = uploaded(c, {batch, window, config.dims()}, "x", 1);
+  const std::vector<int> lengths(batch, window);
+  uint64_t seed = 0;
+  run_steps(state, [&] {
+    ae.params().zero_grads(c);
+    ae.forward(x, lengths, true, ++seed);
+    ae.backward();
+    opt.step(c, 2e-4f);
+  });
+  state.counters["params"] = double(ae.params().parameter_count());
+}
+
+void block_step(benchmark::State& state, int width, int heads) {
+  Context& c = e2e_ctx();
+  const int B = 32, L = 49;
+  const models::TransformerBlockConfig config{width, heads, 4 * width};
+  ParamStore store;
+  models::transformer_block_declare(store, "block.", config);
+  store.allocate(c);
+  upload(c, store.flat_params(), random_host(store.size(), 0.02f, 2));
+  const auto params = models::transformer_block_params(store, "block.", false);
+  const auto grads = models::transformer_block_params(store, "block.", true);
+  Arena arena(c,
+              models::transformer_block_acts_size(config, B, L) +
+                  models::transformer_block_scratch_size(config, B, L),
+              "bench block");
+  const auto acts = models::transformer_block_acts(arena, config, B, L);
+  const auto scratch = models::transformer_block_scratch(arena, config, B, L);
+  const Tensor x = uploaded(c, {B, L, width}, "x", 3), cond = uploaded(c, {B, width}, "c", 4);
+  const Tensor d_y = uploaded(c, {B, L, width}, "d_y", 5);
+  const Tensor d_x = make_tensor(c, {B, L, width}, "d_x"), d_c = make_tensor(c, {B, width}, "d_c");
+  std::mt19937 rng(6);
+  std::vector<int32_t> host_lengths(B);
+  for (int32_t& l : host_lengths) l = std::uniform_int_distribution<int>(10, L)(rng);
+  const Tensor lengths = make_tensor(c, {B}, "lengths", DType::i32);
+  upload(c, lengths, host_lengths);
+  run_steps(state, [&] {
+    store.zero_grads(c);
+    models::transformer_block_forward(c, config, acts, params, x, cond, lengths, 0);
+    models::transformer_block_backward(c, config, d_x, d_c, grads, scratch, d_y, acts, params, x,
+                                       cond, lengths, 0);
+  });
+}
+
+void add_e2e(const std::string& name, int iterations, std::function<void(benchmark::State&)> body) {
+  auto* b = benchmark::RegisterBenchmark(name.c_str(), [body](benchmark::State& state) {
+    try {
+      body(state);
+    } catch (const std::exception& e) {
+      state.SkipWithError(e.what());
+    }
+  });
+  b->UseManualTime()->Unit(benchmark::kMillisecond);
+  if (iterations > 0)
+    b->Iterations(iterations);
+  else
+    b->MinTime(2.0);
+}
+
+const Registrar registrar([] {
+  const struct {
+    const char* preset;
+    int batch, iterations;  // 0: as many as fit the minimum time
+  } ae[] = {{"tiny", 64, 0}, {"small", 64, 10}, {"paper", 16, 3}};
+  for (const auto& p : ae)
+    add_e2e(std::string("e2e_ae_train_step/") + p.preset + "/coamd", p.iterations,
+            [p](benchmark::State& state) { ae_step(state, p.preset, p.batch); });
+  const struct {
+    const char* preset;
+    int width, heads, iterations;
+  } blocks[] = {{"tiny", 128, 4, 0}, {"small", 384, 6, 0}, {"paper", 1024, 16, 5}};
+  for (const auto& p : blocks)
+    add_e2e(std::string("e2e_transformer_block/") + p.preset + "/coamd", p.iterations,
+            [p](benchmark::State& state) { block_step(state, p.width, p.heads); });
+});
+
+}  // namespace
+}  // namespace coamd::bench
