@@ -41,8 +41,14 @@ std::string AeConfig::to_json() const {
   return nlohmann::json{{"width", width},   {"latent", latent},
                         {"joints", joints}, {"depth", depth},
                         {"dilation_growth", dilation_growth}, {"dropout", dropout},
-                        {"skeleton", skeleton}}
+                        {"skeleton", skeleton}, {"loss", loss}}
       .dump();
+}
+
+ops::Regression AeConfig::loss_kind() const {
+  if (loss == "l1") return ops::Regression::l1;
+  if (loss == "smooth_l1") return ops::Regression::smooth_l1;
+  fail(Status::invalid_argument, "autoencoder loss '" + loss + "' is not l1 or smooth_l1");
 }
 
 AeConfig AeConfig::from_json(const std::string& text) {
@@ -56,6 +62,7 @@ AeConfig AeConfig::from_json(const std::string& text) {
     c.dilation_growth = j.value("dilation_growth", c.dilation_growth);
     c.dropout = j.value("dropout", c.dropout);
     c.skeleton = j.value("skeleton", c.skeleton);
+    c.loss = j.value("loss", c.loss);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, std::string("autoencoder config JSON: ") + e.what());
   }
@@ -406,7 +413,7 @@ AeLoss Autoencoder::forward(const Tensor& x, const std::vector<int>& lengths, bo
   ops::streams_forward(ctx_, m.A("y.bone"), m.A("y.motion"), y, m.lengths, m.bone_ref);
   const int64_t rows = int64_t{batch_} * frames_, F = config_.dims();
   auto rows_of = [&](const Tensor& t) { return t.reshaped({rows, F}); };
-  const auto kind = ops::Regression::smooth_l1;
+  const auto kind = config_.loss_kind();
   ops::regression_loss_forward(ctx_, kind, m.loss_joint, rows_of(y), rows_of(x), m.mask_joint, kSmoothL1Beta);
   ops::regression_loss_forward(ctx_, kind, m.loss_bone, rows_of(m.A("y.bone")), rows_of(m.A("bone")),
                                m.mask_joint, kSmoothL1Beta);
@@ -424,7 +431,7 @@ void Autoencoder::backward() {
   require(batch_ > 0 && !m.x.empty(), "autoencoder: backward() needs a forward() first");
   const int64_t rows = int64_t{batch_} * frames_, F = config_.dims();
   auto rows_of = [&](const Tensor& t) { return t.reshaped({rows, F}); };
-  const auto kind = ops::Regression::smooth_l1;
+  const auto kind = config_.loss_kind();
   ops::regression_loss_backward(ctx_, kind, rows_of(m.G("y")), rows_of(m.A("y")), rows_of(m.x),
                                 m.mask_joint, kSmoothL1Beta, 1.0f);
   ops::regression_loss_backward(ctx_, kind, rows_of(m.G("y.bone")), rows_of(m.A("y.bone")),

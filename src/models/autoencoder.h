@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "ops/conv1d.h"
+#include "ops/loss.h"
 #include "runtime/context.h"
 
 namespace coamd::models {
@@ -26,6 +27,11 @@ struct AeConfig {
   int dilation_growth = 3;  // dilations growth^(depth-1) .. 1 (the reference lists them reversed)
   float dropout = 0.2f;     // inside each residual block
   std::string skeleton = "smpl22";  // data::skeleton_by_name: the bone pairs
+  // Per-stream reconstruction loss: the paper's eq. 2 is L1 (the default); the released code uses
+  // SmoothL1 with beta 1 ("smooth_l1").
+  std::string loss = "l1";
+
+  ops::Regression loss_kind() const;  // Status::invalid_argument for an unknown name
 
   int dims() const { return joints * 3; }
   // "tiny" (W = D = 64), "small" (256), "paper" (512); Status::invalid_argument otherwise.

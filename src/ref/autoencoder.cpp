@@ -133,7 +133,7 @@ AeResult autoencoder_forward_backward(const models::AeConfig& c,
   const Vec mid_relu = relu(mid);
   result.y = net.conv("dec.out", mid_relu);
 
-  // Loss: SmoothL1 on the joints and on the bones and motion re-derived from them.
+  // Loss: L1 or SmoothL1 (config) on the joints and on the bones and motion re-derived from them.
   const StreamsRef out = streams_forward(result.y, lengths, bone_ref, batch, frames);
   Vec mask_joint = Vec::Zero(rows), mask_motion = Vec::Zero(rows);
   for (int b = 0; b < batch; ++b)
@@ -142,7 +142,7 @@ AeResult autoencoder_forward_backward(const models::AeConfig& c,
       mask_motion[int64_t{b} * frames + t] = t > 0;
     }
   auto mat = [&](const Vec& v) { return Mat(Eigen::Map<const Mat>(v.data(), rows, F)); };
-  const auto kind = ops::Regression::smooth_l1;
+  const auto kind = c.loss_kind();
   result.loss_joint = regression_loss_forward(kind, mat(result.y), mat(x), mask_joint, 1.0);
   result.loss_bone = regression_loss_forward(kind, mat(out.bone), mat(in.bone), mask_joint, 1.0);
   result.loss_motion = regression_loss_forward(kind, mat(out.motion), mat(in.motion), mask_motion, 1.0);

@@ -212,6 +212,8 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   } else {
     config = models::AeConfig::preset(o.preset);
     if (o.dropout >= 0) config.dropout = o.dropout;
+    if (!o.loss.empty()) config.loss = o.loss;
+    config.loss_kind();  // rejects an unknown name before any work
     std::vector<const data::Motion*> clips;
     for (const auto& m : dataset.clips) clips.push_back(&m);
     stats = data::compute_stats(clips);

@@ -23,6 +23,7 @@ struct AeTrainOptions {
   int limit = 0;                  // > 0: only the first `limit` ids of the split
   std::string preset = "tiny";    // models::AeConfig::preset; ignored on resume (the checkpoint's)
   float dropout = -1.0f;          // < 0: the preset's
+  std::string loss;               // "l1" | "smooth_l1"; empty: the preset's (l1, the paper's)
   int steps = 1000;               // total steps of the run (a resumed run continues up to it)
   int batch = 64;
   int window = 64;                // frames per sample, a multiple of 4

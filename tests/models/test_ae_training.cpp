@@ -112,21 +112,25 @@ TEST(AeTraining, CheckpointErrorsNameTheFile) {
   }
 }
 
-// Training `tiny` for a few hundred steps: the loss must fall by half and the test-split MPJPE
-// must beat predicting the training mean pose at every frame by a wide margin.
+// Training `tiny` with the default (L1) loss for several hundred steps: the loss must fall by half
+// and the test-split MPJPE must beat predicting the training mean pose at every frame by a wide
+// margin. (Halving an L1 loss asks more than halving SmoothL1, which is quadratic near zero.)
 TEST(AeTraining, TinyLearnsTheProceduralDataset) {
-  train::AeTrainOptions o = small_run("tiny", 500);
+  const size_t steps = 800;
+  train::AeTrainOptions o = small_run("tiny", steps);
+  o.milestones = {static_cast<int>(steps * 7 / 10)};  // the reference recipe's step decay
+  o.gamma = 0.1f;
   o.batch = 16;
   o.warmup = 20;
   o.max_grad_norm = 0.0f;
   o.ema_decay = 0.0f;
   o.log_every = 50;
   const train::AeTrainReport r = train::train_autoencoder(ctx(), o);
-  ASSERT_EQ(r.losses.size(), 500u);
+  ASSERT_EQ(r.losses.size(), steps);
   const auto mean = [&](size_t from, size_t to) {
     return std::accumulate(r.losses.begin() + from, r.losses.begin() + to, 0.0) / double(to - from);
   };
-  const double first = mean(0, 50), last = mean(400, 500);
+  const double first = mean(0, steps / 10), last = mean(steps * 8 / 10, steps);
   std::printf("tiny: %.2f steps/s (batch 16, window 32); loss first 10%% %.4f, last 20%% %.4f\n",
               r.steps_per_second, first, last);
   EXPECT_LT(last, 0.5 * first);

@@ -80,12 +80,13 @@ TEST(Autoencoder, InitIsDeterministicAndWithinPyTorchBounds) {
 
 // The device network (forward, loss, backward) against the double reference, every gradient.
 TEST(Autoencoder, ForwardAndEveryGradientMatchTheReference) {
-  const AeConfig config = micro_config();
+  AeConfig config = micro_config();
   for (int frames : {8, 12}) {
     for (bool train : {true, false}) {
       const uint64_t seed = fresh_seed();
+      config.loss = train ? "l1" : "smooth_l1";  // both loss kinds, each path once
       SCOPED_TRACE("frames=" + std::to_string(frames) + " train=" + std::to_string(train) +
-                   " seed=" + std::to_string(seed));
+                   " loss=" + config.loss + " seed=" + std::to_string(seed));
       const int batch = 2;
       const std::vector<int> lengths = {frames, frames - 3};
       Autoencoder ae(ctx(), config, seed);
@@ -117,7 +118,8 @@ TEST(Autoencoder, ForwardAndEveryGradientMatchTheReference) {
 
 // The reference's gradient against central differences on a few parameters of every kind.
 TEST(Autoencoder, ReferenceGradientMatchesFiniteDifferences) {
-  const AeConfig config = micro_config();
+  AeConfig config = micro_config();
+  config.loss = "smooth_l1";  // smooth everywhere, so central differences see no L1 kink
   const uint64_t seed = fresh_seed();
   SCOPED_TRACE("seed=" + std::to_string(seed));
   const int batch = 2, frames = 8;

@@ -175,6 +175,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   train_ae->add_option("--ema", ae_train.ema_decay, "Parameter EMA decay (0: off)")->capture_default_str();
   train_ae->add_option("--dropout", ae_train.dropout, "Residual dropout (default: the preset's)");
+  train_ae->add_option("--loss", ae_train.loss,
+                       "Per-stream loss: l1 (the paper's eq. 2, default) or smooth_l1 (the released code's)");
   train_ae->add_option("--seed", ae_train.seed, "Seed of init, sampling and dropout")->capture_default_str();
   train_ae->add_option("--split", ae_train.split, "Training split")->capture_default_str();
   train_ae->add_option("--limit", ae_train.limit, "Use only the first N ids of the split (0: all)");
