@@ -9,7 +9,17 @@
 
 #include "blas/gemm.h"
 #include "ops/activation.h"
+#include "ops/conv1d.h"
+#include "ops/dropout.h"
+#include "ops/layernorm.h"
+#include "ops/linear.h"
+#include "ops/softmax.h"
 #include "ref/activation.h"
+#include "ref/conv1d.h"
+#include "ref/dropout.h"
+#include "ref/layernorm.h"
+#include "ref/linear.h"
+#include "ref/softmax.h"
 
 namespace coamd::ops {
 namespace {
@@ -29,6 +39,13 @@ Tensor to_device(Context& ctx, const Vec& v, const std::string& name) {
   upload(ctx, t, std::vector<float>(v.data(), v.data() + v.size()));
   return t;
 }
+
+Tensor to_device(Context& ctx, const Mat& m, const std::string& name) {
+  const Vec flat = Eigen::Map<const Vec>(m.data(), m.size());
+  return to_device(ctx, flat, name).reshaped({m.rows(), m.cols()});
+}
+
+Vec flat(const Mat& m) { return Eigen::Map<const Vec>(m.data(), m.size()); }
 
 Vec from_device(Context& ctx, const Tensor& t) {
   auto host = download(ctx, t);
@@ -85,6 +102,51 @@ bool selftest(Context& ctx, std::ostream& out) {
                       return nmse(from_device(ctx, tc), Eigen::Map<const Vec>(want.data(), want.size()));
                     }});
 
+  checks.push_back({"linear_forward", "[65, 129] x [63, 129]^T", 1e-10, [&] {
+                      const Vec x = random_vec(65 * 129, rng), w = random_vec(63 * 129, rng),
+                                b = random_vec(63, rng);
+                      const Mat xm = Eigen::Map<const Mat>(x.data(), 65, 129);
+                      const Mat wm = Eigen::Map<const Mat>(w.data(), 63, 129);
+                      Tensor y = make_tensor(ctx, {65, 63}, "out");
+                      linear_forward(ctx, y, to_device(ctx, xm, "in"), to_device(ctx, wm, "weight"),
+                                     to_device(ctx, b, "bias"));
+                      return nmse(from_device(ctx, y), flat(ref::linear_forward(xm, wm, b)));
+                    }});
+  checks.push_back({"conv1d_forward", "[2, 17, 33] k4 s2 p1 -> 31", 1e-10, [&] {
+                      const Conv1dShape s{2, 17, 33, 31, 4, 2, 1, 1};
+                      const Vec x = random_vec(2 * 17 * 33, rng), w = random_vec(31 * 4 * 33, rng),
+                                b = random_vec(31, rng);
+                      Tensor in = to_device(ctx, x, "in").reshaped({2, 17, 33});
+                      Tensor weight = to_device(ctx, w, "weight").reshaped({31, 4, 33});
+                      Tensor y = make_tensor(ctx, {2, s.length_out(), 31}, "out");
+                      Tensor ws = make_tensor(ctx, {static_cast<int64_t>(conv1d_workspace_size(s))}, "workspace");
+                      conv1d_forward(ctx, s, y, in, weight, to_device(ctx, b, "bias"), ws);
+                      return nmse(from_device(ctx, y), ref::conv1d_forward(s, x, w, b));
+                    }});
+  checks.push_back({"layernorm_forward", "[65, 129] affine", 1e-10, [&] {
+                      const Vec x = random_vec(65 * 129, rng), w = random_vec(129, rng),
+                                b = random_vec(129, rng);
+                      const Mat xm = Eigen::Map<const Mat>(x.data(), 65, 129);
+                      Tensor y = make_tensor(ctx, {65, 129}, "out");
+                      Tensor mean = make_tensor(ctx, {65}, "mean"), rstd = make_tensor(ctx, {65}, "rstd");
+                      layernorm_forward(ctx, y, mean, rstd, to_device(ctx, xm, "in"),
+                                        to_device(ctx, w, "weight"), to_device(ctx, b, "bias"), 1e-6f);
+                      return nmse(from_device(ctx, y), flat(ref::layernorm_forward(xm, w, b, 1e-6).out));
+                    }});
+  checks.push_back({"softmax_forward", "[65, 197]", 1e-10, [&] {
+                      const Vec x = random_vec(65 * 197, rng);
+                      const Mat xm = Eigen::Map<const Mat>(x.data(), 65, 197);
+                      Tensor y = make_tensor(ctx, {65, 197}, "out");
+                      softmax_forward(ctx, y, to_device(ctx, xm, "in"), 197);
+                      return nmse(from_device(ctx, y), flat(ref::softmax_forward(xm)));
+                    }});
+  checks.push_back({"dropout_forward", "[4097] p=0.2", 1e-12, [&] {
+                      const Vec x = random_vec(4097, rng);
+                      Tensor y = make_tensor(ctx, {4097}, "out");
+                      dropout_forward(ctx, y, to_device(ctx, x, "in"), 0.2f, 7, 3);
+                      return nmse(from_device(ctx, y), ref::dropout_forward(x, 0.2f, 7, 3));
+                    }});
+
   out << "selftest on [" << ctx.info().index << "] " << ctx.info().name << " ("
       << ctx.info().platform << ")\n";
   bool all = true;
@@ -95,7 +157,7 @@ bool selftest(Context& ctx, std::ostream& out) {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     const bool pass = e <= c.bound;
     all = all && pass;
-    out << "  " << std::left << std::setw(24) << c.op << std::setw(22) << c.shape << " NMSE "
+    out << "  " << std::left << std::setw(24) << c.op << std::setw(30) << c.shape << " NMSE "
         << std::scientific << std::setprecision(2) << e << " (bound " << c.bound << ") "
         << std::fixed << std::setprecision(1) << std::setw(8) << ms << " ms  "
         << (pass ? "ok" : "FAILED") << "\n";

@@ -1,4 +1,4 @@
-// A quick check of the ops on one device against the double references, on random inputs, for
+// A quick check of the core ops (activations, GEMM, linear, conv1d, layernorm, softmax, dropout) on one device against the double references, on random inputs, for
 // users to confirm a new device or driver computes correctly (`coamd selftest`).
 #pragma once
 
