@@ -1,5 +1,6 @@
-// A quick check of the core ops (activations, GEMM, linear, conv1d, layernorm, softmax, dropout) on one device against the double references, on random inputs, for
-// users to confirm a new device or driver computes correctly (`coamd selftest`).
+// A quick check of the core ops (activations, GEMM, linear, conv1d, layernorm, softmax, dropout)
+// on one device against the double references, on random inputs, for users to confirm that a new
+// device or driver computes correctly (`coamd selftest`). The full proof is the test suite.
 #pragma once
 
 #include <ostream>
