@@ -9,6 +9,13 @@ __kernel void dropout_forward(TENSOR(out), TENSOR(in), const int n, const float 
   uint words[4];
   long first;
   philox_stream_block(seed, offset, words, &first);
+  if (first >= 0 && first + 4 <= n) {  // the common case: a whole block, as vector loads/stores
+    const float4 x = vload4(0, in + first);
+    const float4 u = (float4)(philox_uniform(words[0]), philox_uniform(words[1]),
+                              philox_uniform(words[2]), philox_uniform(words[3]));
+    vstore4(select((float4)(0.0f), x * scale, u >= p), 0, out + first);
+    return;
+  }
   for (int w = 0; w < 4; ++w) {
     const long i = first + w;
     if (i >= 0 && i < n) out[i] = philox_uniform(words[w]) >= p ? in[i] * scale : 0.0f;

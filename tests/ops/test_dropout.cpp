@@ -55,10 +55,13 @@ TEST(Philox, DeviceMatchesPublishedKnownAnswers) {
 __kernel void kat(ITENSOR(out), ITENSOR(in)) {
   BIND_INT(out); BIND_INT(in);
   const int k = get_global_id(0);
-  uint words[4];
-  for (int w = 0; w < 4; ++w) words[w] = (uint)in[6 * k + w];
-  philox4x32_10(words, (uint)in[6 * k + 4], (uint)in[6 * k + 5]);
-  for (int w = 0; w < 4; ++w) out[4 * k + w] = (int)words[w];
+  const uint4 ctr = (uint4)((uint)in[6 * k], (uint)in[6 * k + 1], (uint)in[6 * k + 2],
+                           (uint)in[6 * k + 3]);
+  const uint4 r = philox4x32_10(ctr, (uint)in[6 * k + 4], (uint)in[6 * k + 5]);
+  out[4 * k] = (int)r.x;
+  out[4 * k + 1] = (int)r.y;
+  out[4 * k + 2] = (int)r.z;
+  out[4 * k + 3] = (int)r.w;
 }
 )");
   const int count = static_cast<int>(std::size(kKnownAnswers));
