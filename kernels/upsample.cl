@@ -1,17 +1,21 @@
-// Nearest-neighbour x2 along time, [B, T, C] -> [B, 2T, C]. Output row r (of B * 2T) copies input
-// row r / 2: batch boundaries line up because 2T is even. One work-item per element.
+// Nearest-neighbour x2 along time, [B, T, C] -> [B, 2T, C]. Input row r (of B * T) becomes output
+// rows 2r and 2r + 1: batch boundaries line up because 2T is even. A 2-D grid (channel, input row)
+// needs no integer division, which does not vectorise on CPUs.
 
-__kernel void upsample2x_forward(TENSOR(out), TENSOR(in), const int n_out, const int channels) {
+__kernel void upsample2x_forward(TENSOR(out), TENSOR(in), const int rows_in, const int channels) {
   BIND(out); BIND(in);
-  const int i = get_global_id(0);
-  if (i < n_out) out[i] = in[i / channels / 2 * channels + i % channels];
+  const int c = get_global_id(0), r = get_global_id(1);
+  if (c >= channels || r >= rows_in) return;
+  const float v = in[r * channels + c];
+  out[2 * r * channels + c] = v;
+  out[(2 * r + 1) * channels + c] = v;
 }
 
 // Each input frame receives the sum of its two output frames.
-__kernel void upsample2x_backward(TENSOR(d_in), TENSOR(d_out), const int n_in, const int channels) {
+__kernel void upsample2x_backward(TENSOR(d_in), TENSOR(d_out), const int rows_in,
+                                  const int channels) {
   BIND(d_in); BIND(d_out);
-  const int i = get_global_id(0);
-  if (i >= n_in) return;
-  const int first = i / channels * 2 * channels + i % channels;
-  d_in[i] = d_out[first] + d_out[first + channels];
+  const int c = get_global_id(0), r = get_global_id(1);
+  if (c >= channels || r >= rows_in) return;
+  d_in[r * channels + c] = d_out[2 * r * channels + c] + d_out[(2 * r + 1) * channels + c];
 }
