@@ -132,8 +132,10 @@ void Context::enqueue(cl::Kernel& k, const std::string& label, const Range& rang
     if (global[0] < local[0]) local[0] = global[0] == 0 ? 1 : global[0];
     global[0] = round_up(global[0] == 0 ? 1 : global[0], local[0]);
   } else {
-    if (local[0] == 0) local[0] = 16;
-    if (local[1] == 0) local[1] = 4;
+    // Groups along the contiguous first dimension only: 2-D groups (16 x 4) ran 3-5x slower on
+    // PoCL for the (column, row) grids the ops use.
+    if (local[0] == 0) local[0] = 64;
+    if (local[1] == 0) local[1] = 1;
     while (local[0] * local[1] > max_local) (local[0] > 1 ? local[0] : local[1]) /= 2;
     for (int d = 0; d < 2; ++d) {
       if (global[d] < local[d]) local[d] = global[d] == 0 ? 1 : global[d];
