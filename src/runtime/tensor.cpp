@@ -108,35 +108,31 @@ Tensor make_tensor(Context& ctx, const Shape& shape, const std::string& name, DT
   return t;
 }
 
-void upload(Context& ctx, const Tensor& t, const std::vector<float>& data) {
+namespace {
+
+template <class T>
+void write_host(Context& ctx, const Tensor& t, const std::vector<T>& data) {
   check_transfer(t, data.size(), "upload");
   if (data.empty()) return;
   check_cl(ctx.queue().enqueueWriteBuffer(t.buffer, CL_TRUE, t.offset * 4, t.bytes(), data.data()),
            "clEnqueueWriteBuffer", "tensor '" + t.name + "'");
 }
 
-void upload(Context& ctx, const Tensor& t, const std::vector<int32_t>& data) {
-  check_transfer(t, data.size(), "upload");
-  if (data.empty()) return;
-  check_cl(ctx.queue().enqueueWriteBuffer(t.buffer, CL_TRUE, t.offset * 4, t.bytes(), data.data()),
-           "clEnqueueWriteBuffer", "tensor '" + t.name + "'");
-}
-
-std::vector<float> download(Context& ctx, const Tensor& t) {
-  std::vector<float> data(static_cast<size_t>(t.numel()));
+template <class T>
+std::vector<T> read_host(Context& ctx, const Tensor& t) {
+  std::vector<T> data(static_cast<size_t>(t.numel()));
   if (data.empty()) return data;
   check_cl(ctx.queue().enqueueReadBuffer(t.buffer, CL_TRUE, t.offset * 4, t.bytes(), data.data()),
            "clEnqueueReadBuffer", "tensor '" + t.name + "'");
   return data;
 }
 
-std::vector<int32_t> download_i32(Context& ctx, const Tensor& t) {
-  std::vector<int32_t> data(static_cast<size_t>(t.numel()));
-  if (data.empty()) return data;
-  check_cl(ctx.queue().enqueueReadBuffer(t.buffer, CL_TRUE, t.offset * 4, t.bytes(), data.data()),
-           "clEnqueueReadBuffer", "tensor '" + t.name + "'");
-  return data;
-}
+}  // namespace
+
+void upload(Context& ctx, const Tensor& t, const std::vector<float>& data) { write_host(ctx, t, data); }
+void upload(Context& ctx, const Tensor& t, const std::vector<int32_t>& data) { write_host(ctx, t, data); }
+std::vector<float> download(Context& ctx, const Tensor& t) { return read_host<float>(ctx, t); }
+std::vector<int32_t> download_i32(Context& ctx, const Tensor& t) { return read_host<int32_t>(ctx, t); }
 
 void fill(Context& ctx, const Tensor& t, float value) {
   if (t.numel() == 0) return;
