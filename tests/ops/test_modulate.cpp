@@ -78,8 +78,11 @@ TEST(Modulate, ForwardMatchesReference) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE(describe(c, seed));
     const int64_t rows = int64_t{c.B} * c.L;
-    const ref::Mat x = random_mat(rows, c.C, seed);
-    const ref::Mat shift = random_mat(c.B, c.C, seed + 1), scale = random_mat(c.B, c.C, seed + 2);
+    // One-signed, so x * (1 + scale) + shift cannot cancel to a few ulps (a one-element NMSE is
+    // then the relative error of that element, unbounded under cancellation).
+    const ref::Mat x = random_mat(rows, c.C, seed, 0.1, 1.0);
+    const ref::Mat shift = random_mat(c.B, c.C, seed + 1, 0.1, 1.0);
+    const ref::Mat scale = random_mat(c.B, c.C, seed + 2, 0.1, 1.0);
     Conditioning cond(c.B, c.C, 3, c.fused);
     cond.set({shift, scale, random_mat(c.B, c.C, seed + 3)});
     Guarded in({c.B, c.L, c.C}, "x"), out({c.B, c.L, c.C}, "out");
@@ -118,8 +121,10 @@ TEST(GateResidual, ForwardUpdatesResidualInPlace) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE(describe(c, seed));
     const int64_t rows = int64_t{c.B} * c.L;
-    const ref::Mat r0 = random_mat(rows, c.C, seed), x = random_mat(rows, c.C, seed + 1);
-    const ref::Mat gate = random_mat(c.B, c.C, seed + 2);
+    // One-signed, so residual + gate * x cannot cancel (see Modulate.ForwardMatchesReference).
+    const ref::Mat r0 = random_mat(rows, c.C, seed, 0.1, 1.0);
+    const ref::Mat x = random_mat(rows, c.C, seed + 1, 0.1, 1.0);
+    const ref::Mat gate = random_mat(c.B, c.C, seed + 2, 0.1, 1.0);
     Conditioning cond(c.B, c.C, 3, c.fused);
     cond.set({random_mat(c.B, c.C, seed + 3), random_mat(c.B, c.C, seed + 4), gate});
     Guarded residual({c.B, c.L, c.C}, "residual"), in({c.B, c.L, c.C}, "x");
