@@ -53,7 +53,14 @@ size_t round_up(size_t n, size_t multiple) { return (n + multiple - 1) / multipl
 
 }  // namespace
 
-Context::Context(const ContextOptions& options) : info_(select_device(options.device)) {
+namespace {
+double seconds_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+}  // namespace
+
+Context::Context(const ContextOptions& options)
+    : created_(std::chrono::steady_clock::now()), info_(select_device(options.device)) {
   profiling_ = options.profiling || env_flag("COAMD_PROFILE");
   cl_int err = CL_SUCCESS;
   context_ = cl::Context(info_.device, nullptr, nullptr, nullptr, &err);
@@ -64,6 +71,7 @@ Context::Context(const ContextOptions& options) : info_(select_device(options.de
   check_cl(err, "clCreateCommandQueue", "device " + info_.name);
   // No fast-math: results are checked against double references at tight bounds.
   build_options_ = "-cl-std=CL1.2";
+  startup_.context_seconds = seconds_since(created_);
 }
 
 Context::~Context() {
@@ -76,7 +84,10 @@ cl::Program Context::build_program(const std::string& label, const std::string& 
   cl_int err = CL_SUCCESS;
   cl::Program program(context_, expand_includes(text, label, 0), false, &err);
   check_cl(err, "clCreateProgramWithSource", "program " + label);
+  const auto build_start = std::chrono::steady_clock::now();
   err = program.build(std::vector<cl::Device>{info_.device}, build_options_.c_str());
+  startup_.build_seconds += seconds_since(build_start);
+  ++startup_.programs_built;
   if (err != CL_SUCCESS) {
     fail(err == CL_BUILD_PROGRAM_FAILURE ? Status::build_error : Status::opencl_error,
          "clBuildProgram failed with " + std::string(cl_error_name(err)) + " for program '" +
@@ -150,7 +161,7 @@ void Context::enqueue(cl::Kernel& k, const std::string& label, const Range& rang
   check_cl(err, "clEnqueueNDRangeKernel",
            label + " global " + std::to_string(global[0]) + "x" + std::to_string(global[1]) +
                " local " + std::to_string(local[0]) + "x" + std::to_string(local[1]));
-  ++launch_count_;
+  if (launch_count_++ == 0) startup_.first_launch_seconds = seconds_since(created_);
   if (profiling_) record_event(label, event);
 }
 

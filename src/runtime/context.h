@@ -2,6 +2,7 @@
 // embedded kernels/ sources (with kernels/common.clh prepended) and cached for the handle's life.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -23,6 +24,15 @@ struct ContextOptions {
 struct KernelTiming {
   std::string name;
   double milliseconds;
+};
+
+// Where a context's start-up time went (issue 5: cold and warm start of a command). Times are
+// seconds since the context's construction began.
+struct StartupStats {
+  double context_seconds = 0;       // device selection, clCreateContext, queue
+  int programs_built = 0;           // programs compiled (or loaded from PoCL's cache) so far
+  double build_seconds = 0;         // total time in clBuildProgram
+  double first_launch_seconds = -1;  // when the first kernel was enqueued; -1: none yet
 };
 
 // A 1-D or 2-D launch shape. local = 0 lets the launcher pick; global is padded up to a multiple
@@ -81,6 +91,7 @@ class Context {
 
   void finish();
   uint64_t launch_count() const { return launch_count_; }
+  const StartupStats& startup() const { return startup_; }
 
   // Profiling: each launch (and each GEMM) is recorded as an event when profiling is on.
   bool profiling() const { return profiling_; }
@@ -99,6 +110,7 @@ class Context {
     ++index;
   }
 
+  std::chrono::steady_clock::time_point created_;  // first: device selection counts as start-up
   DeviceInfo info_;
   cl::Context context_;
   cl::CommandQueue queue_;
@@ -109,6 +121,7 @@ class Context {
   bool profiling_ = false;
   std::vector<std::pair<std::string, cl::Event>> events_;
   uint64_t launch_count_ = 0;
+  StartupStats startup_;
 };
 
 }  // namespace coamd

@@ -151,5 +151,19 @@ TEST(Profiling, RecordsOneTimingPerLaunch) {
   EXPECT_EQ(profiled.launch_count(), 2u);
 }
 
+TEST(Startup, RecordsBuildsAndTheFirstLaunch) {
+  Context fresh;
+  EXPECT_EQ(fresh.startup().programs_built, 0);
+  EXPECT_LT(fresh.startup().first_launch_seconds, 0.0);
+  EXPECT_GE(fresh.startup().context_seconds, 0.0);
+  Tensor x = make_tensor(fresh, {64}, "x");
+  fresh.launch("activation", "relu_forward", Range::linear(64), x, x, 64);
+  fresh.launch("activation", "relu_forward", Range::linear(64), x, x, 64);
+  const StartupStats s = fresh.startup();
+  EXPECT_EQ(s.programs_built, 1);  // the second launch reuses the program
+  EXPECT_GT(s.build_seconds, 0.0);
+  EXPECT_GE(s.first_launch_seconds, s.context_seconds + s.build_seconds);
+}
+
 }  // namespace
 }  // namespace coamd::test

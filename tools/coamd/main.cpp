@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <exception>
 #include <iostream>
@@ -21,6 +22,7 @@
 #include "data/normalization.h"
 #include "eval/ae_eval.h"
 #include "train/ae_trainer.h"
+#include "blas/clblast_tuning.h"
 
 namespace {
 
@@ -30,15 +32,41 @@ int run_devices() {
   return devices.empty() ? 1 : 0;
 }
 
+// Start-up of a command (issue 5): from main() to the context, and the context's own record.
+void print_startup(const coamd::Context& ctx, std::chrono::steady_clock::time_point process_start,
+                   std::chrono::steady_clock::time_point context_start) {
+  const auto s = ctx.startup();
+  const double before = std::chrono::duration<double>(context_start - process_start).count();
+  char first[64] = "never";
+  if (s.first_launch_seconds >= 0)
+    std::snprintf(first, sizeof first, "%.3f s after start", before + s.first_launch_seconds);
+  std::fprintf(stderr,
+               "timing: context ready %.3f s after start (device %.3f s); %d programs built in "
+               "%.3f s; first kernel %s; %llu launches\n",
+               before + s.context_seconds, s.context_seconds, s.programs_built, s.build_seconds,
+               first, static_cast<unsigned long long>(ctx.launch_count()));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  const auto process_start = std::chrono::steady_clock::now();
   CLI::App app{"coamd: text-to-motion generation and action recognition on OpenCL"};
   app.require_subcommand(1);
   std::string device;
   app.add_option("--device", device,
                  "OpenCL device: index from `coamd devices` or part of its name (default: "
                  "COAMD_DEVICE, else the first GPU, else the first device)");
+  bool timing = false;
+  app.add_flag("--timing", timing,
+               "Print start-up times (context, kernel builds, first kernel) to stderr at the end");
+  // Every device command runs its body on one context made here, so --timing covers them all.
+  auto with_context = [&](const auto& body) {
+    const auto context_start = std::chrono::steady_clock::now();
+    coamd::Context ctx(coamd::ContextOptions{device, false});
+    body(ctx);
+    if (timing) print_startup(ctx, process_start, context_start);
+  };
 
   int exit_code = 0;
   auto* devices_cmd = app.add_subcommand("devices", "List every OpenCL platform and device");
@@ -47,8 +75,7 @@ int main(int argc, char** argv) {
   auto* selftest_cmd =
       app.add_subcommand("selftest", "Check the ops on the selected device against the CPU reference");
   selftest_cmd->callback([&] {
-    coamd::Context ctx(coamd::ContextOptions{device, false});
-    exit_code = coamd::ops::selftest(ctx, std::cout) ? 0 : 1;
+    with_context([&](coamd::Context& ctx) { exit_code = coamd::ops::selftest(ctx, std::cout) ? 0 : 1; });
   });
 
   // --- data commands ---
@@ -185,14 +212,13 @@ int main(int argc, char** argv) {
   train_ae->add_option("--resume", ae_train.resume, "Checkpoint to continue from");
   train_ae->add_option("--log", ae_train.log_csv, "CSV log of every logged step");
   train_ae->add_option("--log-every", ae_train.log_every, "Steps between progress lines")->capture_default_str();
-  train_ae->callback([&] {
-    coamd::Context ctx(coamd::ContextOptions{device, false});
+  train_ae->callback([&] { with_context([&](coamd::Context& ctx) {
     const auto report = coamd::train::train_autoencoder(ctx, ae_train, &std::cout);
     std::printf("trained steps %lld..%lld on %lld windows of %d clips in %.1f s (%.2f steps/s); wrote %s\n",
                 static_cast<long long>(report.first_step), static_cast<long long>(report.steps),
                 static_cast<long long>(report.windows), report.clips, report.seconds,
                 report.steps_per_second, ae_train.out.c_str());
-  });
+  }); });
 
   coamd::eval::AeEvalOptions ae_eval;
   bool ae_no_ema = false;
@@ -204,11 +230,41 @@ int main(int argc, char** argv) {
   eval_ae->add_option("--batch", ae_eval.batch, "Clips per batch")->capture_default_str();
   eval_ae->add_option("--pad-to", ae_eval.pad_to, "Frames of the zero-padded encoding")->capture_default_str();
   eval_ae->add_flag("--no-ema", ae_no_ema, "Use the raw parameters even when the checkpoint has an EMA");
-  eval_ae->callback([&] {
-    coamd::Context ctx(coamd::ContextOptions{device, false});
+  eval_ae->callback([&] { with_context([&](coamd::Context& ctx) {
     ae_eval.ema = !ae_no_ema;
     const auto report = coamd::eval::evaluate_autoencoder(ctx, ae_eval);
     std::cout << coamd::eval::format_report(report, coamd::data::smpl22().joint_names);
+  }); });
+
+  // `tune-gemm`: searches CLBlast's GEMM parameters on the device (COAMD_CLBLAST_TUNING=<out> uses them).
+  coamd::TuneGemmOptions tune_options;
+  std::vector<std::string> tune_shapes;
+  std::string tune_out;
+  auto* tune_cmd = app.add_subcommand("tune-gemm", "Tune CLBlast's GEMM kernels on the device, write the best parameters as JSON");
+  tune_cmd->add_option("--budget-s", tune_options.budget_s, "Wall time of the search in seconds")->capture_default_str();
+  tune_cmd->add_option("--shape", tune_shapes, "MxNxK[:TT] to time (repeatable; default 6272x1024x1024, 49x512x1536, 1024x1024x1024, all NT)");
+  tune_cmd->add_option("--seed", tune_options.seed, "Seed of the candidate sampling")->capture_default_str();
+  tune_cmd->add_option("--out", tune_out, "JSON file to add this device's entry to (written atomically)");
+  tune_cmd->callback([&] {
+    coamd::Context ctx(coamd::ContextOptions{device, false});
+    if (!tune_shapes.empty()) tune_options.shapes.clear();
+    for (const auto& s : tune_shapes) tune_options.shapes.push_back(coamd::parse_tune_shape(s));
+    const auto report = coamd::tune_gemm(ctx, tune_options, &std::cout);
+    std::printf("%d candidates timed (%d refused by CLBlast) in %.1f s on %s (driver %s)\n", report.tried,
+                report.skipped, report.seconds, report.tuning.device.c_str(), report.tuning.driver.c_str());
+    for (const auto& t : report.shapes)
+      std::printf("  %-18s %-11s CLBlast database %7.1f GFLOP/s, tuned %7.1f GFLOP/s (x%.2f)\n",
+                  coamd::tune_shape_name(t.shape).c_str(), t.direct ? "XgemmDirect" : "Xgemm", t.database_gflops,
+                  t.tuned_gflops, t.database_gflops > 0 ? t.tuned_gflops / t.database_gflops : 0.0);
+    for (const auto& [kernel, params] : report.tuning.kernels) {
+      std::printf("  %s:", kernel.c_str());
+      for (const auto& [name, value] : params) std::printf(" %s=%zu", name.c_str(), value);
+      std::printf("\n");
+    }
+    if (!tune_out.empty()) {
+      coamd::write_clblast_tuning_file(tune_out, report);
+      std::printf("wrote %s\n", tune_out.c_str());
+    }
   });
 
   try {
