@@ -1,14 +1,20 @@
 // Masked regression losses: sum_r mask_r sum_c f(pred - target) / (C max(1, sum_r mask_r)).
 // kind: 0 = L1, 1 = SmoothL1 (PyTorch's, with beta), 2 = MSE. Rows whose mask is 0 are padding
 // and never read, so garbage in padded rows cannot leak into the loss or the gradient.
+#include "block16.clh"
 
-float regression_value(const int kind, const float d, const float beta) {
-  const float a = fabs(d);
+// The per-element loss on 16 differences at once: the forward's scalar loop over a row ran at
+// half of STREAM on PoCL. A zero difference, as in the zero-padded end of a row (block16.clh),
+// has loss 0.
+float16 regression_value(const int kind, const float16 d, const float beta) {
+  const float16 a = fabs(d);
   if (kind == 0) return a;
-  if (kind == 1) return a < beta ? 0.5f * d * d / beta : a - 0.5f * beta;
+  if (kind == 1) return select(a - 0.5f * beta, 0.5f * d * d / beta, a < beta);
   return d * d;
 }
 
+// The backward stays scalar: PoCL runs its per-row loop at STREAM speed, faster than float16
+// blocks with a ragged end (66 columns).
 float regression_slope(const int kind, const float d, const float beta) {
   if (kind == 1 && fabs(d) < beta) return d / beta;
   if (kind == 2) return 2.0f * d;
@@ -34,10 +40,14 @@ __kernel void regression_loss_partials(TENSOR(partial), TENSOR(pred), TENSOR(tar
     const float m = row_weight(mask, has_mask, r);
     weight += m;
     if (m == 0.0f) continue;
-    float s = 0.0f;
-    for (long i = (long)r * cols; i < (long)(r + 1) * cols; ++i)
-      s += regression_value(kind, pred[i] - target[i], beta);
-    total += m * s;
+    __global const float* const p = pred + (size_t)r * cols;
+    __global const float* const q = target + (size_t)r * cols;
+    float16 s = 0.0f;
+    for (int c = 0; c < cols; c += 16) {
+      const int w = min(16, cols - c);
+      s += regression_value(kind, load16(p + c, w) - load16(q + c, w), beta);
+    }
+    total += m * hsum16(s);
   }
   partial[2 * j] = total;
   partial[2 * j + 1] = weight;

@@ -34,7 +34,7 @@ void move_parts(Context& ctx, const char* op, const Tensor& whole, const std::ve
   for (const Tensor& part : parts) {
     const int cols = static_cast<int>(part.dim(-1));
     if (cols > 0 && rows > 0) {
-      const Range range = Range::grid(cols, rows);
+      const Range range = Range::linear(rows);
       const int w = static_cast<int>(width), r = static_cast<int>(rows);
       if (to_whole)
         ctx.launch("concat", "concat_copy", range, whole, part, r, cols, w, col, cols, 0);

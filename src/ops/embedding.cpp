@@ -7,8 +7,6 @@
 namespace coamd::ops {
 namespace {
 
-constexpr int kChunk = 32;  // EMBEDDING_CHUNK of kernels/embedding.cl
-
 struct Sizes {
   int n, vocab, dim;
 };
@@ -38,13 +36,13 @@ void embedding_forward(Context& ctx, const Tensor& out, const Tensor& table, con
            "embedding_forward: tensor '" + ids.name + "' holds id " + std::to_string(host_ids[k]) +
                " at position " + std::to_string(k) + ", outside tensor '" + table.name + "' of " +
                std::to_string(s.vocab) + " rows");
-  ctx.launch("embedding", "embedding_forward", Range::grid(s.dim, s.n), out, table, ids, s.n,
+  ctx.launch("embedding", "embedding_forward", Range::linear(s.n), out, table, ids, s.n,
              s.vocab, s.dim);
 }
 
 void embedding_backward(Context& ctx, const Tensor& d_table, const Tensor& d_out, const Tensor& ids) {
   const Sizes s = check_shapes("embedding_backward", d_out, d_table, ids);
-  ctx.launch("embedding", "embedding_backward", Range::grid((s.dim + kChunk - 1) / kChunk, s.vocab),
+  ctx.launch("embedding", "embedding_backward", Range::linear(s.vocab),
              d_table, d_out, ids, s.n, s.vocab, s.dim);
 }
 

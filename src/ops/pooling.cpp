@@ -7,8 +7,10 @@ namespace {
 
 struct Dims {
   int B, T, C;
-  // One work-item per (sample, block of 16 channels), see kernels/pooling.cl.
-  Range range() const { return Range::linear(size_t(B) * ((C + 15) / 16)); }
+  // See kernels/pooling.cl: the forward has one work-item per (sample, block of 16 channels),
+  // the backward one per frame.
+  Range blocks() const { return Range::linear(size_t(B) * ((C + 15) / 16)); }
+  Range frames() const { return Range::linear(size_t(B) * T); }
 };
 
 Dims check(const char* op, const Tensor& frames, const Tensor& pooled, const Tensor& lengths) {
@@ -28,14 +30,14 @@ Dims check(const char* op, const Tensor& frames, const Tensor& pooled, const Ten
 
 void masked_mean_forward(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& lengths) {
   const Dims d = check("masked_mean_forward", in, out, lengths);
-  ctx.launch("pooling", "masked_mean_forward", d.range(), out, in, lengths, d.B,
+  ctx.launch("pooling", "masked_mean_forward", d.blocks(), out, in, lengths, d.B,
              d.T, d.C);
 }
 
 void masked_mean_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out,
                           const Tensor& lengths) {
   const Dims d = check("masked_mean_backward", d_in, d_out, lengths);
-  ctx.launch("pooling", "masked_mean_backward", d.range(), d_in, d_out, lengths,
+  ctx.launch("pooling", "masked_mean_backward", d.frames(), d_in, d_out, lengths,
              d.B, d.T, d.C);
 }
 

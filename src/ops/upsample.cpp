@@ -21,13 +21,13 @@ int check_shapes(const char* op, const Tensor& small, const Tensor& large) {
 void upsample2x_forward(Context& ctx, const Tensor& out, const Tensor& in) {
   const int channels = check_shapes("upsample2x_forward", in, out);
   const int rows = static_cast<int>(in.shape[0] * in.shape[1]);
-  ctx.launch("upsample", "upsample2x_forward", Range::grid(channels, rows), out, in, rows, channels);
+  ctx.launch("upsample", "upsample2x_forward", Range::linear(rows), out, in, rows, channels);
 }
 
 void upsample2x_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out) {
   const int channels = check_shapes("upsample2x_backward", d_in, d_out);
   const int rows = static_cast<int>(d_in.shape[0] * d_in.shape[1]);
-  ctx.launch("upsample", "upsample2x_backward", Range::grid(channels, rows), d_in, d_out, rows,
+  ctx.launch("upsample", "upsample2x_backward", Range::linear(rows), d_in, d_out, rows,
              channels);
 }
 
