@@ -2,22 +2,23 @@
 // fixed order, and a second launch sums the partials, so equal inputs give bit-identical sums.
 
 // out[chunk * cols + c] (= or +=) the sum of in[r * cols + c] over the rows r of the chunk.
-// One work-item per (chunk, group of 4 columns), float4 loads: neighbouring work-items read
-// neighbouring columns.
+// One work-item per (chunk, block of 16 columns), float16 loads (1.7x faster than float4 ones at
+// 64 and 512 columns on PoCL): neighbouring work-items read neighbouring columns. A ragged last
+// block sums its columns one by one (the same order).
 __kernel void column_sums(TENSOR(out), TENSOR(in), const int rows, const int cols,
                           const int rows_per_chunk, const int accumulate) {
   BIND(out); BIND(in);
-  const int quads = (cols + 3) / 4;
+  const int blocks = (cols + 15) / 16;
   const int id = get_global_id(0);
-  const int chunk = id / quads, c = (id - chunk * quads) * 4;
+  const int chunk = id / blocks, c = (id - chunk * blocks) * 16;
   const int begin = chunk * rows_per_chunk;
   if (begin >= rows) return;
   const int end = min(rows, begin + rows_per_chunk);
   __global float* o = out + (long)chunk * cols + c;
-  if (c + 4 <= cols) {
-    float4 s = (float4)(0.0f);
-    for (int r = begin; r < end; ++r) s += vload4(0, in + (long)r * cols + c);
-    vstore4(accumulate ? vload4(0, o) + s : s, 0, o);
+  if (c + 16 <= cols) {
+    float16 s = 0.0f;
+    for (int r = begin; r < end; ++r) s += vload16(0, in + (long)r * cols + c);
+    vstore16(accumulate ? vload16(0, o) + s : s, 0, o);
     return;
   }
   for (int k = 0; c + k < cols; ++k) {

@@ -26,18 +26,18 @@ void column_sums(Context& ctx, const Tensor& out, const Tensor& in, int rows, in
   require(out.numel() == cols, "column_sums: tensor '" + out.name + "' " + shape_string(out.shape) +
                                    " needs " + std::to_string(cols) + " elements");
   const int flag = accumulate ? 1 : 0;
-  const size_t quads = (size_t(cols) + 3) / 4;
+  const size_t blocks = (size_t(cols) + 15) / 16;  // work-items per chunk, see reduce.cl
   if (rows <= kRowsPerChunk) {
-    ctx.launch("reduce", "column_sums", Range::linear(quads), out, in, rows, cols, kRowsPerChunk,
+    ctx.launch("reduce", "column_sums", Range::linear(blocks), out, in, rows, cols, kRowsPerChunk,
                flag);
     return;
   }
   const int chunks = chunks_of(rows);
   const Tensor partial = make_tensor(ctx, {chunks, cols}, "column_sums partials");
-  ctx.launch("reduce", "column_sums", Range::linear(quads * chunks), partial, in, rows, cols,
+  ctx.launch("reduce", "column_sums", Range::linear(blocks * chunks), partial, in, rows, cols,
              kRowsPerChunk, 0);
   // OpenCL keeps `partial` alive until the queued kernels that use it have finished.
-  ctx.launch("reduce", "column_sums", Range::linear(quads), out, partial, chunks, cols, chunks,
+  ctx.launch("reduce", "column_sums", Range::linear(blocks), out, partial, chunks, cols, chunks,
              flag);
 }
 
