@@ -91,7 +91,7 @@ void ae_step(benchmark::State& state, const std::string& preset, int batch) {
   uint64_t seed = 0;
   run_steps(state, [&] {
     ae.params().zero_grads(c);
-    ae.forward(x, lengths, true, ++seed);
+    ae.forward_enqueue(x, lengths, true, ++seed);  // as the trainer: no loss read inside the step
     ae.backward();
     opt.step(c, 2e-4f);
   });

@@ -39,16 +39,16 @@ __kernel void modulate_backward(TENSOR(d_x), TENSOR(d_shift), TENSOR(d_scale), T
   store16(dsc, d_scale + k, w);
 }
 
-// residual += gate * x.
-__kernel void gate_residual_forward(TENSOR(residual), TENSOR(x), TENSOR(gate), const int B,
-                                    const int L, const int C, const int stride) {
-  BIND(residual); BIND(x); BIND(gate);
+// out = residual + gate * x (out may be residual: each element is read before it is written).
+__kernel void gate_residual_forward(TENSOR(out), TENSOR(residual), TENSOR(x), TENSOR(gate),
+                                    const int B, const int L, const int C, const int stride) {
+  BIND(out); BIND(residual); BIND(x); BIND(gate);
   int b, c, w;
   if (!block16_of_group(B, C, &b, &c, &w)) return;
   const float16 gt = load16(gate + b * stride + c, w);
   for (int l = 0; l < L; ++l) {
     const int i = (b * L + l) * C + c;
-    store16(load16(residual + i, w) + gt * load16(x + i, w), residual + i, w);
+    store16(load16(residual + i, w) + gt * load16(x + i, w), out + i, w);
   }
 }
 

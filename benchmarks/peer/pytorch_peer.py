@@ -7,7 +7,8 @@ tiny / small / paper presets, and one DiT-style adaLN transformer block forward 
 Prints one JSON object per measurement. Run it twice, once with OPENBLAS_NUM_THREADS=1, and
 compare coamd against the faster (see scripts/bench.sh).
 
-Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block]
+Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block] [--presets a,b]
+       [--torch-threads N]
 """
 import argparse
 import json
@@ -159,16 +160,29 @@ def bench_block(name, quick):
                 width=w, heads=cfg["heads"], median_ms=median, min_ms=best)
 
 
+# Every network the harness times: kind -> (benchmark function, its presets). A later network
+# (flow head, recognizer, ...) is one more entry; each result names its "stage" and "preset",
+# which scripts/bench_e2e.sh matches with coamd's e2e_<stage>/<preset>/coamd benchmark.
+NETWORKS = {
+    "ae": (bench_ae, AE_PRESETS),
+    "block": (bench_block, BLOCK_PRESETS),
+}
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--only", choices=["ae", "block"])
+    parser.add_argument("--only", choices=sorted(NETWORKS))
     parser.add_argument("--presets", default="tiny,small,paper")
+    parser.add_argument("--torch-threads", type=int, default=0,
+                        help="torch.set_num_threads(N) first; 0 keeps PyTorch's default")
     args = parser.parse_args()
+    if args.torch_threads > 0:
+        torch.set_num_threads(args.torch_threads)
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
     for name in args.presets.split(","):
-        for kind, fn in (("ae", bench_ae), ("block", bench_block)):
-            if args.only and args.only != kind:
+        for kind, (fn, presets) in NETWORKS.items():
+            if (args.only and args.only != kind) or name not in presets:
                 continue
             result = fn(name, args.quick)
             result.update(peer="pytorch " + torch.__version__, torch_threads=torch.get_num_threads(),

@@ -407,6 +407,21 @@ Tensor Autoencoder::decode_backward(const Tensor& d_y) {
 
 AeLoss Autoencoder::forward(const Tensor& x, const std::vector<int>& lengths, bool train,
                             uint64_t dropout_seed) {
+  forward_enqueue(x, lengths, train, dropout_seed);
+  const Impl& m = *impl_;
+  AeLoss loss;
+  loss.joint = download(ctx_, m.loss_joint)[0];
+  loss.bone = download(ctx_, m.loss_bone)[0];
+  loss.motion = download(ctx_, m.loss_motion)[0];
+  return loss;
+}
+
+std::array<Tensor, 3> Autoencoder::loss_terms() const {
+  return {impl_->loss_joint, impl_->loss_bone, impl_->loss_motion};
+}
+
+void Autoencoder::forward_enqueue(const Tensor& x, const std::vector<int>& lengths, bool train,
+                                  uint64_t dropout_seed) {
   const Tensor z = encode_forward(x, lengths, train, dropout_seed);
   const Tensor y = decode_forward(z, train, dropout_seed);
   Impl& m = *impl_;
@@ -419,11 +434,6 @@ AeLoss Autoencoder::forward(const Tensor& x, const std::vector<int>& lengths, bo
                                m.mask_joint, kSmoothL1Beta);
   ops::regression_loss_forward(ctx_, kind, m.loss_motion, rows_of(m.A("y.motion")), rows_of(m.A("motion")),
                                m.mask_motion, kSmoothL1Beta);
-  AeLoss loss;
-  loss.joint = download(ctx_, m.loss_joint)[0];
-  loss.bone = download(ctx_, m.loss_bone)[0];
-  loss.motion = download(ctx_, m.loss_motion)[0];
-  return loss;
 }
 
 void Autoencoder::backward() {

@@ -7,6 +7,7 @@
 // from (B, T); forward and backward are explicit passes over the layer list.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -95,6 +96,11 @@ class Autoencoder {
   Tensor decode_forward(const Tensor& z, bool train, uint64_t dropout_seed);
   // encode + decode + the three-stream loss against x. Synchronises to read the loss.
   AeLoss forward(const Tensor& x, const std::vector<int>& lengths, bool train, uint64_t dropout_seed);
+  // forward() without the read (no host synchronisation): the loss terms stay on the device in
+  // loss_terms() (joint, bone, motion; each [1]) until the next forward.
+  void forward_enqueue(const Tensor& x, const std::vector<int>& lengths, bool train,
+                       uint64_t dropout_seed);
+  std::array<Tensor, 3> loss_terms() const;
   // Gradients of forward()'s total loss, accumulated (+=) into params().grads; call after forward
   // with the same arguments still alive.
   void backward();

@@ -64,7 +64,6 @@ std::vector<ArenaSlot<TransformerBlockActs>> act_slots(const TransformerBlockCon
           {&A::ada, "adaln", {B, 6 * W}},
           {&A::mean1, "mean1", stats},
           {&A::rstd1, "rstd1", stats},
-          {&A::ln1, "ln1", tokens},
           {&A::h1, "h1", tokens},
           {&A::q, "q", tokens},
           {&A::k, "k", tokens},
@@ -75,7 +74,6 @@ std::vector<ArenaSlot<TransformerBlockActs>> act_slots(const TransformerBlockCon
           {&A::x1, "x1", tokens},
           {&A::mean2, "mean2", stats},
           {&A::rstd2, "rstd2", stats},
-          {&A::ln2, "ln2", tokens},
           {&A::h2, "h2", tokens},
           {&A::f1, "fc1", hidden},
           {&A::g1, "gelu", hidden},
@@ -90,8 +88,8 @@ std::vector<ArenaSlot<TransformerBlockScratch>> scratch_slots(const TransformerB
   const Shape tokens{B, L, W}, hidden{B, L, F};
   using S = TransformerBlockScratch;
   return {{&S::d_f2, "d_fc2", tokens},  {&S::d_g1, "d_gelu", hidden},     {&S::d_f1, "d_fc1", hidden},
-          {&S::d_h, "d_h", tokens},     {&S::d_proj, "d_proj", tokens},   {&S::d_ln, "d_ln", tokens},
-          {&S::d_x1, "d_x1", tokens},   {&S::d_o, "d_o", tokens},         {&S::d_att, "d_att", tokens},
+          {&S::d_h, "d_h", tokens},     {&S::d_proj, "d_proj", tokens},   {&S::d_x1, "d_x1", tokens},
+          {&S::d_o, "d_o", tokens},     {&S::d_att, "d_att", tokens},
           {&S::d_q, "d_q", tokens},     {&S::d_k, "d_k", tokens},         {&S::d_v, "d_v", tokens},
           {&S::d_ada, "d_adaln", {B, 6 * W}}, {&S::d_s, "d_silu(c)", {B, W}}};
 }
@@ -119,6 +117,12 @@ S slots_alloc(Arena& arena, const std::vector<ArenaSlot<S>>& slots) {
 Tensor chunk(const Tensor& ada, const TransformerBlockConfig& config, int j) {
   return ada.view(static_cast<size_t>(j) * config.width, {ada.dim(0), config.width},
                   ada.name + " chunk " + std::to_string(j));
+}
+
+// Chunks j (shift) and j + 1 (scale) of the adaLN projection (or its gradient) as the modulation
+// of a layernorm.
+ops::Modulation modulation(const Tensor& ada, const TransformerBlockConfig& config, int j) {
+  return {chunk(ada, config, j), chunk(ada, config, j + 1), 6 * int64_t{config.width}};
 }
 
 }  // namespace
@@ -174,23 +178,20 @@ void transformer_block_forward(Context& ctx, const TransformerBlockConfig& confi
   const int64_t stride = 6 * config.width;
   ops::activation_forward(ctx, Activation::silu, a.s, c);
   ops::linear_forward(ctx, a.ada, a.s, p.ada_w, p.ada_b);
-  ops::layernorm_forward(ctx, a.ln1, a.mean1, a.rstd1, x, Tensor(), Tensor(), config.eps);
-  ops::modulate_forward(ctx, a.h1, a.ln1, chunk(a.ada, config, 0), chunk(a.ada, config, 1), stride);
+  ops::layernorm_forward(ctx, a.h1, a.mean1, a.rstd1, x, modulation(a.ada, config, 0), config.eps);
   ops::linear_forward(ctx, a.q, a.h1, p.q_w, p.q_b);
   ops::linear_forward(ctx, a.k, a.h1, p.k_w, p.k_b);
   ops::linear_forward(ctx, a.v, a.h1, p.v_w, p.v_b);
   ops::attention_forward(ctx, attention_shape(config, batch, length), a.att, a.probs, a.workspace,
                          a.q, a.k, a.v, lengths, config.attention_dropout, seed);
   ops::linear_forward(ctx, a.o, a.att, p.o_w, p.o_b);
-  copy(ctx, a.x1, x);
-  ops::gate_residual_forward(ctx, a.x1, a.o, chunk(a.ada, config, 2), stride);
-  ops::layernorm_forward(ctx, a.ln2, a.mean2, a.rstd2, a.x1, Tensor(), Tensor(), config.eps);
-  ops::modulate_forward(ctx, a.h2, a.ln2, chunk(a.ada, config, 3), chunk(a.ada, config, 4), stride);
+  ops::gate_residual_forward(ctx, a.x1, x, a.o, chunk(a.ada, config, 2), stride);
+  ops::layernorm_forward(ctx, a.h2, a.mean2, a.rstd2, a.x1, modulation(a.ada, config, 3),
+                         config.eps);
   ops::linear_forward(ctx, a.f1, a.h2, p.fc1_w, p.fc1_b);
   ops::activation_forward(ctx, Activation::gelu, a.g1, a.f1);
   ops::linear_forward(ctx, a.f2, a.g1, p.fc2_w, p.fc2_b);
-  copy(ctx, a.out, a.x1);
-  ops::gate_residual_forward(ctx, a.out, a.f2, chunk(a.ada, config, 5), stride);
+  ops::gate_residual_forward(ctx, a.out, a.x1, a.f2, chunk(a.ada, config, 5), stride);
 }
 
 void transformer_block_backward(Context& ctx, const TransformerBlockConfig& config,
@@ -210,10 +211,9 @@ void transformer_block_backward(Context& ctx, const TransformerBlockConfig& conf
   ops::linear_backward(ctx, s.d_g1, g.fc2_w, g.fc2_b, s.d_f2, a.g1, p.fc2_w);
   ops::activation_backward(ctx, Activation::gelu, s.d_f1, s.d_g1, a.f1);
   ops::linear_backward(ctx, s.d_h, g.fc1_w, g.fc1_b, s.d_f1, a.h2, p.fc1_w);
-  ops::modulate_backward(ctx, s.d_ln, chunk(s.d_ada, config, 3), chunk(s.d_ada, config, 4), s.d_h,
-                         a.ln2, chunk(a.ada, config, 4), stride);
-  ops::layernorm_backward(ctx, s.d_x1, Tensor(), Tensor(), s.d_ln, a.x1, a.mean2, a.rstd2, Tensor());
-  ops::axpy(ctx, s.d_x1, d_y, 1.0f);
+  // d_x1 = the MLP branch's gradient through LN2 + d_y along the skip connection.
+  ops::layernorm_backward(ctx, s.d_x1, modulation(s.d_ada, config, 3), s.d_h, a.x1, a.mean2,
+                          a.rstd2, modulation(a.ada, config, 3), d_y);
   // Attention branch: x1 = x + gate_a * O(attention(Q h1, K h1, V h1)).
   ops::gate_residual_backward(ctx, s.d_o, chunk(s.d_ada, config, 2), s.d_x1, a.o,
                               chunk(a.ada, config, 2), stride);
@@ -226,10 +226,8 @@ void transformer_block_backward(Context& ctx, const TransformerBlockConfig& conf
   ops::axpy(ctx, s.d_h, s.d_proj, 1.0f);
   ops::linear_backward(ctx, s.d_proj, g.v_w, g.v_b, s.d_v, a.h1, p.v_w);
   ops::axpy(ctx, s.d_h, s.d_proj, 1.0f);
-  ops::modulate_backward(ctx, s.d_ln, chunk(s.d_ada, config, 0), chunk(s.d_ada, config, 1), s.d_h,
-                         a.ln1, chunk(a.ada, config, 1), stride);
-  ops::layernorm_backward(ctx, d_x, Tensor(), Tensor(), s.d_ln, x, a.mean1, a.rstd1, Tensor());
-  ops::axpy(ctx, d_x, s.d_x1, 1.0f);
+  ops::layernorm_backward(ctx, d_x, modulation(s.d_ada, config, 0), s.d_h, x, a.mean1, a.rstd1,
+                          modulation(a.ada, config, 0), s.d_x1);
   // Conditioning: ada = Linear(SiLU(c)).
   ops::linear_backward(ctx, s.d_s, g.ada_w, g.ada_b, s.d_ada, a.s, p.ada_w);
   ops::activation_backward(ctx, Activation::silu, d_c, s.d_s, c);

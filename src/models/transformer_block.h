@@ -41,12 +41,12 @@ TransformerBlockParams transformer_block_params(const ParamStore& store, const s
 // What the forward saves for the backward; `out` [B, L, W] is the block's output. The adaLN
 // projection `ada` [B, 6W] holds the six chunks in the order of the formula above.
 struct TransformerBlockActs {
-  Tensor s, ada, mean1, rstd1, ln1, h1, q, k, v, att, probs, o, x1, mean2, rstd2, ln2, h2, f1, g1,
+  Tensor s, ada, mean1, rstd1, h1, q, k, v, att, probs, o, x1, mean2, rstd2, h2, f1, g1,
       f2, out, workspace;
 };
 // The backward's temporaries (not needed between passes, so one set can serve a stack of blocks).
 struct TransformerBlockScratch {
-  Tensor d_f2, d_g1, d_f1, d_h, d_proj, d_ln, d_x1, d_o, d_att, d_q, d_k, d_v, d_ada, d_s;
+  Tensor d_f2, d_g1, d_f1, d_h, d_proj, d_x1, d_o, d_att, d_q, d_k, d_v, d_ada, d_s;
 };
 
 // Arena floats that transformer_block_acts / transformer_block_scratch take for batch x length.

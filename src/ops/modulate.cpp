@@ -51,9 +51,14 @@ void modulate_backward(Context& ctx, const Tensor& d_x, const Tensor& d_shift,
 
 void gate_residual_forward(Context& ctx, const Tensor& residual, const Tensor& x,
                            const Tensor& gate, int64_t cond_stride) {
-  const Dims d = check_dims("gate_residual_forward", x, {&residual}, {&gate}, cond_stride);
-  ctx.launch("modulate", "gate_residual_forward", d.range(), residual, x, gate, d.B,
-             d.L, d.C, d.stride);
+  gate_residual_forward(ctx, residual, residual, x, gate, cond_stride);
+}
+
+void gate_residual_forward(Context& ctx, const Tensor& out, const Tensor& residual,
+                           const Tensor& x, const Tensor& gate, int64_t cond_stride) {
+  const Dims d = check_dims("gate_residual_forward", x, {&out, &residual}, {&gate}, cond_stride);
+  ctx.launch("modulate", "gate_residual_forward", d.range(), out, residual, x, gate, d.B, d.L,
+             d.C, d.stride);
 }
 
 void gate_residual_backward(Context& ctx, const Tensor& d_x, const Tensor& d_gate,

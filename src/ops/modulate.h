@@ -23,6 +23,9 @@ void modulate_backward(Context& ctx, const Tensor& d_x, const Tensor& d_shift,
 // residual += gate * x (residual updated in place).
 void gate_residual_forward(Context& ctx, const Tensor& residual, const Tensor& x,
                            const Tensor& gate, int64_t cond_stride = 0);
+// out = residual + gate * x, sparing the copy of the residual stream (out may be residual).
+void gate_residual_forward(Context& ctx, const Tensor& out, const Tensor& residual, const Tensor& x,
+                           const Tensor& gate, int64_t cond_stride = 0);
 // d_x = gate * d_residual; d_gate = sum_l d_residual * x (both overwrite). The residual's own
 // gradient passes through unchanged, so d_residual is only read.
 void gate_residual_backward(Context& ctx, const Tensor& d_x, const Tensor& d_gate,

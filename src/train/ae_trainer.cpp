@@ -1,6 +1,7 @@
 #include "train/ae_trainer.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -121,6 +122,45 @@ void load_flat(Context& ctx, const Tensor& flat, const ParamStore& store, const 
   for (const auto& e : store.entries())
     upload(ctx, flat.view(e.offset, e.shape, e.name), f.f32(prefix + e.name, e.shape));
 }
+
+// The loss terms of the steps since the last read: each step's three [1] terms are copied on the
+// device into one row, and the rows are read back in one transfer at log and checkpoint steps,
+// at the end, and every kCapacity steps. A step thus never waits for its forward pass before the
+// backward is enqueued; the non-finite check runs on each read, naming the first bad step, and
+// happens before any checkpoint is written.
+class PendingLosses {
+ public:
+  static constexpr int kCapacity = 32;
+  explicit PendingLosses(Context& ctx)
+      : ctx_(ctx), rows_(make_tensor(ctx, {kCapacity, 3}, "ae.pending losses")) {}
+  // Queues the copy of step `step`'s terms; true when the rows are full and must be read.
+  bool push(const std::array<Tensor, 3>& terms, int64_t step) {
+    if (count_ == 0) first_ = step;
+    for (int k = 0; k < 3; ++k)
+      copy(ctx_, rows_.view(size_t(count_) * 3 + k, {1}, "ae.pending loss"), terms[k]);
+    return ++count_ == kCapacity;
+  }
+  // The pending losses in step order (one blocking read); throws on the first non-finite one.
+  std::vector<models::AeLoss> read() {
+    if (count_ == 0) return {};
+    const std::vector<float> v = download(ctx_, rows_.view(0, {count_, 3}, "ae.pending losses"));
+    std::vector<models::AeLoss> out(count_);
+    for (int i = 0; i < count_; ++i) {
+      out[i] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
+      if (!std::isfinite(out[i].total()))
+        fail(Status::numeric_error, "train ae: the loss is " + std::to_string(out[i].total()) +
+                                        " at step " + std::to_string(first_ + i));
+    }
+    count_ = 0;
+    return out;
+  }
+
+ private:
+  Context& ctx_;
+  Tensor rows_;
+  int count_ = 0;
+  int64_t first_ = 0;
+};
 
 std::string format_duration(double seconds) {
   const int s = static_cast<int>(std::max(0.0, seconds) + 0.5);
@@ -292,23 +332,29 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   auto checkpoint = [&] { save_checkpoint(ctx, o.out, ae, stats, opt, ema.empty() ? nullptr : &ema, rng, seed, o); };
 
+  PendingLosses pending(ctx);
+  models::AeLoss loss;  // of the last step read
   while (step < o.steps) {
     sampler.sample(rng, o.batch, host);
     upload(ctx, x, host);
     ae.params().zero_grads(ctx);
-    const models::AeLoss loss = ae.forward(x, lengths, true, dropout_seed(seed, step));
-    if (!std::isfinite(loss.total()))
-      fail(Status::numeric_error, "train ae: the loss is " + std::to_string(loss.total()) + " at step " +
-                                      std::to_string(step));
+    ae.forward_enqueue(x, lengths, true, dropout_seed(seed, step));
+    const bool full = pending.push(ae.loss_terms(), step);
     ae.backward();
     const float lr = schedule.at(step);
     opt.step(ctx, lr);
     if (!ema.empty()) ema_update(ctx, ema, ae.params().flat_params(), o.ema_decay);
     ++step;
-    report.losses.push_back(loss.total());
 
     const bool last = step == o.steps;
-    if (o.log_every > 0 && (step % o.log_every == 0 || last)) {
+    const bool log = o.log_every > 0 && (step % o.log_every == 0 || last);
+    const bool save = o.checkpoint_every > 0 && step % o.checkpoint_every == 0 && !last;
+    if (full || log || save || last)
+      for (const models::AeLoss& l : pending.read()) {
+        report.losses.push_back(l.total());
+        loss = l;
+      }
+    if (log) {
       const double secs = elapsed();
       const double rate = double(step - report.first_step) / std::max(secs, 1e-9);
       if (csv.is_open()) {
@@ -325,7 +371,7 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
         *progress << line << std::endl;
       }
     }
-    if (o.checkpoint_every > 0 && step % o.checkpoint_every == 0 && !last) checkpoint();
+    if (save) checkpoint();
   }
   ctx.finish();
   report.seconds = elapsed();

@@ -136,6 +136,26 @@ TEST(GateResidual, ForwardUpdatesResidualInPlace) {
   }
 }
 
+TEST(GateResidual, ForwardOutOfPlaceLeavesResidual) {
+  for (const Case& c : cases()) {
+    const uint64_t seed = fresh_seed();
+    SCOPED_TRACE(describe(c, seed));
+    const int64_t rows = int64_t{c.B} * c.L;
+    const ref::Mat r0 = random_mat(rows, c.C, seed, 0.1, 1.0);
+    const ref::Mat x = random_mat(rows, c.C, seed + 1, 0.1, 1.0);
+    const ref::Mat gate = random_mat(c.B, c.C, seed + 2, 0.1, 1.0);
+    Conditioning cond(c.B, c.C, 3, c.fused);
+    cond.set({random_mat(c.B, c.C, seed + 3), random_mat(c.B, c.C, seed + 4), gate});
+    Guarded residual({c.B, c.L, c.C}, "residual"), in({c.B, c.L, c.C}, "x"),
+        out({c.B, c.L, c.C}, "out");
+    residual.set(r0);
+    in.set(x);
+    ops::gate_residual_forward(ctx(), out, residual, in, cond.chunk(2), cond.stride());
+    expect_nmse(out.get_mat(rows, c.C), ref::gate_residual_forward(r0, x, gate), 1e-13, "out");
+    expect_nmse(residual.get_mat(rows, c.C), r0, 0.0, "residual is unchanged");
+  }
+}
+
 TEST(GateResidual, BackwardMatchesReference) {
   for (const Case& c : cases()) {
     const uint64_t seed = fresh_seed();
