@@ -7,10 +7,12 @@
 namespace coamd::ops {
 namespace {
 
+constexpr int kBand = 16 * 16;  // channels per work-item (MOD_BAND blocks in kernels/modulate.cl)
+
 struct Dims {
   int B, L, C, stride;
-  // One work-item per (sample, block of 16 channels), see kernels/modulate.cl.
-  Range range() const { return Range::linear(size_t(B) * ((C + 15) / 16)); }
+  // One work-item per (sample, band of kBand channels), see kernels/modulate.cl.
+  Range range() const { return Range::linear(size_t(B) * ((C + kBand - 1) / kBand)); }
 };
 
 // x is [B, L, C]; every other token tensor must match it and every conditioning tensor must be

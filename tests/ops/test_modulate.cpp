@@ -59,7 +59,7 @@ std::vector<Case> cases() {
   std::vector<Case> out;
   for (int B : {1, 3})
     for (int L : {1, 15, 17})
-      for (int C : {1, 16, 65})
+      for (int C : {1, 16, 65, 300})
         for (bool fused : {false, true}) out.push_back({B, L, C, fused});
   return out;
 }
