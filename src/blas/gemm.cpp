@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "blas/clblast_tuning.h"
 #include "blas/gemm_cpu.h"
 
 namespace coamd {
@@ -52,7 +53,7 @@ void check_status(clblast::StatusCode status, const char* routine, const std::st
   const int code = static_cast<int>(status);
   if (code <= 0 && code > -1000) check_cl(code, routine, what);  // an OpenCL error code
   fail(Status::opencl_error,
-       std::string(routine) + " failed with CLBlast status " + std::to_string(code) + ": " + what);
+       std::string(routine) + " failed with " + clblast_status_name(code) + ": " + what);
 }
 
 // Records CLBlast's event when profiling, then drops our reference.
@@ -97,6 +98,7 @@ void gemm_on(GemmBackend backend, Context& ctx, const GemmShape& s, float alpha,
     gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, 0, b, 0, beta, c, 0, 1);
     return;
   }
+  ensure_clblast_tuning(ctx);  // shipped or COAMD_CLBLAST_TUNING parameters, once per device
   cl_event event = nullptr;
   auto status =
       clblast::Gemm<float>(clblast::Layout::kRowMajor, to_clblast(s.trans_a), to_clblast(s.trans_b),
@@ -118,6 +120,7 @@ void gemm_strided_batched_on(GemmBackend backend, Context& ctx, const GemmShape&
                                    batch);
     return;
   }
+  ensure_clblast_tuning(ctx);  // shipped or COAMD_CLBLAST_TUNING parameters, once per device
   cl_event event = nullptr;
   auto status = clblast::GemmStridedBatched<float>(
       clblast::Layout::kRowMajor, to_clblast(s.trans_a), to_clblast(s.trans_b), s.m, s.n, s.k,
