@@ -1,64 +1,88 @@
-// Dropout and noise from the Philox stream. One work-item per Philox block (four elements).
-// dropout_backward is this same kernel applied to the gradient: the same (seed, offset)
-// regenerates the same mask, so no mask is stored.
+// Dropout and noise from the Philox stream. One work-item per sixteen Philox blocks (64 elements,
+// philox_stream_blocks). dropout_backward is this same kernel applied to the gradient: the same
+// (seed, offset) regenerates the same mask, so no mask is stored.
 #include "philox.clh"
 
-// A work-item's block is tensor elements first .. first + 3; the first and last blocks of a
-// launch may reach outside [0, n), where nothing is read (0 instead) or written.
-inline float4 load_block(__global const float* x, long first, int n) {
-  if (first >= 0 && first + 4 <= n) return vload4(0, x + first);
-  float v[4];
-  for (int w = 0; w < 4; ++w) v[w] = first + w >= 0 && first + w < n ? x[first + w] : 0.0f;
-  return (float4)(v[0], v[1], v[2], v[3]);
-}
-
-inline void store_block(__global float* x, long first, int n, float4 value) {
-  if (first >= 0 && first + 4 <= n) {
-    vstore4(value, 0, x + first);
+// A work-item's elements are tensor elements first .. first + 63, as four float16 chunks; the
+// first and last work-items of a launch may reach outside [0, n), where nothing is read (0
+// instead) or written.
+inline void load64(__global const float* x, long first, int n, float16 v[4]) {
+  if (first >= 0 && first + 64 <= n) {
+    for (int k = 0; k < 4; ++k) v[k] = vload16(k, x + first);
     return;
   }
-  const float v[4] = {value.x, value.y, value.z, value.w};
-  for (int w = 0; w < 4; ++w)
-    if (first + w >= 0 && first + w < n) x[first + w] = v[w];
+  float t[64];
+  for (int i = 0; i < 64; ++i) t[i] = first + i >= 0 && first + i < n ? x[first + i] : 0.0f;
+  for (int k = 0; k < 4; ++k) v[k] = vload16(k, t);
 }
 
-inline float4 block_uniform(const uint words[4]) {
-  return (float4)(philox_uniform(words[0]), philox_uniform(words[1]), philox_uniform(words[2]),
-                  philox_uniform(words[3]));
+inline void store64(__global float* x, long first, int n, const float16 v[4]) {
+  if (first >= 0 && first + 64 <= n) {
+    for (int k = 0; k < 4; ++k) vstore16(v[k], k, x + first);
+    return;
+  }
+  float t[64];
+  for (int k = 0; k < 4; ++k) vstore16(v[k], k, t);
+  for (int i = 0; i < 64; ++i)
+    if (first + i >= 0 && first + i < n) x[first + i] = t[i];
+}
+
+// From lane-per-block values (lane b of a, b, c, d: words 0, 1, 2, 3 of block b) to element
+// order: chunk k holds blocks 4k .. 4k + 3.
+inline float16 interleave4(float4 a, float4 b, float4 c, float4 d) {
+  float16 r;
+  r.s048c = a;
+  r.s159d = b;
+  r.s26ae = c;
+  r.s37bf = d;
+  return r;
+}
+
+inline void to_elements(float16 a, float16 b, float16 c, float16 d, float16 v[4]) {
+  v[0] = interleave4(a.s0123, b.s0123, c.s0123, d.s0123);
+  v[1] = interleave4(a.s4567, b.s4567, c.s4567, d.s4567);
+  v[2] = interleave4(a.s89ab, b.s89ab, c.s89ab, d.s89ab);
+  v[3] = interleave4(a.scdef, b.scdef, c.scdef, d.scdef);
 }
 
 __kernel void dropout_forward(TENSOR(out), TENSOR(in), const int n, const float p,
                               const float scale, const ulong seed, const ulong offset) {
   BIND(out); BIND(in);
-  uint words[4];
   long first;
-  philox_stream_block(seed, offset, words, &first);
-  const float4 kept = load_block(in, first, n) * scale;
-  store_block(out, first, n, select((float4)(0.0f), kept, block_uniform(words) >= p));
+  uint16 x, y, z, w;
+  philox_stream_blocks(seed, offset, &first, &x, &y, &z, &w);
+  float16 u[4], v[4];
+  to_elements(philox_uniform(x), philox_uniform(y), philox_uniform(z), philox_uniform(w), u);
+  load64(in, first, n, v);
+  for (int k = 0; k < 4; ++k) v[k] = select((float16)(0.0f), v[k] * scale, u[k] >= p);
+  store64(out, first, n, v);
 }
 
 // Box-Muller on word pairs (0, 1) and (2, 3): each pair gives a cosine and a sine normal.
 __kernel void gaussian_noise(TENSOR(out), const int n, const float mean, const float stddev,
                              const ulong seed, const ulong offset) {
   BIND(out);
-  uint words[4];
   long first;
-  philox_stream_block(seed, offset, words, &first);
-  float z[4];
-  for (int w = 0; w < 4; w += 2) {
-    const float radius = sqrt(-2.0f * log(philox_uniform_open0(words[w])));
-    const float half_turns = 2.0f * philox_uniform(words[w + 1]);  // angle / pi, exact
-    z[w] = radius * cospi(half_turns);
-    z[w + 1] = radius * sinpi(half_turns);
-  }
-  store_block(out, first, n, mean + stddev * (float4)(z[0], z[1], z[2], z[3]));
+  uint16 x, y, z, w;
+  philox_stream_blocks(seed, offset, &first, &x, &y, &z, &w);
+  const float16 radius01 = sqrt(-2.0f * log(philox_uniform_open0(x)));
+  const float16 radius23 = sqrt(-2.0f * log(philox_uniform_open0(z)));
+  const float16 half_turns01 = 2.0f * philox_uniform(y), half_turns23 = 2.0f * philox_uniform(w);
+  float16 v[4];
+  to_elements(radius01 * cospi(half_turns01), radius01 * sinpi(half_turns01),
+              radius23 * cospi(half_turns23), radius23 * sinpi(half_turns23), v);
+  for (int k = 0; k < 4; ++k) v[k] = mean + stddev * v[k];
+  store64(out, first, n, v);
 }
 
 __kernel void uniform_noise(TENSOR(out), const int n, const float lo, const float hi,
                             const ulong seed, const ulong offset) {
   BIND(out);
-  uint words[4];
   long first;
-  philox_stream_block(seed, offset, words, &first);
-  store_block(out, first, n, lo + (hi - lo) * block_uniform(words));
+  uint16 x, y, z, w;
+  philox_stream_blocks(seed, offset, &first, &x, &y, &z, &w);
+  float16 v[4];
+  to_elements(philox_uniform(x), philox_uniform(y), philox_uniform(z), philox_uniform(w), v);
+  for (int k = 0; k < 4; ++k) v[k] = lo + (hi - lo) * v[k];
+  store64(out, first, n, v);
 }

@@ -7,9 +7,11 @@
 namespace coamd::ops {
 namespace {
 
-// Work-items covering stream elements offset .. offset + n - 1, one per Philox block.
-size_t block_count(uint64_t offset, int n) {
-  return n == 0 ? 0 : static_cast<size_t>((offset + n - 1) / 4 - offset / 4 + 1);
+// Work-items covering stream elements offset .. offset + n - 1, one per sixteen Philox blocks
+// (kernels/philox.clh).
+Range stream_range(uint64_t offset, int n) {
+  const uint64_t blocks = n == 0 ? 0 : (offset + n - 1) / 4 - offset / 4 + 1;
+  return Range::linear(static_cast<size_t>((blocks + 15) / 16));
 }
 
 void masked_scale(Context& ctx, const char* op, const Tensor& out, const Tensor& in, float p,
@@ -24,7 +26,7 @@ void masked_scale(Context& ctx, const char* op, const Tensor& out, const Tensor&
     return;
   }
   const float scale = p < 1.0f ? static_cast<float>(1.0 / (1.0 - static_cast<double>(p))) : 0.0f;
-  ctx.launch("dropout", "dropout_forward", Range::linear(block_count(offset, n)), out, in, n, p,
+  ctx.launch("dropout", "dropout_forward", stream_range(offset, n), out, in, n, p,
              scale, seed, offset);
 }
 
@@ -43,14 +45,14 @@ void dropout_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, flo
 void gaussian_noise(Context& ctx, const Tensor& out, uint64_t seed, uint64_t offset, float mean,
                     float std) {
   const int n = checked_int("gaussian_noise", out.numel());
-  ctx.launch("dropout", "gaussian_noise", Range::linear(block_count(offset, n)), out, n, mean, std,
+  ctx.launch("dropout", "gaussian_noise", stream_range(offset, n), out, n, mean, std,
              seed, offset);
 }
 
 void uniform_noise(Context& ctx, const Tensor& out, uint64_t seed, uint64_t offset, float lo,
                    float hi) {
   const int n = checked_int("uniform_noise", out.numel());
-  ctx.launch("dropout", "uniform_noise", Range::linear(block_count(offset, n)), out, n, lo, hi,
+  ctx.launch("dropout", "uniform_noise", stream_range(offset, n), out, n, lo, hi,
              seed, offset);
 }
 

@@ -50,18 +50,21 @@ TEST(Philox, HostMatchesPublishedKnownAnswers) {
 }
 
 TEST(Philox, DeviceMatchesPublishedKnownAnswers) {
+  // The device function runs sixteen blocks in lanes: every lane gets the answer's counter and
+  // must give its words (out[64 k + 16 word + lane]).
   cl::Program program = ctx().build_program("philox_kat.cl", R"(
 #include "philox.clh"
 __kernel void kat(ITENSOR(out), ITENSOR(in)) {
   BIND_INT(out); BIND_INT(in);
   const int k = get_global_id(0);
-  const uint4 ctr = (uint4)((uint)in[6 * k], (uint)in[6 * k + 1], (uint)in[6 * k + 2],
-                           (uint)in[6 * k + 3]);
-  const uint4 r = philox4x32_10(ctr, (uint)in[6 * k + 4], (uint)in[6 * k + 5]);
-  out[4 * k] = (int)r.x;
-  out[4 * k + 1] = (int)r.y;
-  out[4 * k + 2] = (int)r.z;
-  out[4 * k + 3] = (int)r.w;
+  __global const uint* v = (__global const uint*)in + 6 * k;
+  uint16 x = (uint16)(v[0]), y = (uint16)(v[1]), z = (uint16)(v[2]), w = (uint16)(v[3]);
+  philox4x32_10(&x, &y, &z, &w, v[4], v[5]);
+  __global uint* r = (__global uint*)out + 64 * k;
+  vstore16(x, 0, r);
+  vstore16(y, 1, r);
+  vstore16(z, 2, r);
+  vstore16(w, 3, r);
 }
 )");
   const int count = static_cast<int>(std::size(kKnownAnswers));
@@ -71,7 +74,7 @@ __kernel void kat(ITENSOR(out), ITENSOR(in)) {
     in.push_back(static_cast<int32_t>(kat.k0));
     in.push_back(static_cast<int32_t>(kat.k1));
   }
-  Guarded g_in({6 * count}, "kat_in", DType::i32), g_out({4 * count}, "kat_out", DType::i32);
+  Guarded g_in({6 * count}, "kat_in", DType::i32), g_out({64 * count}, "kat_out", DType::i32);
   g_in.set_i32(in);
   cl::Kernel kernel(program, "kat");
   const Tensor& out = g_out.tensor();
@@ -84,14 +87,15 @@ __kernel void kat(ITENSOR(out), ITENSOR(in)) {
   const std::vector<int32_t> got = g_out.get_i32();
   for (int k = 0; k < count; ++k)
     for (int w = 0; w < 4; ++w)
-      EXPECT_EQ(static_cast<uint32_t>(got[4 * k + w]), kKnownAnswers[k].want[w])
-          << "vector " << k << " word " << w;
+      for (int lane = 0; lane < 16; ++lane)
+        EXPECT_EQ(static_cast<uint32_t>(got[64 * k + 16 * w + lane]), kKnownAnswers[k].want[w])
+            << "vector " << k << " word " << w << " lane " << lane;
 }
 
 // The device keeps exactly the host mask and scales by the same float: outputs are bit-identical
 // to the float computation, and within 1e-13 NMSE of the double reference.
 TEST(Dropout, ForwardMatchesHostPhiloxBitExactly) {
-  for (int n : {1, 15, 16, 17, 63, 64, 65, 1000}) {
+  for (int n : {1, 15, 16, 17, 63, 64, 65, 1000, 5000}) {
     for (uint64_t offset : kOffsets) {
       const uint64_t seed = fresh_seed();
       SCOPED_TRACE(trace(n, offset, seed));
@@ -193,7 +197,7 @@ TEST(Dropout, ReferenceBackwardMatchesFiniteDifferences) {
 // Box-Muller in float (sqrt, log, cospi) against double: measured NMSE <= 1e-13, bound 1e-11.
 // Uniform: one float rounding, bound 1e-12.
 TEST(Noise, GaussianAndUniformMatchReference) {
-  for (int n : {1, 15, 16, 17, 63, 64, 65, 1000}) {
+  for (int n : {1, 15, 16, 17, 63, 64, 65, 1000, 5000}) {
     for (uint64_t offset : kOffsets) {
       const uint64_t seed = fresh_seed();
       SCOPED_TRACE(trace(n, offset, seed));
