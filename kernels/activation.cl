@@ -3,30 +3,24 @@
 // d_in (activation gradients never accumulate).
 #include "block16.clh"
 
-// This work-item's first element c and block width w (false past the end).
-inline bool elements16(const int n, int* c, int* w) {
-  int group;
-  return block16_of_group(1, n, &group, c, w);
-}
-
 __kernel void relu_forward(TENSOR(out), TENSOR(in), const int n) {
   BIND(out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   store16(fmax(load16(in + c, w), 0.0f), out + c, w);
 }
 
 __kernel void relu_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(in), const int n) {
   BIND(d_in); BIND(d_out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   store16(select((float16)(0.0f), load16(d_out + c, w), load16(in + c, w) > 0.0f), d_in + c, w);
 }
 
 __kernel void leaky_relu_forward(TENSOR(out), TENSOR(in), const int n, const float slope) {
   BIND(out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   const float16 x = load16(in + c, w);
   store16(select(slope * x, x, x > 0.0f), out + c, w);
 }
@@ -35,7 +29,7 @@ __kernel void leaky_relu_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(in), const
                                   const float slope) {
   BIND(d_in); BIND(d_out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   const float16 g = load16(d_out + c, w);
   store16(select(slope * g, g, load16(in + c, w) > 0.0f), d_in + c, w);
 }
@@ -51,7 +45,7 @@ inline float16 gelu_sigmoid(float16 x) {
 __kernel void gelu_forward(TENSOR(out), TENSOR(in), const int n) {
   BIND(out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   const float16 x = load16(in + c, w);
   store16(x * gelu_sigmoid(x), out + c, w);
 }
@@ -60,7 +54,7 @@ __kernel void gelu_forward(TENSOR(out), TENSOR(in), const int n) {
 __kernel void gelu_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(in), const int n) {
   BIND(d_in); BIND(d_out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   const float16 x = load16(in + c, w), s = gelu_sigmoid(x);
   const float16 du = GELU_C * (1.0f + 3.0f * 0.044715f * x * x);
   store16(load16(d_out + c, w) * (s + 2.0f * x * s * (1.0f - s) * du), d_in + c, w);
@@ -69,7 +63,7 @@ __kernel void gelu_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(in), const int n
 __kernel void silu_forward(TENSOR(out), TENSOR(in), const int n) {
   BIND(out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   const float16 x = load16(in + c, w);
   store16(x / (1.0f + exp(-x)), out + c, w);
 }
@@ -77,7 +71,7 @@ __kernel void silu_forward(TENSOR(out), TENSOR(in), const int n) {
 __kernel void silu_backward(TENSOR(d_in), TENSOR(d_out), TENSOR(in), const int n) {
   BIND(d_in); BIND(d_out); BIND(in);
   int c, w;
-  if (!elements16(n, &c, &w)) return;
+  if (!block16_of(n, &c, &w)) return;
   const float16 x = load16(in + c, w);
   const float16 s = 1.0f / (1.0f + exp(-x));
   store16(load16(d_out + c, w) * s * (1.0f + x * (1.0f - s)), d_in + c, w);
