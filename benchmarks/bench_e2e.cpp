@@ -4,7 +4,9 @@
 // key-padding lengths) at widths 128 / 384 / 1024. Wall-clock time per step, each step ending with
 // a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
 // the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
-// beside the peer's.
+// beside the peer's. A later network (flow head, recognizer, generator step) is one more step
+// function registered as e2e_<stage>/<preset>/coamd through add_e2e and timed by run_steps, the
+// same path, with the peer's matching entry in pytorch_peer.py's NETWORKS.
 #include <algorithm>
 #include <chrono>
 #include <functional>

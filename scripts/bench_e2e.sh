@@ -20,7 +20,8 @@ json="$build/bench-e2e.json"
 /usr/bin/python3 - "$json" "$build/peer-default.jsonl" "$build/peer-1thread.jsonl" <<'PY'
 import json, sys
 
-stages = {"e2e_ae_train_step": "ae_train_step", "e2e_transformer_block": "transformer_block_fwd_bwd"}
+# coamd's e2e_<stage> benchmarks pair with the peer's "stage"; names that differ are mapped here.
+stages = {"e2e_transformer_block": "transformer_block_fwd_bwd"}
 
 def peer(path):
     return {(r["stage"], r["preset"]): r for r in map(json.loads, open(path)) if r}
@@ -31,7 +32,7 @@ for b in json.load(open(sys.argv[1]))["benchmarks"]:
         continue
     op, preset = b["run_name"].split("/")[:2]
     scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
-    coamd[(stages[op], preset)] = (b["real_time"] * scale, b.get("launches", 0), b.get("label", ""))
+    coamd[(stages.get(op, op[len("e2e_"):]), preset)] = (b["real_time"] * scale, b.get("launches", 0), b.get("label", ""))
 default, single = peer(sys.argv[2]), peer(sys.argv[3])
 
 def ms(table, key):
