@@ -34,8 +34,9 @@ void streams_forward(Context& ctx, const Tensor& bone, const Tensor& motion, con
   const Sizes s = check_streams("streams_forward", x, lengths, bone_ref);
   require_shape(bone, x.shape, "streams_forward");
   require_shape(motion, x.shape, "streams_forward");
-  ctx.launch("streams", "streams_forward", Range::linear(x.numel()), bone, motion, x, lengths,
-             bone_ref, s.batch, s.frames, s.joints);
+  // One work-item per frame (kernels/streams.cl).
+  ctx.launch("streams", "streams_forward", Range::linear(s.batch * s.frames), bone, motion, x,
+             lengths, bone_ref, s.batch, s.frames, s.joints);
 }
 
 void streams_backward(Context& ctx, const Tensor& d_x, const Tensor& d_bone,
@@ -47,8 +48,8 @@ void streams_backward(Context& ctx, const Tensor& d_x, const Tensor& d_bone,
   // A skipped stream still needs a valid buffer argument; the kernel never reads it.
   const Tensor& bone_arg = d_bone.empty() ? d_motion : d_bone;
   const Tensor& motion_arg = d_motion.empty() ? d_bone : d_motion;
-  ctx.launch("streams", "streams_backward", Range::linear(d_x.numel()), d_x, bone_arg, motion_arg,
-             lengths, bone_ref, s.batch, s.frames, s.joints, d_bone.empty() ? 0 : 1,
+  ctx.launch("streams", "streams_backward", Range::linear(s.batch * s.frames), d_x, bone_arg,
+             motion_arg, lengths, bone_ref, s.batch, s.frames, s.joints, d_bone.empty() ? 0 : 1,
              d_motion.empty() ? 0 : 1);
 }
 
