@@ -1,6 +1,6 @@
-// The autoencoder's 1-D convolution (batch 64, 196 frames, 512 -> 512 channels, kernel 3,
-// padding 1): im2col + GEMM forward, GEMMs + col2im backward; the peer is OpenBLAS on the GEMM
-// alone (the im2col step is coamd's extra cost).
+// The autoencoder's 1-D convolution (batch 64, 196 frames, 512 -> 512 channels (paper) and
+// 64 -> 64 (tiny), kernel 3, padding 1): one GEMM per tap forward, GEMMs + col2im backward; the
+// peer is OpenBLAS on the im2col GEMM alone (the lowering is coamd's extra cost).
 #include "bench_util.h"
 #include "ops/conv1d.h"
 
@@ -30,18 +30,20 @@ void conv1d(benchmark::State& state, const ops::Conv1dShape& s, bool backward) {
 }
 
 const Registrar registrar([] {
-  ops::Conv1dShape s{64, 196, 512, 512, 3};
-  s.padding = 1;
-  const size_t rows = size_t{64} * 196, taps = 3 * 512;
-  for (bool backward : {false, true}) {
-    const std::string op = backward ? "conv1d_backward" : "conv1d_forward";
-    add(op, "64x196x512_k3", "coamd", [=](benchmark::State& state) { conv1d(state, s, backward); });
-    std::vector<PeerGemm> peer = {{dense_gemm(Trans::no, Trans::yes, rows, 512, taps), 0.0f, 1}};
-    if (backward)
-      peer = {{dense_gemm(Trans::no, Trans::no, rows, taps, 512), 0.0f, 1},
-              {dense_gemm(Trans::yes, Trans::no, 512, taps, rows), 1.0f, 1}};
-    add(op, "64x196x512_k3", "openblas",
-        [=](benchmark::State& state) { run_openblas(state, peer, 0); });
+  for (int channels : {512, 64}) {
+    ops::Conv1dShape s{64, 196, channels, channels, 3};
+    s.padding = 1;
+    const size_t rows = size_t{64} * 196, c = size_t(channels), taps = 3 * c;
+    const std::string shape = "64x196x" + std::to_string(channels) + "_k3";
+    for (bool backward : {false, true}) {
+      const std::string op = backward ? "conv1d_backward" : "conv1d_forward";
+      add(op, shape, "coamd", [=](benchmark::State& state) { conv1d(state, s, backward); });
+      std::vector<PeerGemm> peer = {{dense_gemm(Trans::no, Trans::yes, rows, c, taps), 0.0f, 1}};
+      if (backward)
+        peer = {{dense_gemm(Trans::no, Trans::no, rows, taps, c), 0.0f, 1},
+                {dense_gemm(Trans::yes, Trans::no, c, taps, rows), 1.0f, 1}};
+      add(op, shape, "openblas", [=](benchmark::State& state) { run_openblas(state, peer, 0); });
+    }
   }
 });
 

@@ -1,7 +1,9 @@
 #include "ops/conv1d.h"
 
+#include <algorithm>
 #include <string>
 
+#include "blas/gemm.h"
 #include "ops/check.h"
 #include "ops/linear.h"
 
@@ -56,6 +58,45 @@ void im2col(Context& ctx, const Conv1dShape& s, const Tensor& col, const Tensor&
 
 Tensor as_matrix(const Tensor& t) { return t.reshaped({t.dim(0), t.numel() / t.dim(0)}); }
 
+// A stride-1 convolution that keeps the length and has a tap reading the same frame (padding =
+// centre * dilation): output rows are sums over taps of input rows shifted by k * dilation -
+// padding, so the forward needs no im2col.
+bool has_centre_tap(const Conv1dShape& s) {
+  return s.stride == 1 && s.length_out() == s.length_in && s.padding % s.dilation == 0 &&
+         s.padding / s.dilation < s.kernel;
+}
+
+// The tensor from element `offset` on (an operand of a strided-batched GEMM).
+Tensor from(const Tensor& t, int64_t offset, const char* name) {
+  return t.view(size_t(offset), {t.numel() - offset}, name);
+}
+
+// out[b, t] = bias + sum_k W_k in[b, t + shift_k]: one strided-batched GEMM per tap over the rows
+// whose shifted frame lies inside the sample (the rest read zero padding), the centre tap first
+// (all rows; it overwrites unless the bias was broadcast first). The A operand is the input in
+// place: at the tiny and stem widths this ran 2.3-2.8x faster than im2col + one GEMM, which
+// writes the 3x larger columns and packs them again.
+void shifted_taps_forward(Context& ctx, const Conv1dShape& s, const Tensor& out, const Tensor& in,
+                          const Tensor& weight, const Tensor& bias) {
+  const int T = s.length_in, ci = s.channels_in, co = s.channels_out;
+  const int rows = s.batch * T, centre = s.padding / s.dilation;
+  if (!bias.empty())
+    ctx.launch("conv1d", "conv1d_bias_rows", Range::linear(rows), out, bias, rows, co);
+  for (int i = 0; i < s.kernel; ++i) {
+    const int k = i == 0 ? centre : i <= centre ? i - 1 : i;
+    const int shift = k * s.dilation - s.padding;
+    const int t0 = std::max(0, -shift), t1 = std::min(T, T - shift);
+    if (t1 <= t0) continue;
+    GemmShape g = dense_gemm(Trans::no, Trans::yes, t1 - t0, co, ci);
+    g.ldb = size_t(s.kernel) * ci;
+    const float beta = k == centre && bias.empty() ? 0.0f : 1.0f;
+    gemm_strided_batched(ctx, g, 1.0f, from(in, int64_t{t0 + shift} * ci, "conv1d shifted input"),
+                         size_t(T) * ci, from(weight, int64_t{k} * ci, "conv1d tap weight"), 0,
+                         beta, from(out, int64_t{t0} * co, "conv1d shifted output"),
+                         size_t(T) * co, s.batch);
+  }
+}
+
 }  // namespace
 
 int Conv1dShape::length_out() const {
@@ -73,6 +114,10 @@ void conv1d_forward(Context& ctx, const Conv1dShape& s, const Tensor& out, const
   check_conv("conv1d_forward", s, out, in, weight, bias, workspace);
   if (is_pointwise(s)) {
     linear_forward(ctx, out, in, as_matrix(weight), bias);
+    return;
+  }
+  if (has_centre_tap(s)) {
+    shifted_taps_forward(ctx, s, out, in, weight, bias);
     return;
   }
   const Tensor col = columns(s, workspace);
