@@ -45,16 +45,37 @@ inline void to_elements(float16 a, float16 b, float16 c, float16 d, float16 v[4]
   v[3] = interleave4(a.scdef, b.scdef, c.scdef, d.scdef);
 }
 
-__kernel void dropout_forward(TENSOR(out), TENSOR(in), const int n, const float p,
-                              const float scale, const ulong seed, const ulong offset) {
-  BIND(out); BIND(in);
+// This work-item's 64 stream uniforms in element order; returns the tensor index of the first.
+inline long stream_uniforms(ulong seed, ulong offset, float16 u[4]) {
   long first;
   uint16 x, y, z, w;
   philox_stream_blocks(seed, offset, &first, &x, &y, &z, &w);
-  float16 u[4], v[4];
   to_elements(philox_uniform(x), philox_uniform(y), philox_uniform(z), philox_uniform(w), u);
+  return first;
+}
+
+__kernel void dropout_forward(TENSOR(out), TENSOR(in), const int n, const float p,
+                              const float scale, const ulong seed, const ulong offset) {
+  BIND(out); BIND(in);
+  float16 u[4], v[4];
+  const long first = stream_uniforms(seed, offset, u);
   load64(in, first, n, v);
   for (int k = 0; k < 4; ++k) v[k] = select((float16)(0.0f), v[k] * scale, u[k] >= p);
+  store64(out, first, n, v);
+}
+
+// out = residual + dropout(in) in one pass: the kept product is rounded before the sum (no
+// contraction), as in the two-kernel form and the host twin.
+__kernel void dropout_add_forward(TENSOR(out), TENSOR(residual), TENSOR(in), const int n,
+                                  const float p, const float scale, const ulong seed,
+                                  const ulong offset) {
+#pragma OPENCL FP_CONTRACT OFF
+  BIND(out); BIND(residual); BIND(in);
+  float16 u[4], v[4], r[4];
+  const long first = stream_uniforms(seed, offset, u);
+  load64(in, first, n, v);
+  load64(residual, first, n, r);
+  for (int k = 0; k < 4; ++k) v[k] = r[k] + select((float16)(0.0f), v[k] * scale, u[k] >= p);
   store64(out, first, n, v);
 }
 
@@ -78,11 +99,8 @@ __kernel void gaussian_noise(TENSOR(out), const int n, const float mean, const f
 __kernel void uniform_noise(TENSOR(out), const int n, const float lo, const float hi,
                             const ulong seed, const ulong offset) {
   BIND(out);
-  long first;
-  uint16 x, y, z, w;
-  philox_stream_blocks(seed, offset, &first, &x, &y, &z, &w);
   float16 v[4];
-  to_elements(philox_uniform(x), philox_uniform(y), philox_uniform(z), philox_uniform(w), v);
+  const long first = stream_uniforms(seed, offset, v);
   for (int k = 0; k < 4; ++k) v[k] = lo + (hi - lo) * v[k];
   store64(out, first, n, v);
 }

@@ -258,9 +258,8 @@ struct Passes {
       conv_forward(p + ".conv1", m.A(p + ".c1"), m.A(p + ".a"));
       ops::activation_forward(ctx, Activation::relu, m.A(p + ".r"), m.A(p + ".c1"));
       conv_forward(p + ".conv2", m.A(p + ".c2"), m.A(p + ".r"));
-      ops::dropout_forward(ctx, m.A(p + ".c2"), m.A(p + ".c2"), dropout(), m.seed,
-                           ae_dropout_offset(first_block + k));
-      ops::add_forward(ctx, m.A(p + ".out"), h, m.A(p + ".c2"));
+      ops::dropout_add_forward(ctx, m.A(p + ".out"), h, m.A(p + ".c2"), dropout(), m.seed,
+                               ae_dropout_offset(first_block + k));
       h = m.A(p + ".out");
     }
     return h;

@@ -18,6 +18,11 @@ void dropout_forward(Context& ctx, const Tensor& out, const Tensor& in, float p,
 // regenerates the mask (overwrites d_in; d_in may be d_out).
 void dropout_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, float p,
                       uint64_t seed, uint64_t offset);
+// out = residual + dropout_forward(in) in one pass (a residual block's dropout before the skip
+// sum): bit-identical to the two-kernel form. Gradients: d_in by dropout_backward with the same
+// (p, seed, offset), d_residual = d_out. out may be residual or in.
+void dropout_add_forward(Context& ctx, const Tensor& out, const Tensor& residual, const Tensor& in,
+                         float p, uint64_t seed, uint64_t offset);
 
 // out = mean + std * N(0, 1) by Box-Muller: stream elements 4k, 4k+1 (and 4k+2, 4k+3) pair up.
 void gaussian_noise(Context& ctx, const Tensor& out, uint64_t seed, uint64_t offset, float mean,

@@ -27,6 +27,14 @@ uint32_t bits_of(float f) {
   return u;
 }
 
+// Elements of a device result (floats held in a Vec) whose bits differ from want.
+int64_t bit_mismatches(const ref::Vec& got, const std::vector<float>& want) {
+  int64_t count = 0;
+  for (size_t i = 0; i < want.size(); ++i)
+    count += bits_of(static_cast<float>(got[i])) != bits_of(want[i]);
+  return count;
+}
+
 // Published known answers of Philox4x32-10 (Random123's kat_vectors).
 struct KnownAnswer {
   philox::Block ctr;
@@ -107,13 +115,39 @@ TEST(Dropout, ForwardMatchesHostPhiloxBitExactly) {
       const ref::Vec got = out.get();
       const ref::Vec mask = ref::dropout_mask(n, p, seed, offset);
       const float scale = static_cast<float>(1.0 / (1.0 - p));
-      int64_t mismatches = 0;
-      for (int i = 0; i < n; ++i) {
-        const float want = mask[i] != 0 ? static_cast<float>(x[i]) * scale : 0.0f;
-        mismatches += bits_of(static_cast<float>(got[i])) != bits_of(want);
-      }
-      EXPECT_EQ(mismatches, 0);
+      std::vector<float> want(n);
+      for (int i = 0; i < n; ++i) want[i] = mask[i] != 0 ? static_cast<float>(x[i]) * scale : 0.0f;
+      EXPECT_EQ(bit_mismatches(got, want), 0);
       expect_nmse(got, ref::dropout_forward(x, p, seed, offset), 1e-13, "dropout_forward");
+    }
+  }
+}
+
+// The fused residual form equals residual + the host-masked product, bit for bit (the same float
+// operations as dropout_forward then add_forward), also in place on the residual and at p = 0.
+TEST(Dropout, AddForwardMatchesHostPhiloxBitExactly) {
+  for (int n : {1, 15, 16, 17, 63, 64, 65, 1000, 5000}) {
+    for (uint64_t offset : kOffsets) {
+      for (float p : {0.3f, 0.0f}) {
+        const uint64_t seed = fresh_seed();
+        SCOPED_TRACE(trace(n, offset, seed) + " p=" + std::to_string(p));
+        const ref::Vec x = random_vec(n, seed + 1), r = random_vec(n, seed + 2);
+        Guarded in({n}, "in"), residual({n}, "residual"), out({n}, "out");
+        in.set(x);
+        residual.set(r);
+        ops::dropout_add_forward(ctx(), out, residual, in, p, seed, offset);
+        const ref::Vec mask = ref::dropout_mask(n, p, seed, offset);
+        const float scale = static_cast<float>(1.0 / (1.0 - p));
+        std::vector<float> want(n);
+        for (int i = 0; i < n; ++i)
+          want[i] = static_cast<float>(r[i]) +
+                    (mask[i] != 0 ? static_cast<float>(x[i]) * scale : 0.0f);
+        EXPECT_EQ(bit_mismatches(out.get(), want), 0);
+        expect_nmse(out.get(), r + ref::dropout_forward(x, p, seed, offset), 1e-13,
+                    "dropout_add_forward");
+        ops::dropout_add_forward(ctx(), residual, residual, in, p, seed, offset);
+        EXPECT_EQ(bit_mismatches(residual.get(), want), 0) << "in place";
+      }
     }
   }
 }
@@ -242,6 +276,7 @@ TEST(Dropout, BadArgumentsAreClearErrors) {
   Guarded in({16}, "in"), out({17}, "out_odd");
   expect_error_naming([&] { ops::dropout_forward(ctx(), out, in, 0.1f, 1, 0); }, "out_odd");
   expect_error_naming([&] { ops::dropout_backward(ctx(), in, out, 0.1f, 1, 0); }, "out_odd");
+  expect_error_naming([&] { ops::dropout_add_forward(ctx(), in, out, in, 0.1f, 1, 0); }, "out_odd");
   try {
     ops::dropout_forward(ctx(), in, in, 1.5f, 1, 0);
     FAIL() << "expected an error";
