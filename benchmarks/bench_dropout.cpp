@@ -7,10 +7,11 @@
 namespace coamd::bench {
 namespace {
 
-enum class Kind { forward, backward, gaussian, uniform };
+enum class Kind { forward, backward, add, gaussian, uniform };
 
 void dropout(benchmark::State& state, Kind kind, int64_t rows, int64_t cols) {
   const Tensor in = filled({rows, cols}, "in", 0.25f), out = filled({rows, cols}, "out", 0.0f);
+  const Tensor residual = filled({rows, cols}, "residual", 0.5f);
   const double n = 4.0 * rows * cols;
   switch (kind) {
     case Kind::forward:
@@ -19,6 +20,10 @@ void dropout(benchmark::State& state, Kind kind, int64_t rows, int64_t cols) {
     case Kind::backward:
       return run_device(
           state, [&] { ops::dropout_backward(ctx(), out, in, 0.1f, 7, 0); }, 0, 2 * n);
+    case Kind::add:  // the autoencoder's resblock: out = residual + dropout(in)
+      return run_device(
+          state, [&] { ops::dropout_add_forward(ctx(), out, residual, in, 0.1f, 7, 0); }, 0,
+          3 * n);
     case Kind::gaussian:
       return run_device(
           state, [&] { ops::gaussian_noise(ctx(), out, 7, 0, 0.0f, 1.0f); }, 0, n);
@@ -31,6 +36,7 @@ void dropout(benchmark::State& state, Kind kind, int64_t rows, int64_t cols) {
 const Registrar registrar([] {
   const std::pair<Kind, const char*> kinds[] = {{Kind::forward, "dropout_forward"},
                                                 {Kind::backward, "dropout_backward"},
+                                                {Kind::add, "dropout_add_forward"},
                                                 {Kind::gaussian, "gaussian_noise"},
                                                 {Kind::uniform, "uniform_noise"}};
   // [rows, cols] and the shape's name: transformer tokens, then AE frames (64 x 196 x 512).
