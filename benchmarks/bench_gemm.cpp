@@ -48,7 +48,8 @@ const Registrar registrar([] {
   const Trans N = Trans::no, T = Trans::yes;
   // 6272 = 128 sequences x 49 tokens; linear weights are [out, in], so forward is A B^T, the
   // data gradient A B and the weight gradient A^T B accumulated (beta = 1). Attention: batch 32
-  // x 16 heads over 49 tokens, and 32 x 8 heads over 197 frames.
+  // x 16 heads over 49 tokens, and 32 x 8 heads over 197 frames. The AE tiny preset's conv1d
+  // (width 64, kernel 3) over 32 x 64 frames: 2048 rows of 192 im2col columns.
   const GemmCase cases[] = {
       make("linear_fwd", N, T, 6272, 1024, 1024, 1, 0.0f),
       make("linear_dgrad", N, N, 6272, 1024, 1024, 1, 0.0f),
@@ -58,6 +59,9 @@ const Registrar registrar([] {
       make("head_fwd", N, T, 49, 512, 1536, 1, 0.0f),
       make("small_m_fwd", N, T, 32, 1024, 6144, 1, 0.0f),
       make("conv1d_fwd", N, T, 64 * 196, 512, 1536, 1, 0.0f),
+      make("ae_conv_fwd", N, T, 2048, 64, 192, 1, 0.0f),
+      make("ae_conv_dgrad", N, N, 2048, 192, 64, 1, 0.0f),
+      make("ae_conv_wgrad", T, N, 64, 192, 2048, 1, 1.0f),
       make("attn_scores", N, T, 49, 49, 64, 32 * 16, 0.0f),
       make("attn_values", N, N, 49, 64, 49, 32 * 16, 0.0f),
       make("attn_scores", N, T, 197, 197, 64, 32 * 8, 0.0f),

@@ -1,9 +1,9 @@
 // Register-blocked SGEMM for CPU OpenCL devices (PoCL), where local memory is plain RAM and
-// barriers are expensive: each work-item keeps an 8 x 32 tile of C in sixteen float16 registers
-// (float16 is the device's preferred width) and streams packed operands that hold, per k, the 8
-// values of A and the 32 values of B it needs side by side (a small A is read in place). The host
-// splits K into blocks, one launch each, so a block of every panel stays in cache while all tiles
-// pass over it.
+// barriers are expensive: each work-item keeps an 8 x 32 tile of a product T = X Y in sixteen
+// float16 registers (float16 is the device's preferred width) and streams, per k, the 8 values of
+// X and the 32 values of Y it needs. Either operand is read in place when its layout allows it and
+// packed into panels (the kernels below) when that pays; the host picks, and splits K into blocks
+// (one launch each) only when the streamed operand would not stay in cache otherwise.
 
 #define PANEL_ROWS 8
 #define PANEL_COLS 32
@@ -69,12 +69,13 @@ __kernel void gemm_pack_transpose(TENSOR(out), TENSOR(x), const int rows, const 
     for (int r = 0; r < width; ++r) dst[t * width + r] = tile[r * PACK_DEPTH + t];
 }
 
-// Writes one row of a tile: C = alpha * acc + beta * C over the `cols` valid columns, which lie
-// `cs` apart. beta = 0 never reads C, so whatever C held before (NaN included) is ignored.
+// Writes one row of a tile: C = alpha * acc + beta * C + add over the `cols` valid columns, which
+// lie `cs` apart. beta = 0 never reads C, so whatever C held before (NaN included) is ignored.
 inline void gemm_store_row(__global float* crow, const int cols, const int cs, const float16 lo,
-                           const float16 hi, const float alpha, const float beta) {
+                           const float16 hi, const float alpha, const float beta,
+                           const float16 add_lo, const float16 add_hi) {
+  float16 x0 = fma((float16)(alpha), lo, add_lo), x1 = fma((float16)(alpha), hi, add_hi);
   if (cols == PANEL_COLS && cs == 1) {
-    float16 x0 = alpha * lo, x1 = alpha * hi;
     if (beta != 0.0f) {
       x0 += beta * vload16(0, crow);
       x1 += beta * vload16(1, crow);
@@ -84,71 +85,85 @@ inline void gemm_store_row(__global float* crow, const int cols, const int cs, c
     return;
   }
   float v[PANEL_COLS];
-  vstore16(lo, 0, v);
-  vstore16(hi, 1, v);
+  vstore16(x0, 0, v);
+  vstore16(x1, 1, v);
   for (int j = 0; j < cols; ++j) {
     __global float* x = crow + (size_t)j * cs;
-    *x = beta != 0.0f ? alpha * v[j] + beta * *x : alpha * v[j];
+    *x = beta != 0.0f ? v[j] + beta * *x : v[j];
   }
 }
 
 #define GEMM_ROW_DECL(r) float16 c##r##a = 0.0f, c##r##b = 0.0f;
 #define GEMM_ROW_FMA(r)                          \
-  c##r##a = fma((float16)(av.s##r), b0, c##r##a); \
-  c##r##b = fma((float16)(av.s##r), b1, c##r##b);
-#define GEMM_K_LOOP(load_a)                                                  \
+  c##r##a = fma((float16)(xv.s##r), y0, c##r##a); \
+  c##r##b = fma((float16)(xv.s##r), y1, c##r##b);
+#define GEMM_K_LOOP(load_x)                                                  \
   for (int p = 0; p < kb; ++p) {                                             \
-    const float8 av = load_a;                                                \
-    const float16 b0 = vload16(2 * p, pb);                                   \
-    const float16 b1 = vload16(2 * p + 1, pb);                               \
+    const float8 xv = load_x;                                                \
+    const float16 y0 = vload16(0, yp + (size_t)p * y_ps);                    \
+    const float16 y1 = vload16(1, yp + (size_t)p * y_ps);                    \
     GEMM_ROW_FMA(0) GEMM_ROW_FMA(1) GEMM_ROW_FMA(2) GEMM_ROW_FMA(3)          \
     GEMM_ROW_FMA(4) GEMM_ROW_FMA(5) GEMM_ROW_FMA(6) GEMM_ROW_FMA(7)          \
   }
-// Unpacked A: row r of the tile, clamped to the last row of A (its results are not stored).
-#define GEMM_A_ROW(r) const __global float* a##r = a_tile + (size_t)min(r, last) * a_rs;
+// Gathered X: row r of the tile, clamped to the last row (its results are not stored).
+#define GEMM_X_ROW(r) const __global float* x##r = xp + (size_t)min(r, last) * x_rs;
 #define GEMM_ROW_STORE(r)                                                                  \
   if (row + r < m)                                                                         \
-    gemm_store_row(crow + (size_t)(r) * c_rs, cols, c_cs, c##r##a, c##r##b, alpha, beta);
+    gemm_store_row(crow + (size_t)(r) * c_rs, cols, c_cs, c##r##a, c##r##b, alpha, beta,   \
+                   b_lo + (bias_mode == 2 ? bias[row + r] : 0.0f),                         \
+                   b_hi + (bias_mode == 2 ? bias[row + r] : 0.0f));
 
-// One K-block [k0, k0 + kb) of C = alpha * op(A) op(B) + beta * C for one 8 x 32 tile of one batch
-// item; later blocks pass beta = 1. Consecutive work-items share one panel and stream the other
-// operand's panels: with a_fast they walk A panels (work-item (A panel, B panel + b_panels *
-// item)), otherwise B panels (work-item (B panel, A panel + a_panels * item)). A is either packed
-// (a_packed) or read in place, op(A)(i, p) at a[i * a_rs + p * a_cs]: small items gain nothing
-// from packing, whose cost then matches the product's. Element (i, j) of the product goes to
-// c[i * c_rs + j * c_cs]: c_cs = 1 normally, c_rs = 1 when the host computes C^T = B^T A^T.
-__kernel void gemm_packed_tile(TENSOR(c), TENSOR(a), TENSOR(bp), const int m, const int n,
-                               const int k, const int k0, const int kb, const int c_rs,
-                               const int c_cs,
-                               const int a_panels, const int b_panels, const int items,
-                               const int a_fast, const int a_packed, const int a_rs,
-                               const int a_cs, const ulong c_stride, const ulong a_stride,
-                               const ulong bp_stride, const float alpha, const float beta) {
-  BIND(c); BIND(a); BIND(bp);
+// One K-block [k0, k0 + kb) of C = alpha * X Y + beta * C (+ bias) for one 8 x 32 tile of one
+// batch item, X m x k and Y k x n; later blocks pass beta = 1 and no bias. X panel iq starts at
+// x + iq * x_panel and holds X(row + r, p) at [r * x_rs + p * x_cs]: packed panels, or X in place.
+// x_vec says the 8 values for one p are adjacent (x_rs = 1) and all 8 may be read (zero padding,
+// or rows past m that exist in the buffer): one vector load; otherwise they are gathered, rows
+// clamped to m. Y panel jq starts at y + jq * y_panel and holds Y(p, col + j) at [p * y_ps + j];
+// all 32 values may always be read (the host packs Y when they could not), so that columns past
+// n only feed accumulators that are never stored. Consecutive work-items share one panel and
+// stream the other operand's panels: with x_fast they walk X panels (work-item (X panel, Y panel
+// + y_panels * item)), otherwise Y panels. Element (i, j) goes to c[i * c_rs + j * c_cs]: c_cs = 1
+// normally, c_rs = 1 when the host computes C^T = B^T A^T. bias_mode 1 adds bias[j] to column j,
+// 2 adds bias[i] to row i, 0 adds nothing.
+__kernel void gemm_packed_tile(TENSOR(c), TENSOR(x), TENSOR(y), TENSOR(bias), const int m,
+                               const int n, const int k0, const int kb, const int c_rs,
+                               const int c_cs, const int x_panels, const int y_panels,
+                               const int items, const int x_fast, const int x_vec,
+                               const ulong x_panel, const int x_rs, const int x_cs,
+                               const ulong y_panel, const int y_ps, const ulong c_stride,
+                               const ulong x_stride, const ulong y_stride, const int bias_mode,
+                               const float alpha, const float beta) {
+  BIND(c); BIND(x); BIND(y); BIND(bias);
   const int fast = get_global_id(0);
   const int g = get_global_id(1);
-  const int slow_panels = a_fast ? b_panels : a_panels;
+  const int slow_panels = x_fast ? y_panels : x_panels;
   const int item = g / slow_panels;
-  const int iq = a_fast ? fast : g % slow_panels;
-  const int jq = a_fast ? g % slow_panels : fast;
-  if (item >= items || iq >= a_panels || jq >= b_panels) return;
+  const int iq = x_fast ? fast : g % slow_panels;
+  const int jq = x_fast ? g % slow_panels : fast;
+  if (item >= items || iq >= x_panels || jq >= y_panels) return;
   const int row = iq * PANEL_ROWS;
-  const __global float* pb = bp + item * bp_stride + ((size_t)jq * k + k0) * PANEL_COLS;
+  const int col = jq * PANEL_COLS;
+  const __global float* yp = y + item * y_stride + jq * y_panel + (size_t)k0 * y_ps;
+  const __global float* xp = x + item * x_stride + iq * x_panel + (size_t)k0 * x_cs;
   GEMM_ROW_DECL(0) GEMM_ROW_DECL(1) GEMM_ROW_DECL(2) GEMM_ROW_DECL(3)
   GEMM_ROW_DECL(4) GEMM_ROW_DECL(5) GEMM_ROW_DECL(6) GEMM_ROW_DECL(7)
-  if (a_packed) {
-    const __global float* pa = a + item * a_stride + ((size_t)iq * k + k0) * PANEL_ROWS;
-    GEMM_K_LOOP(vload8(p, pa))
+  if (x_vec) {
+    GEMM_K_LOOP(vload8(0, xp + (size_t)p * x_cs))
   } else {
-    const __global float* a_tile = a + item * a_stride + (size_t)row * a_rs + (size_t)k0 * a_cs;
     const int last = min(PANEL_ROWS, m - row) - 1;
-    GEMM_A_ROW(0) GEMM_A_ROW(1) GEMM_A_ROW(2) GEMM_A_ROW(3)
-    GEMM_A_ROW(4) GEMM_A_ROW(5) GEMM_A_ROW(6) GEMM_A_ROW(7)
-    GEMM_K_LOOP(((float8)(a0[p * a_cs], a1[p * a_cs], a2[p * a_cs], a3[p * a_cs],
-                          a4[p * a_cs], a5[p * a_cs], a6[p * a_cs], a7[p * a_cs])))
+    GEMM_X_ROW(0) GEMM_X_ROW(1) GEMM_X_ROW(2) GEMM_X_ROW(3)
+    GEMM_X_ROW(4) GEMM_X_ROW(5) GEMM_X_ROW(6) GEMM_X_ROW(7)
+    GEMM_K_LOOP(((float8)(x0[p * x_cs], x1[p * x_cs], x2[p * x_cs], x3[p * x_cs],
+                          x4[p * x_cs], x5[p * x_cs], x6[p * x_cs], x7[p * x_cs])))
   }
-  const int col = jq * PANEL_COLS;
   const int cols = min(PANEL_COLS, n - col);
+  float16 b_lo = 0.0f, b_hi = 0.0f;
+  if (bias_mode == 1) {
+    float v[PANEL_COLS];
+    for (int j = 0; j < PANEL_COLS; ++j) v[j] = j < cols ? bias[col + j] : 0.0f;
+    b_lo = vload16(0, v);
+    b_hi = vload16(1, v);
+  }
   __global float* crow = c + item * c_stride + (size_t)row * c_rs + (size_t)col * c_cs;
   GEMM_ROW_STORE(0) GEMM_ROW_STORE(1) GEMM_ROW_STORE(2) GEMM_ROW_STORE(3)
   GEMM_ROW_STORE(4) GEMM_ROW_STORE(5) GEMM_ROW_STORE(6) GEMM_ROW_STORE(7)

@@ -48,6 +48,14 @@ void check_operands(const GemmShape& s, const Tensor& a, const Tensor& b, const 
   check(c, s.m, s.n, s.ldc, stride_c, "C");
 }
 
+void check_bias(const GemmShape& s, float beta, const Tensor& bias, const Tensor& c) {
+  if (bias.empty()) return;
+  if (static_cast<size_t>(bias.numel()) != s.n || beta != 0.0f)
+    fail(Status::invalid_argument, "gemm: bias '" + bias.name + "' " + shape_string(bias.shape) +
+                                       " must have N = " + std::to_string(s.n) +
+                                       " elements and beta must be 0 (C '" + c.name + "')");
+}
+
 void check_status(clblast::StatusCode status, const char* routine, const std::string& what) {
   if (status == clblast::StatusCode::kSuccess) return;
   const int code = static_cast<int>(status);
@@ -79,8 +87,8 @@ GemmShape dense_gemm(Trans trans_a, Trans trans_b, size_t m, size_t n, size_t k)
 }
 
 void gemm(Context& ctx, const GemmShape& s, float alpha, const Tensor& a, const Tensor& b,
-          float beta, const Tensor& c) {
-  gemm_on(select_gemm_backend(ctx), ctx, s, alpha, a, b, beta, c);
+          float beta, const Tensor& c, const Tensor& bias) {
+  gemm_on(select_gemm_backend(ctx), ctx, s, alpha, a, b, beta, c, bias);
 }
 
 void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const Tensor& a,
@@ -91,12 +99,18 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
 }
 
 void gemm_on(GemmBackend backend, Context& ctx, const GemmShape& s, float alpha, const Tensor& a,
-             const Tensor& b, float beta, const Tensor& c) {
+             const Tensor& b, float beta, const Tensor& c, const Tensor& bias) {
   check_operands(s, a, b, c, 1, 0, 0, 0);
+  check_bias(s, beta, bias, c);
   if (s.m == 0 || s.n == 0) return;
   if (backend == GemmBackend::packed) {
-    gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, 0, b, 0, beta, c, 0, 1);
+    gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, 0, b, 0, beta, c, 0, 1, bias);
     return;
+  }
+  if (!bias.empty()) {  // CLBlast has no epilogue: C = bias, then accumulate onto it
+    ctx.launch("gemm", "gemm_bias_broadcast", Range::linear(s.m), c, bias, static_cast<int>(s.m),
+               static_cast<int>(s.n), static_cast<int>(s.ldc));
+    beta = 1.0f;
   }
   ensure_clblast_tuning(ctx);  // shipped or COAMD_CLBLAST_TUNING parameters, once per device
   cl_event event = nullptr;
@@ -117,7 +131,7 @@ void gemm_strided_batched_on(GemmBackend backend, Context& ctx, const GemmShape&
   if (s.m == 0 || s.n == 0 || batch == 0) return;
   if (backend == GemmBackend::packed) {
     gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, stride_a, b, stride_b, beta, c, stride_c,
-                                   batch);
+                                   batch, Tensor());
     return;
   }
   ensure_clblast_tuning(ctx);  // shipped or COAMD_CLBLAST_TUNING parameters, once per device

@@ -23,8 +23,11 @@ struct GemmShape {
 // Leading dimensions of dense row-major operands of the given shape.
 GemmShape dense_gemm(Trans trans_a, Trans trans_b, size_t m, size_t n, size_t k);
 
+// bias (N elements, or empty for none) is added to every row of C: C = alpha * op(A) op(B) + bias,
+// fused into the packed kernel's store (CLBlast: broadcast into C, then beta = 1). It needs
+// beta = 0.
 void gemm(Context& ctx, const GemmShape& shape, float alpha, const Tensor& a, const Tensor& b,
-          float beta, const Tensor& c);
+          float beta, const Tensor& c, const Tensor& bias = Tensor());
 
 // `batch` independent GEMMs; operand i starts at offset + i * stride (elements). Strides must be
 // non-zero for C (CLBlast issue 578: c_stride = 0 gives wrong results).
@@ -35,7 +38,8 @@ void gemm_strided_batched(Context& ctx, const GemmShape& shape, float alpha, con
 // The same on an explicitly chosen backend; gemm() and gemm_strided_batched() use
 // select_gemm_backend(ctx). Tests and benchmarks run both backends side by side.
 void gemm_on(GemmBackend backend, Context& ctx, const GemmShape& shape, float alpha,
-             const Tensor& a, const Tensor& b, float beta, const Tensor& c);
+             const Tensor& a, const Tensor& b, float beta, const Tensor& c,
+             const Tensor& bias = Tensor());
 void gemm_strided_batched_on(GemmBackend backend, Context& ctx, const GemmShape& shape, float alpha,
                              const Tensor& a, size_t stride_a, const Tensor& b, size_t stride_b,
                              float beta, const Tensor& c, size_t stride_c, size_t batch);

@@ -10,13 +10,24 @@
 namespace coamd::gemm_cpu {
 namespace {
 
-// K per launch: a block of every packed panel (8 x 256 and 32 x 256 floats) stays in L2 while
-// all tiles pass over it, and C is read and written once per block.
+// K per launch when the operand streamed past the tiles would not stay in L2 over all of K: a
+// block of every panel of it stays in L2 while all tiles pass over it, at the price of reading
+// and writing C once per block.
 constexpr size_t kDepthBlock = 256;
 
-// op(A) items of at most this many elements (256 KiB) are read in place: they stay in cache
-// anyway, and packing them would cost as much as the product (attention's 49 x 64 heads).
-constexpr size_t kInPlaceA = 64 * 1024;
+// Bytes of the streamed operand that may be kept in L2 (2 MiB per core here) over all of K, so
+// that one launch does the whole product and C is written once.
+constexpr size_t kStreamBytes = 1 << 20;
+
+// An operand is read in place when it is small (at most this many elements: it stays in cache,
+// and packing it would cost as much as the product, as for attention's 49 x 64 heads) or re-read
+// by few panels of the other operand (packing reads it once more than the tiles do): at most
+// kFewRereadsX column panels for X, kFewRereadsY row panels for Y (in place, Y's rows for
+// consecutive k lie a row of B apart, which costs more than X's gather: 0.8 -> 0.65 of OpenBLAS
+// at 6272 x 1024 x 1024 NN).
+constexpr size_t kInPlace = 64 * 1024;
+constexpr size_t kFewRereadsX = 4;
+constexpr size_t kFewRereadsY = 16;
 
 // With at most this many rows of op(A) (one B panel), C^T = B^T A^T is computed instead, so that
 // the large op(B) is read in place rather than packed (32 x 1024 x 6144 spends half its time
@@ -116,32 +127,53 @@ PackedOperand pack_b(Context& ctx, const GemmShape& s, const Tensor& b, size_t s
 
 namespace {
 
-// A as the tile kernel reads it: packed panels, or op(A)(i, p) at data[i * x.rs + p * x.cs].
-struct TileA {
+// One operand of the tile kernel's product T = X Y: X gives 8 rows per panel, Y 32 columns. Panel
+// q starts at data + q * panel; within it X(r, p) lies at [r * rs + p * cs] and Y(p, j) at
+// [p * cs + j] (rs = 1). vec (X only): the 8 values for one p may be read as one vector.
+struct Side {
   Tensor data;
-  bool packed;
-  Strides x;
-  size_t item_stride;
+  size_t panels, panel, rs, cs, item_stride;
+  bool vec;
 };
 
-// The m x n product of depth k, element (i, j) to c[i * cx.rs + j * cx.cs].
-void tiles(Context& ctx, size_t m, size_t n, size_t k, float alpha, const TileA& a,
-           const PackedOperand& b, float beta, const Tensor& c, Strides cx, size_t stride_c,
-           size_t batch) {
-  const size_t a_panels = ceil_div(m, kPanelRows);
-  // Stream the operand whose K-block is smaller (it stays in L2); the other's panel stays in L1.
-  const bool a_fast = m < n;
-  const size_t fast = a_fast ? a_panels : b.panels;
-  const size_t slow = static_cast<size_t>(as_int((a_fast ? b.panels : a_panels) * batch));
-  // K = 0 still runs one (empty) block: C = beta * C.
-  for (size_t k0 = 0; k0 == 0 || k0 < k; k0 += kDepthBlock) {
-    const int kb = as_int(std::min(kDepthBlock, k - k0));
-    ctx.launch("gemm_packed", "gemm_packed_tile", Range::grid(fast, slow, 1, 1), c, a.data, b.data,
-               as_int(m), as_int(n), as_int(k), as_int(k0), kb, as_int(cx.rs), as_int(cx.cs),
-               as_int(a_panels), as_int(b.panels), as_int(batch), static_cast<int>(a_fast),
-               static_cast<int>(a.packed), as_int(a.x.rs), as_int(a.x.cs),
-               static_cast<uint64_t>(stride_c), static_cast<uint64_t>(a.item_stride),
-               static_cast<uint64_t>(b.item_stride()), alpha, k0 == 0 ? beta : 1.0f);
+Side packed_side(const PackedOperand& p) {
+  return {p.data, p.panels, p.depth * p.width, 1, p.width, p.item_stride(), true};
+}
+
+// Z (rows x depth, Z(i, p) at z[i * x.rs + p * x.cs], items `stride` apart) read in place in
+// panels of `width` rows. full: every panel may be read whole, i.e. the rows past the last one
+// lie inside the tensor (their values only reach results that are never stored).
+Side in_place_side(const Tensor& z, size_t rows, size_t depth, Strides x, size_t width,
+                   size_t stride, size_t batch, bool* full) {
+  const size_t panels = ceil_div(rows, width);
+  const size_t reach = (batch - 1) * stride + (panels * width - 1) * x.rs + (depth - 1) * x.cs + 1;
+  *full = depth > 0 && reach <= static_cast<size_t>(z.numel());
+  return {z, panels, width * x.rs, x.rs, x.cs, stride, false};
+}
+
+// alpha * X Y (rows x cols, depth k) + beta * C, element (i, j) to c[i * cx.rs + j * cx.cs];
+// bias_mode as in the kernel.
+void tiles(Context& ctx, size_t rows, size_t cols, size_t k, float alpha, const Side& x,
+           const Side& y, float beta, const Tensor& c, Strides cx, size_t stride_c, size_t batch,
+           const Tensor& bias, int bias_mode) {
+  // Stream the operand with fewer rows (its K-block stays in L2); the other's panel stays in L1.
+  const bool x_fast = rows < cols;
+  const size_t fast = x_fast ? x.panels : y.panels;
+  const size_t slow = static_cast<size_t>(as_int((x_fast ? y.panels : x.panels) * batch));
+  const size_t streamed = (x_fast ? x.panels * kPanelRows : y.panels * kPanelCols) * 4;
+  const size_t block = streamed * k <= kStreamBytes ? std::max<size_t>(k, 1) : kDepthBlock;
+  // K = 0 still runs one (empty) block: C = beta * C (+ bias).
+  for (size_t k0 = 0; k0 == 0 || k0 < k; k0 += block) {
+    const bool first = k0 == 0;
+    ctx.launch("gemm_packed", "gemm_packed_tile", Range::grid(fast, slow, 1, 1), c, x.data, y.data,
+               bias.empty() ? c : bias, as_int(rows), as_int(cols), as_int(k0),
+               as_int(std::min(block, k - k0)), as_int(cx.rs), as_int(cx.cs), as_int(x.panels),
+               as_int(y.panels), as_int(batch), static_cast<int>(x_fast),
+               static_cast<int>(x.vec), static_cast<uint64_t>(x.panel), as_int(x.rs),
+               as_int(x.cs), static_cast<uint64_t>(y.panel), as_int(y.cs),
+               static_cast<uint64_t>(stride_c), static_cast<uint64_t>(x.item_stride),
+               static_cast<uint64_t>(y.item_stride), first ? bias_mode : 0, alpha,
+               first ? beta : 1.0f);
   }
 }
 
@@ -156,33 +188,43 @@ void gemm_packed(Context& ctx, const GemmShape& s, float alpha, const PackedOper
   require((a.shared || batch <= a.items) && (b.shared || batch <= b.items),
           "gemm_packed: packed operands hold fewer items than the batch of C '" + c.name + "'");
   if (s.m == 0 || s.n == 0 || batch == 0) return;
-  tiles(ctx, s.m, s.n, s.k, alpha, {a.data, true, {1, kPanelRows}, a.item_stride()}, b, beta, c,
-        {s.ldc, 1}, stride_c, batch);
+  tiles(ctx, s.m, s.n, s.k, alpha, packed_side(a), packed_side(b), beta, c, {s.ldc, 1}, stride_c,
+        batch, Tensor(), 0);
 }
 
 void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const Tensor& a,
                           size_t stride_a, const Tensor& b, size_t stride_b, float beta,
-                          const Tensor& c, size_t stride_c, size_t batch) {
+                          const Tensor& c, size_t stride_c, size_t batch, const Tensor& bias) {
   const Strides xa = op_strides(s.trans_a, s.lda), xb = op_strides(s.trans_b, s.ldb);
-  if (s.m <= kSwapRows && s.n > s.m) {
-    // C^T = op(B)^T op(A)^T: op(B) is read in place, each element once per tile; the few rows of
-    // op(A) are packed as B panels, and the tiles are stored transposed.
-    const PackedOperand layout_at = layout(s.m, s.k, kPanelCols, stride_a, batch);
-    const PackedOperand at =
-        pack(ctx, layout_at, a, xa.rs, xa.cs, stride_a, scratch(ctx, 1, layout_at.size()));
-    tiles(ctx, s.n, s.m, s.k, alpha, {b, false, {xb.cs, xb.rs}, stride_b}, at, beta, c, {1, s.ldc},
-          stride_c, batch);
-    return;
+  // With few rows, C^T = op(B)^T op(A)^T: the large op(B) becomes X, which is read in place, and
+  // the few rows of op(A) become Y; the tiles are stored transposed and the bias runs along rows.
+  const bool swap = s.m <= kSwapRows && s.n > s.m;
+  const size_t rows = swap ? s.n : s.m, cols = swap ? s.m : s.n;
+  // X (rows x k) and Z = Y^T (cols x k) as matrices with their strides.
+  const Tensor& xt = swap ? b : a;
+  const Tensor& zt = swap ? a : b;
+  const Strides xs = swap ? Strides{xb.cs, xb.rs} : xa, zs = swap ? xa : Strides{xb.cs, xb.rs};
+  const size_t x_stride = swap ? stride_b : stride_a, z_stride = swap ? stride_a : stride_b;
+  // Y is read in place where its 32 columns for one p are adjacent and it is small or re-read
+  // by few row panels, packed otherwise.
+  bool y_full = false;
+  Side y = in_place_side(zt, cols, s.k, zs, kPanelCols, z_stride, batch, &y_full);
+  const bool y_rereads = cols * s.k > kInPlace && ceil_div(rows, kPanelRows) > kFewRereadsY;
+  if (zs.rs != 1 || !y_full || y_rereads) {
+    const PackedOperand layout_y = layout(cols, s.k, kPanelCols, z_stride, batch);
+    y = packed_side(pack(ctx, layout_y, zt, zs.rs, zs.cs, z_stride,
+                         scratch(ctx, 1, layout_y.size())));
   }
-  const Tensor sb = scratch(ctx, 1, packed_b_layout(s, stride_b, batch).size());
-  const PackedOperand pb = pack_b(ctx, s, b, stride_b, batch, sb);
-  if (s.m * s.k <= kInPlaceA) {
-    tiles(ctx, s.m, s.n, s.k, alpha, {a, false, xa, stride_a}, pb, beta, c, {s.ldc, 1}, stride_c,
-          batch);
-    return;
+  bool x_full = false;
+  Side x = in_place_side(xt, rows, s.k, xs, kPanelRows, x_stride, batch, &x_full);
+  x.vec = xs.rs == 1 && x_full;
+  if (rows * s.k > kInPlace && y.panels > kFewRereadsX) {
+    const PackedOperand layout_x = layout(rows, s.k, kPanelRows, x_stride, batch);
+    x = packed_side(pack(ctx, layout_x, xt, xs.rs, xs.cs, x_stride,
+                         scratch(ctx, 0, layout_x.size())));
   }
-  const Tensor sa = scratch(ctx, 0, packed_a_layout(s, stride_a, batch).size());
-  gemm_packed(ctx, s, alpha, pack_a(ctx, s, a, stride_a, batch, sa), pb, beta, c, stride_c, batch);
+  tiles(ctx, rows, cols, s.k, alpha, x, y, beta, c, swap ? Strides{1, s.ldc} : Strides{s.ldc, 1},
+        stride_c, batch, bias, bias.empty() ? 0 : swap ? 2 : 1);
 }
 
 }  // namespace coamd::gemm_cpu

@@ -1,9 +1,10 @@
-// The register-blocked GEMM for CPU OpenCL devices (kernels/gemm_packed.cl). Operands are packed
-// first (separate kernels, their cost is part of every call; a small op(A) is read in place, and
-// with at most 32 rows C^T = B^T A^T is computed so that the large B is read in place), then one
-// launch per K-block computes 8 x 32 tiles of C. Packing is a step of its own, into a tensor the caller provides, so that a
-// weight matrix can later be packed once per update and reused across calls (not done yet:
-// gemm_strided_batched packs both operands on every call, into a per-context scratch).
+// The register-blocked GEMM for CPU OpenCL devices (kernels/gemm_packed.cl). The kernel multiplies
+// an 8-row operand X by a 32-column operand Y; each is read in place where its layout allows and
+// packed into panels (into a per-context scratch) where that pays: Y when its 32 values for one k
+// are not adjacent, X when it is large and re-read by many column panels. With at most 32 rows
+// C^T = B^T A^T is computed so that the large B is X, read in place. Packing is also a step of its
+// own, into a tensor the caller provides (pack_a, pack_b, gemm_packed), so that a weight matrix
+// can be packed once and reused across calls; gemm_strided_batched does not cache packings.
 #pragma once
 
 #include <cstddef>
@@ -45,10 +46,10 @@ void gemm_packed(Context& ctx, const GemmShape& shape, float alpha, const Packed
                  const PackedOperand& b, float beta, const Tensor& c, size_t stride_c,
                  size_t batch);
 
-// Packs B (and A unless it is small) into the context's scratch and computes; gemm.cpp has checked
-// the operands.
+// C_i = alpha * op(A_i) op(B_i) + beta * C_i (+ bias[j] on every column j of every C_i unless bias
+// is empty); gemm.cpp has checked the operands.
 void gemm_strided_batched(Context& ctx, const GemmShape& shape, float alpha, const Tensor& a,
                           size_t stride_a, const Tensor& b, size_t stride_b, float beta,
-                          const Tensor& c, size_t stride_c, size_t batch);
+                          const Tensor& c, size_t stride_c, size_t batch, const Tensor& bias);
 
 }  // namespace coamd::gemm_cpu

@@ -48,14 +48,8 @@ void linear_forward(Context& ctx, const Tensor& out, const Tensor& in, const Ten
   const LinearDims d = check_linear(op, out, in, weight);
   if (!bias.empty()) require_shape(bias, {d.out_f}, op);
   if (d.rows == 0) return;
-  float beta = 0.0f;
-  if (!bias.empty()) {
-    ctx.launch("linear", "linear_bias_broadcast", Range::linear(d.rows), out, bias, d.rows,
-               d.out_f);
-    beta = 1.0f;
-  }
-  gemm(ctx, dense_gemm(Trans::no, Trans::yes, d.rows, d.out_f, d.in_f), 1.0f, in, weight, beta,
-       out);
+  gemm(ctx, dense_gemm(Trans::no, Trans::yes, d.rows, d.out_f, d.in_f), 1.0f, in, weight, 0.0f,
+       out, bias);
 }
 
 void linear_backward(Context& ctx, const Tensor& d_in, const Tensor& d_weight, const Tensor& d_bias,

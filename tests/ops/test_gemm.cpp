@@ -60,13 +60,15 @@ struct Case {
   Trans ta = Trans::no, tb = Trans::no;
   int pad = 0, offset = 0;  // extra row stride and buffer offset for every operand
   float alpha = 0.75f, beta = 0.5f;
+  bool bias = false;  // add a bias row (needs beta = 0)
 };
 
 std::string describe(const Case& c, uint64_t seed) {
   return "m=" + std::to_string(c.m) + " n=" + std::to_string(c.n) + " k=" + std::to_string(c.k) +
          " " + trans_name(c.ta) + trans_name(c.tb) + " pad=" + std::to_string(c.pad) +
          " offset=" + std::to_string(c.offset) + " alpha=" + std::to_string(c.alpha) +
-         " beta=" + std::to_string(c.beta) + " seed=" + std::to_string(seed);
+         " beta=" + std::to_string(c.beta) + (c.bias ? " bias" : "") +
+         " seed=" + std::to_string(seed);
 }
 
 class GemmTest : public ::testing::TestWithParam<GemmBackend> {
@@ -91,15 +93,20 @@ class GemmTest : public ::testing::TestWithParam<GemmBackend> {
     s.lda = a.ld;
     s.ldb = b.ld;
     s.ldc = out.ld;
-    gemm_on(GetParam(), ctx(), s, c.alpha, a.view(), b.view(), c.beta, out.view());
+    const ref::Vec bias = random_vec(c.n, seed + 3);
+    Guarded gbias({c.n}, "bias");
+    gbias.set(bias);
+    gemm_on(GetParam(), ctx(), s, c.alpha, a.view(), b.view(), c.beta, out.view(),
+            c.bias ? gbias.tensor() : Tensor());
     ref::Mat want = double{c.alpha} * op(av, c.ta) * op(bv, c.tb);
     if (c.beta != 0.0f) want += double{c.beta} * c0;
+    if (c.bias) want.rowwise() += bias.transpose();
     expect_nmse(out.window(), want, kBound, "gemm");
   }
 };
 
-// Each dimension in turn runs through the tile edges (8-row and 32-column tiles, 256-deep
-// K-blocks) while the others stay at awkward sizes; the transposes rotate along.
+// Each dimension in turn runs through the tile edges (8-row and 32-column tiles) while the others
+// stay at awkward sizes; the transposes rotate along.
 TEST_P(GemmTest, MatchesReferenceAtEdgeSizes) {
   const std::vector<int> sizes = {1, 15, 16, 17, 31, 32, 33, 63, 64, 65, 127, 129};
   const Trans t[4][2] = {{Trans::no, Trans::no},
@@ -129,8 +136,33 @@ TEST_P(GemmTest, MatchesReferenceForEveryTransposeWithStridesAndOffsets) {
       }
 }
 
-// beta = 0 ignores NaN in C, beta = 1 accumulates (parameter gradients), several K-blocks; the
-// packed kernel reads small A in place and packs larger A (m = 129 here), both are covered.
+// The packed kernel's operand paths, each in a case of its own: the 8-row operand X packed (from
+// either layout), read in place as vectors (padding rows past m holding NaN are read and must
+// not leak) or gathered; the 32-column operand Y read in place or packed (also when its last panel
+// would run past the tensor); the transposed product for few rows; K split into blocks when the
+// streamed operand is larger than L2 (beta and the bias then apply once).
+TEST_P(GemmTest, CoversEveryOperandPath) {
+  const Trans N = Trans::no, T = Trans::yes;
+  Case cases[] = {{129, 161, 520, N, T},  // X and Y packed
+                  {129, 160, 520, T, N},  // X and Y packed from the other layout (Y is re-read)
+                  {70, 64, 300, T, N},    // Y in place; the last X panel would overrun: gathered
+                  {70, 64, 300, T, N},    // ... with padding past m: X read as vectors
+                  {70, 45, 300, N, N},    // X gathered; Y's last panel would overrun: packed
+                  {13, 160, 90, N, N},    // C^T: X = B^T as vectors, Y = A^T packed
+                  {13, 161, 90, T, T},    // C^T: X = B^T gathered, Y = A^T in place (padded)
+                  {65, 40, 4200, N, T}};  // K-blocks
+  cases[3].pad = 2;
+  cases[6].pad = 19;
+  cases[7].bias = true;
+  cases[7].beta = 0.0f;
+  for (const Case& c : cases) check(c);
+  Case accumulate = cases[7];
+  accumulate.bias = false;
+  accumulate.beta = 1.0f;
+  check(accumulate);
+}
+
+// beta = 0 ignores NaN in C, beta = 1 accumulates (parameter gradients), long K.
 TEST_P(GemmTest, HandlesAlphaBetaAndLongK) {
   for (int m : {20, 129})
     for (float beta : {0.0f, 1.0f, -0.25f})
@@ -144,6 +176,38 @@ TEST_P(GemmTest, HandlesAlphaBetaAndLongK) {
   packed_transposed.pad = 3;
   packed_transposed.offset = 5;
   check(packed_transposed);
+}
+
+// The bias epilogue (linear layers): bias[j] on every row, with partial tiles, strides and
+// offsets, on both the direct and the transposed (few rows) product; beta = 0 with NaN in C.
+TEST_P(GemmTest, AddsBiasToEveryRow) {
+  for (int m : {37, 13, 1})
+    for (Trans tb : {Trans::no, Trans::yes}) {
+      Case c{m, 45, 70, Trans::no, tb};
+      c.pad = 3;
+      c.offset = 2;
+      c.beta = 0.0f;
+      c.bias = true;
+      check(c);
+    }
+  Case wide{64, 192, 33, Trans::yes, Trans::no};
+  wide.beta = 0.0f;
+  wide.bias = true;
+  check(wide);
+}
+
+TEST_P(GemmTest, BiasNeedsBetaZeroAndNElements) {
+  Guarded a({4, 4}, "A"), b({4, 4}, "B"), c({4, 4}, "C"), bias({4}, "bias"), short_bias({3}, "b3");
+  const GemmShape s = dense_gemm(Trans::no, Trans::no, 4, 4, 4);
+  for (const auto& [beta, t] : {std::pair<float, const Guarded*>{0.5f, &bias}, {0.0f, &short_bias}}) {
+    try {
+      gemm_on(GetParam(), ctx(), s, 1.0f, a, b, beta, c, t->tensor());
+      FAIL() << "expected an error";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.status(), Status::invalid_argument);
+      EXPECT_NE(std::string(e.what()).find("bias"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST_P(GemmTest, StridedBatchedMatchesReference) {
