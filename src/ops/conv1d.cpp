@@ -71,29 +71,36 @@ Tensor from(const Tensor& t, int64_t offset, const char* name) {
   return t.view(size_t(offset), {t.numel() - offset}, name);
 }
 
-// out[b, t] = bias + sum_k W_k in[b, t + shift_k]: one strided-batched GEMM per tap over the rows
-// whose shifted frame lies inside the sample (the rest read zero padding), the centre tap first
-// (all rows; it overwrites unless the bias was broadcast first). The A operand is the input in
-// place: at the tiny and stem widths this ran 2.3-2.8x faster than im2col + one GEMM, which
-// writes the 3x larger columns and packs them again.
-void shifted_taps_forward(Context& ctx, const Conv1dShape& s, const Tensor& out, const Tensor& in,
-                          const Tensor& weight, const Tensor& bias) {
+// The tap GEMMs of a convolution with a centre tap, shift_k = k * dilation - padding. Forward:
+// out[b, t] = bias + sum_k W_k in[b, t + shift_k]; backward (input gradient): d_in[b, t] =
+// sum_k W_k^T d_out[b, t - shift_k]. One strided-batched GEMM per tap over the rows whose
+// partner frame lies inside the sample (the rest meet zero padding), the centre tap first (all
+// rows; it overwrites unless the bias was broadcast first). The A operand is read in place: at
+// the tiny and stem widths this ran 2.3-2.8x faster than im2col + one GEMM, which writes the 3x
+// larger columns and packs them again.
+void shifted_taps(Context& ctx, const Conv1dShape& s, bool forward, const Tensor& dst,
+                  const Tensor& src, const Tensor& weight, const Tensor& bias) {
   const int T = s.length_in, ci = s.channels_in, co = s.channels_out;
-  const int rows = s.batch * T, centre = s.padding / s.dilation;
+  const int dst_c = forward ? co : ci, src_c = forward ? ci : co;
+  const int centre = s.padding / s.dilation;
   if (!bias.empty())
-    ctx.launch("conv1d", "conv1d_bias_rows", Range::linear(rows), out, bias, rows, co);
+    ctx.launch("conv1d", "conv1d_bias_rows", Range::linear(size_t(s.batch) * T), dst, bias,
+               s.batch * T, co);
   for (int i = 0; i < s.kernel; ++i) {
     const int k = i == 0 ? centre : i <= centre ? i - 1 : i;
-    const int shift = k * s.dilation - s.padding;
+    // dst row t meets src row t + shift.
+    const int shift = (k * s.dilation - s.padding) * (forward ? 1 : -1);
     const int t0 = std::max(0, -shift), t1 = std::min(T, T - shift);
     if (t1 <= t0) continue;
-    GemmShape g = dense_gemm(Trans::no, Trans::yes, t1 - t0, co, ci);
+    GemmShape g = forward ? dense_gemm(Trans::no, Trans::yes, t1 - t0, co, ci)
+                          : dense_gemm(Trans::no, Trans::no, t1 - t0, ci, co);
     g.ldb = size_t(s.kernel) * ci;
     const float beta = k == centre && bias.empty() ? 0.0f : 1.0f;
-    gemm_strided_batched(ctx, g, 1.0f, from(in, int64_t{t0 + shift} * ci, "conv1d shifted input"),
-                         size_t(T) * ci, from(weight, int64_t{k} * ci, "conv1d tap weight"), 0,
-                         beta, from(out, int64_t{t0} * co, "conv1d shifted output"),
-                         size_t(T) * co, s.batch);
+    gemm_strided_batched(ctx, g, 1.0f,
+                         from(src, int64_t{t0 + shift} * src_c, "conv1d shifted rows"),
+                         size_t(T) * src_c, from(weight, int64_t{k} * ci, "conv1d tap weight"), 0,
+                         beta, from(dst, int64_t{t0} * dst_c, "conv1d shifted output"),
+                         size_t(T) * dst_c, s.batch);
   }
 }
 
@@ -117,7 +124,7 @@ void conv1d_forward(Context& ctx, const Conv1dShape& s, const Tensor& out, const
     return;
   }
   if (has_centre_tap(s)) {
-    shifted_taps_forward(ctx, s, out, in, weight, bias);
+    shifted_taps(ctx, s, true, out, in, weight, bias);
     return;
   }
   const Tensor col = columns(s, workspace);
@@ -138,11 +145,17 @@ void conv1d_backward(Context& ctx, const Conv1dShape& s, const Tensor& d_in, con
     return;
   }
   // The columns of `in` feed the weight gradient, then the same workspace receives the column
-  // gradient (linear_backward writes d_in last), which col2im gathers into d_in.
+  // gradient (linear_backward writes d_in last), which col2im gathers into d_in; with a centre
+  // tap the input gradient comes from the tap GEMMs instead.
   const Tensor col = columns(s, workspace);
   im2col(ctx, s, col, in);
-  linear_backward(ctx, d_in.empty() ? Tensor{} : col, dw, d_bias, d_out, col, as_matrix(weight));
-  if (!d_in.empty())
+  const bool taps = has_centre_tap(s);
+  linear_backward(ctx, d_in.empty() || taps ? Tensor{} : col, dw, d_bias, d_out, col,
+                  as_matrix(weight));
+  if (d_in.empty()) return;
+  if (taps)
+    shifted_taps(ctx, s, false, d_in, d_out, weight, Tensor{});
+  else
     launch_lowering(ctx, "conv1d_col2im", s, d_in, col, size_t(s.batch) * s.length_in);
 }
 

@@ -8,8 +8,9 @@ namespace coamd::test {
 namespace {
 
 // Float sums of at most a few hundred one-signed terms (so that a single-column sum cannot
-// cancel to nearly nothing): relative error ~1e-7, NMSE ~1e-14; bound 1e-12. Rows beyond 64 take the two-stage path (partial sums per
-// 64-row chunk), columns at the edges of the 16-column blocks.
+// cancel to nearly nothing): relative error ~1e-7, NMSE ~1e-14; bound 1e-12. Rows beyond 64 take
+// the two-stage path (partial sums per 64-row chunk), columns at the edges of the 16-column
+// blocks.
 TEST(ColumnSums, MatchReferenceAndAccumulate) {
   for (int rows : {1, 15, 16, 17, 63, 64, 65, 200})
     for (int cols : {1, 15, 16, 17, 63, 64, 65}) {
