@@ -79,6 +79,42 @@ __kernel void dropout_add_forward(TENSOR(out), TENSOR(residual), TENSOR(in), con
   store64(out, first, n, v);
 }
 
+// Box-Muller's logarithm and cosine/sine on the Philox grids, in a few vector instructions (PoCL's
+// log, cospi and sinpi cost most of the kernel): errors below 1e-7 relative, far inside the
+// float reference bound.
+
+// ln u for u in (0, 1]: u = m 2^e with m in [sqrt(1/2), sqrt(2)), ln m = 2 atanh(s),
+// s = (m - 1) / (m + 1), |s| <= 0.172, by its series to s^9 (next term < 3e-9 relative).
+inline float16 box_muller_log(float16 u) {
+  const int16 bits = as_int16(u);
+  float16 m = as_float16((bits & 0x007fffff) | 0x3f800000);  // [1, 2)
+  const int16 big = m > 1.41421356f;                         // -1 where true
+  m = select(m, 0.5f * m, big);
+  const float16 e = convert_float16((bits >> 23) - 127 - big);
+  const float16 s = (m - 1.0f) / (m + 1.0f), s2 = s * s;
+  const float16 series =
+      1.0f + s2 * (1.0f / 3 + s2 * (1.0f / 5 + s2 * (1.0f / 7 + s2 * (1.0f / 9))));
+  return e * 0.693147180559945f + 2.0f * s * series;
+}
+
+// cos(pi t) (returned) and sin(pi t) for t in [0, 2]: the quadrant q = rint(2t) comes off
+// exactly (t is on a 2^-23 grid), Taylor polynomials to x^9 / x^10 cover |pi r| <= pi/4
+// (error < 3e-8), and the quadrant rotates (cos, sin) of the remainder.
+inline float16 box_muller_cospi(float16 t, float16* sine) {
+  const float16 q = rint(2.0f * t);
+  const float16 x = M_PI_F * (t - 0.5f * q), x2 = x * x;
+  const float16 s = x * (1.0f + x2 * (-1.0f / 6 + x2 * (1.0f / 120 + x2 * (-1.0f / 5040 +
+                                                                     x2 * (1.0f / 362880)))));
+  const float16 c =
+      1.0f + x2 * (-0.5f + x2 * (1.0f / 24 + x2 * (-1.0f / 720 + x2 * (1.0f / 40320 +
+                                                                     x2 * (-1.0f / 3628800)))));
+  const int16 k = convert_int16(q);
+  const int16 odd = (k & 1) != 0, negate = (k & 2) != 0;
+  const float16 cq = select(c, -s, odd), sq = select(s, c, odd);
+  *sine = select(sq, -sq, negate);
+  return select(cq, -cq, negate);
+}
+
 // Box-Muller on word pairs (0, 1) and (2, 3): each pair gives a cosine and a sine normal.
 __kernel void gaussian_noise(TENSOR(out), const int n, const float mean, const float stddev,
                              const ulong seed, const ulong offset) {
@@ -86,12 +122,13 @@ __kernel void gaussian_noise(TENSOR(out), const int n, const float mean, const f
   long first;
   uint16 x, y, z, w;
   philox_stream_blocks(seed, offset, &first, &x, &y, &z, &w);
-  const float16 radius01 = sqrt(-2.0f * log(philox_uniform_open0(x)));
-  const float16 radius23 = sqrt(-2.0f * log(philox_uniform_open0(z)));
-  const float16 half_turns01 = 2.0f * philox_uniform(y), half_turns23 = 2.0f * philox_uniform(w);
+  const float16 radius01 = sqrt(-2.0f * box_muller_log(philox_uniform_open0(x)));
+  const float16 radius23 = sqrt(-2.0f * box_muller_log(philox_uniform_open0(z)));
+  float16 sin01, sin23;
+  const float16 cos01 = box_muller_cospi(2.0f * philox_uniform(y), &sin01);
+  const float16 cos23 = box_muller_cospi(2.0f * philox_uniform(w), &sin23);
   float16 v[4];
-  to_elements(radius01 * cospi(half_turns01), radius01 * sinpi(half_turns01),
-              radius23 * cospi(half_turns23), radius23 * sinpi(half_turns23), v);
+  to_elements(radius01 * cos01, radius01 * sin01, radius23 * cos23, radius23 * sin23, v);
   for (int k = 0; k < 4; ++k) v[k] = mean + stddev * v[k];
   store64(out, first, n, v);
 }

@@ -228,7 +228,8 @@ TEST(Dropout, ReferenceBackwardMatchesFiniteDifferences) {
                   ref::dropout_backward(g, p, seed, 7), 1e-6, "dropout");
 }
 
-// Box-Muller in float (sqrt, log, cospi) against double: measured NMSE <= 1e-13, bound 1e-11.
+// Box-Muller in float (sqrt and the kernel's series log, cos, sin) against double: measured NMSE
+// <= 1e-13, bound 1e-11.
 // Uniform: one float rounding, bound 1e-12.
 TEST(Noise, GaussianAndUniformMatchReference) {
   for (int n : {1, 15, 16, 17, 63, 64, 65, 1000, 5000}) {
