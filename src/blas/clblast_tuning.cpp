@@ -25,10 +25,12 @@ constexpr int kVersion = 1;
 
 // --- the shipped table -----------------------------------------------------------------------------
 // PoCL 3.1 on the development machine's Xeon (AVX-512, 2 cores), measured with `coamd tune-gemm
-// --budget-s 300` at 1024x1024x1024 and 49x512x1536 (A W^T), then checked at 6272x1024x1024, all
-// while other jobs loaded the machine: Xgemm 2.2 -> 4.8 GFLOP/s at 1024^3 (2.2x; 1.8x at 6272
-// rows), XgemmDirect 2.7 -> 22.5 GFLOP/s at 49x512x1536. Larger per-work-item tiles with 8-wide
-// vectors win; local memory stays off. The packed CPU kernel remains far faster on this device.
+// --budget-s 300` at 1024x1024x1024 and 49x512x1536 (A W^T) while other jobs loaded the machine:
+// Xgemm 2.2 -> 4.8 GFLOP/s at 1024^3, XgemmDirect 2.7 -> 22.5 GFLOP/s at 49x512x1536 (larger
+// per-work-item tiles with 8-wide vectors win; local memory off for Xgemm). The tuned
+// XgemmDirect then beat the tuned Xgemm at 1024^3 too (9.3 and 10.7 against 5.6 and 6.1 GFLOP/s,
+// alternating runs) and at 6272x1024x1024, so XGEMM_MIN_INDIRECT_SIZE = 2048 sends every shape up
+// to the largest measured one to it. The packed CPU kernel remains far faster on this device.
 const std::vector<ClblastTuning> kShipped = {
     {"pthread-skylake-avx512-Intel(R) Xeon(R) Processor",
      "3.1+debian",
@@ -38,7 +40,8 @@ const std::vector<ClblastTuning> kShipped = {
         {"SA", 0}, {"SB", 0}, {"KREG", 1}}},
       {"XgemmDirect",
        {{"WGD", 64}, {"MDIMCD", 8}, {"NDIMCD", 8}, {"MDIMAD", 8}, {"NDIMBD", 8}, {"KWID", 2},
-        {"VWMD", 8}, {"VWND", 8}, {"PADA", 1}, {"PADB", 1}}}}},
+        {"VWMD", 8}, {"VWND", 8}, {"PADA", 1}, {"PADB", 1}}},
+      {"GemmRoutine", {{"XGEMM_MIN_INDIRECT_SIZE", 2048}}}}},
 };
 
 // --- status names and parameter checks ------------------------------------------------------------

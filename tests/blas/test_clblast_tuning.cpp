@@ -2,6 +2,7 @@
 // the double reference, bad tuning files and parameter sets are clear errors, and the tuner
 // returns a valid set. CLBlast builds its GEMM program once per parameter set (15-25 s on a cold
 // PoCL cache), so only two tests run GEMMs, on two sets.
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -67,40 +68,44 @@ TEST(ClblastTuning, ShippedTableIsCompleteAndValidForThisClblast) {
 }
 
 // The shipped Xgemm and XgemmDirect sets (applied whatever the test device is) through
-// COAMD_GEMM=clblast: sizes straddle the tiles, both transposes, offsets and strides, and the
-// direct and indirect kernels (m * n * k below and above XGEMM_MIN_INDIRECT_SIZE^3).
+// COAMD_GEMM=clblast: sizes straddle the tiles, both transposes, strided operands; the small
+// cases run on XgemmDirect, the larger ones on Xgemm (XGEMM_MIN_INDIRECT_SIZE is lowered for
+// that: the shipped threshold sends every size here to XgemmDirect).
 TEST(ClblastTuning, ShippedParametersGiveCorrectGemms) {
-  ensure_clblast_tuning(ctx());  // so the lazy first-GEMM hook cannot replace the set below
-  const ClblastTuning& shipped = shipped_clblast_tunings().front();
-  apply_clblast_tuning(ctx(), shipped, "the test");
-  for (const auto& [kernel, params] : shipped.kernels)
-    EXPECT_EQ(current_clblast_parameters(ctx(), kernel), params) << kernel;
+  ensure_clblast_tuning(ctx());  // so the lazy first-GEMM hook cannot replace the sets below
+  ClblastTuning shipped = shipped_clblast_tunings().front();
   ASSERT_EQ(setenv("COAMD_GEMM", "clblast", 1), 0);
-  const size_t indirect = current_clblast_parameters(ctx(), "GemmRoutine").at("XGEMM_MIN_INDIRECT_SIZE");
   struct Case {
     int m, n, k;
     Trans ta, tb;
     int pad;
   };
-  const int big = static_cast<int>(indirect) + 1;  // the smallest cube CLBlast runs indirectly
   const Case cases[] = {{1, 1, 1, Trans::no, Trans::no, 0},     {15, 17, 63, Trans::no, Trans::yes, 3},
                         {16, 65, 64, Trans::yes, Trans::no, 0}, {65, 63, 17, Trans::yes, Trans::yes, 1},
-                        {49, 129, 600, Trans::no, Trans::yes, 0},
-                        {big, big - 2, big + 1, Trans::no, Trans::yes, 0},
-                        {big + 1, big, big, Trans::yes, Trans::no, 2}};
+                        {49, 129, 600, Trans::no, Trans::yes, 0}, {129, 127, 257, Trans::yes, Trans::no, 2}};
+  // One threshold (one build of CLBlast's program) that splits the cases between the kernels.
+  const size_t threshold = 64;
+  shipped.kernels["GemmRoutine"] = {{"XGEMM_MIN_INDIRECT_SIZE", threshold}};
+  apply_clblast_tuning(ctx(), shipped, "the test");
+  for (const auto& [kernel, params] : shipped.kernels)
+    EXPECT_EQ(current_clblast_parameters(ctx(), kernel), params) << kernel;
+  int direct = 0;
   for (const Case& c : cases) {
     const uint64_t seed = fresh_seed();
+    const bool is_direct = int64_t{c.m} * c.n * c.k < int64_t{threshold} * threshold * threshold;
+    direct += is_direct;
     SCOPED_TRACE("m=" + std::to_string(c.m) + " n=" + std::to_string(c.n) + " k=" + std::to_string(c.k) +
                  " ta=" + std::to_string(c.ta == Trans::yes) + " tb=" + std::to_string(c.tb == Trans::yes) +
-                 " pad=" + std::to_string(c.pad) + " seed=" + std::to_string(seed));
+                 " pad=" + std::to_string(c.pad) + (is_direct ? " XgemmDirect" : " Xgemm") +
+                 " seed=" + std::to_string(seed));
     const int a_rows = c.ta == Trans::no ? c.m : c.k, a_cols = c.ta == Trans::no ? c.k : c.m;
     const int b_rows = c.tb == Trans::no ? c.k : c.n, b_cols = c.tb == Trans::no ? c.n : c.k;
     GemmShape s = dense_gemm(c.ta, c.tb, c.m, c.n, c.k);
     s.lda = a_cols + c.pad;
     s.ldb = b_cols + c.pad;
     s.ldc = c.n + c.pad;
-    // Dense reference operands; the padding columns of the stored operands hold values that a
-    // correct GEMM never reads (A, B) or never writes (C, checked below).
+    // Stored operands are dense values plus padding columns that a correct GEMM never reads
+    // (A, B) or never writes (C: the reference keeps them).
     auto stored = [&](const ref::Mat& values, int ld, uint64_t pad_seed) {
       ref::Mat full = random_mat(values.rows(), ld, pad_seed);
       full.leftCols(values.cols()) = values;
@@ -108,12 +113,11 @@ TEST(ClblastTuning, ShippedParametersGiveCorrectGemms) {
     };
     const ref::Mat av = random_mat(a_rows, a_cols, seed), bv = random_mat(b_rows, b_cols, seed + 1);
     const ref::Mat c0 = random_mat(c.m, c.n, seed + 2);
-    const ref::Mat as = stored(av, s.lda, seed + 3), bs = stored(bv, s.ldb, seed + 4);
     const ref::Mat cs = stored(c0, s.ldc, seed + 5);
     Guarded ga({a_rows, static_cast<int>(s.lda)}, "A"), gb({b_rows, static_cast<int>(s.ldb)}, "B");
     Guarded gc({c.m, static_cast<int>(s.ldc)}, "C");
-    ga.set(flat(as));
-    gb.set(flat(bs));
+    ga.set(flat(stored(av, s.lda, seed + 3)));
+    gb.set(flat(stored(bv, s.ldb, seed + 4)));
     gc.set(flat(cs));
     gemm(ctx(), s, 0.75f, ga.tensor(), gb.tensor(), 0.5f, gc.tensor());
     ref::Mat want = cs;
@@ -122,6 +126,7 @@ TEST(ClblastTuning, ShippedParametersGiveCorrectGemms) {
                          0.5 * c0;
     expect_nmse(gc.get(), flat(want), kBound, "gemm with the shipped CLBlast parameters");
   }
+  EXPECT_EQ(direct, 4) << "both kernels are covered";
   unsetenv("COAMD_GEMM");
 }
 
@@ -207,6 +212,7 @@ TEST(ClblastTuning, TunerOnTinyBudgetReturnsAValidSetAndFile) {
   ClblastTuning before;
   for (const std::string& kernel : clblast_gemm_kernels())
     before.kernels[kernel] = current_clblast_parameters(ctx(), kernel);
+  const double threshold = static_cast<double>(before.kernels.at("GemmRoutine").at("XGEMM_MIN_INDIRECT_SIZE"));
   TuneGemmOptions options;
   options.shapes = {parse_tune_shape("49x64x40:NT"), parse_tune_shape("33x17x65:TN")};
   options.budget_s = 0;
@@ -216,7 +222,8 @@ TEST(ClblastTuning, TunerOnTinyBudgetReturnsAValidSetAndFile) {
   ASSERT_EQ(report.shapes.size(), 2u);
   double gain = 1;  // the tuner ranks sets by the geometric mean over the shapes
   for (const TunedShapeTiming& t : report.shapes) {
-    EXPECT_TRUE(t.direct) << tune_shape_name(t.shape);
+    EXPECT_EQ(t.direct, static_cast<double>(t.shape.m) * t.shape.n * t.shape.k < std::pow(threshold, 3.0))
+        << tune_shape_name(t.shape);
     EXPECT_GT(t.tuned_gflops, 0) << tune_shape_name(t.shape);
     EXPECT_GT(t.database_gflops, 0) << tune_shape_name(t.shape);
     gain *= t.tuned_gflops / t.database_gflops;
