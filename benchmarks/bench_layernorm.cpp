@@ -1,7 +1,7 @@
 // LayerNorm over the transformer's activations (6272 tokens x width 1024), forward and backward,
 // against the STREAM ceiling (bytes: every tensor read or written once). The adaLN-modulated LN of
-// the DiT blocks (128 samples x 49 tokens, shift and scale read in place from a [128, 6 x 1024]
-// projection) runs as the one fused op ("coamd") and as layernorm + modulate ("unfused"), both
+// the DiT blocks (32 or 128 samples x 49 tokens, shift and scale read in place from a
+// [B, 6 x 1024] projection) runs as the one fused op ("coamd") and as layernorm + modulate ("unfused"), both
 // credited with the fused op's bytes, so their % of STREAM compare directly.
 #include "bench_util.h"
 #include "ops/layernorm.h"
@@ -66,11 +66,13 @@ const Registrar registrar([] {
   for (bool backward : {false, true}) {
     add(backward ? "layernorm_backward" : "layernorm_forward", "6272x1024", "coamd",
         [backward](benchmark::State& state) { layernorm(state, 6272, 1024, backward); });
-    for (bool fused : {true, false})
-      add(backward ? "layernorm_modulated_backward" : "layernorm_modulated_forward", "128x49x1024",
-          fused ? "coamd" : "unfused", [backward, fused](benchmark::State& state) {
-            modulated(state, 128, 49, 1024, backward, fused);
-          });
+    for (int64_t batch : {32, 128})
+      for (bool fused : {true, false})
+        add(backward ? "layernorm_modulated_backward" : "layernorm_modulated_forward",
+            std::to_string(batch) + "x49x1024", fused ? "coamd" : "unfused",
+            [backward, fused, batch](benchmark::State& state) {
+              modulated(state, batch, 49, 1024, backward, fused);
+            });
   }
 });
 
