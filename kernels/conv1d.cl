@@ -20,13 +20,6 @@ __kernel void conv1d_im2col(TENSOR(col), TENSOR(in), const int batch, const int 
     row_fill(dst, 0.0f, c_in);
 }
 
-// out[r, :] = bias, one work-item per row: the shifted-tap forward then accumulates every tap.
-__kernel void conv1d_bias_rows(TENSOR(out), TENSOR(bias), const int rows, const int cols) {
-  BIND(out); BIND(bias);
-  const int r = get_global_id(0);
-  if (r < rows) row_copy(out + (size_t)r * cols, bias, cols);
-}
-
 // The adjoint of im2col as a gather: d_in[b, t, :] sums the column blocks (t_out, k) that read
 // (b, t), i.e. t_out * stride = t + padding - k * dilation, in increasing k. One work-item per
 // input row.

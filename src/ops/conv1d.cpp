@@ -73,33 +73,34 @@ Tensor from(const Tensor& t, int64_t offset, const char* name) {
 
 // The tap GEMMs of a convolution with a centre tap, shift_k = k * dilation - padding. Forward:
 // out[b, t] = bias + sum_k W_k in[b, t + shift_k]; backward (input gradient): d_in[b, t] =
-// sum_k W_k^T d_out[b, t - shift_k]. One strided-batched GEMM per tap over the rows whose
-// partner frame lies inside the sample (the rest meet zero padding), the centre tap first (all
-// rows; it overwrites unless the bias was broadcast first). The A operand is read in place: at
-// the tiny and stem widths this ran 2.3-2.8x faster than im2col + one GEMM, which writes the 3x
-// larger columns and packs them again.
+// sum_k W_k^T d_out[b, t - shift_k]. The centre tap is one GEMM over every row (it overwrites,
+// with the bias fused); each other tap is a strided-batched GEMM over the rows whose partner frame
+// lies inside the sample (the rest meet zero padding). A is read in place: at the tiny and stem
+// widths this ran 2.3-2.8x faster than im2col + one GEMM, which writes the 3x larger columns and
+// packs them again.
 void shifted_taps(Context& ctx, const Conv1dShape& s, bool forward, const Tensor& dst,
                   const Tensor& src, const Tensor& weight, const Tensor& bias) {
   const int T = s.length_in, ci = s.channels_in, co = s.channels_out;
   const int dst_c = forward ? co : ci, src_c = forward ? ci : co;
   const int centre = s.padding / s.dilation;
-  if (!bias.empty())
-    ctx.launch("conv1d", "conv1d_bias_rows", Range::linear(size_t(s.batch) * T), dst, bias,
-               s.batch * T, co);
-  for (int i = 0; i < s.kernel; ++i) {
-    const int k = i == 0 ? centre : i <= centre ? i - 1 : i;
+  auto shape = [&](size_t rows) {
+    GemmShape g = forward ? dense_gemm(Trans::no, Trans::yes, rows, co, ci)
+                          : dense_gemm(Trans::no, Trans::no, rows, ci, co);
+    g.ldb = size_t(s.kernel) * ci;
+    return g;
+  };
+  auto tap_weight = [&](int k) { return from(weight, int64_t{k} * ci, "conv1d tap weight"); };
+  gemm(ctx, shape(size_t(s.batch) * T), 1.0f, src, tap_weight(centre), 0.0f, dst, bias);
+  for (int k = 0; k < s.kernel; ++k) {
+    if (k == centre) continue;
     // dst row t meets src row t + shift.
     const int shift = (k * s.dilation - s.padding) * (forward ? 1 : -1);
     const int t0 = std::max(0, -shift), t1 = std::min(T, T - shift);
     if (t1 <= t0) continue;
-    GemmShape g = forward ? dense_gemm(Trans::no, Trans::yes, t1 - t0, co, ci)
-                          : dense_gemm(Trans::no, Trans::no, t1 - t0, ci, co);
-    g.ldb = size_t(s.kernel) * ci;
-    const float beta = k == centre && bias.empty() ? 0.0f : 1.0f;
-    gemm_strided_batched(ctx, g, 1.0f,
+    gemm_strided_batched(ctx, shape(t1 - t0), 1.0f,
                          from(src, int64_t{t0 + shift} * src_c, "conv1d shifted rows"),
-                         size_t(T) * src_c, from(weight, int64_t{k} * ci, "conv1d tap weight"), 0,
-                         beta, from(dst, int64_t{t0} * dst_c, "conv1d shifted output"),
+                         size_t(T) * src_c, tap_weight(k), 0, 1.0f,
+                         from(dst, int64_t{t0} * dst_c, "conv1d shifted output"),
                          size_t(T) * dst_c, s.batch);
   }
 }
