@@ -1,8 +1,9 @@
 // 1-D convolution, time-major: input [B, T_in, C_in], output [B, T_out, C_out], weight
 // [C_out, K, C_in] (k-major, so that an im2col row is K blocks of C_in), bias [C_out] or empty;
 // zero padding. Computed as im2col + one GEMM (linear), or, for stride 1 with the length kept
-// and a centre tap (kernel 3, padding = dilation), as one strided-batched GEMM per tap on the
-// input in place; backward as GEMMs + a col2im gather.
+// and a centre tap (kernel 3, padding = dilation), as one GEMM per tap on the input in place;
+// backward as GEMMs + a col2im gather (the input gradient of a centre-tap convolution by the
+// transposed tap GEMMs).
 // PyTorch's Conv1d weight is [C_out, C_in, K]: swap the last two axes when importing one.
 #pragma once
 
