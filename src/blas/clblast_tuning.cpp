@@ -168,8 +168,14 @@ void ensure_locked(Context& ctx) {
   DeviceState& state = device_state(ctx);
   if (state.applied) return;
   const char* env = std::getenv("COAMD_CLBLAST_TUNING");
-  const auto chosen = choose_clblast_tuning(ctx, env != nullptr ? env : "");
-  if (chosen) apply_clblast_tuning(ctx, chosen->tuning, chosen->source);
+  try {
+    const auto chosen = choose_clblast_tuning(ctx, env != nullptr ? env : "");
+    if (chosen) apply_clblast_tuning(ctx, chosen->tuning, chosen->source);
+  } catch (const Error& e) {
+    // The GEMM that got here is far from the setting: name it.
+    if (env == nullptr || *env == '\0') throw;
+    fail(e.status(), std::string("COAMD_CLBLAST_TUNING: ") + e.what());
+  }
   state.applied = true;
 }
 
