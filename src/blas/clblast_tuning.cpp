@@ -344,7 +344,7 @@ struct Trial {
 class Tuner {
  public:
   Tuner(Context& ctx, const TuneGemmOptions& o, std::ostream* log)
-      : ctx_(ctx), options_(o), log_(log), rng_(o.seed), start_(std::chrono::steady_clock::now()) {
+      : ctx_(ctx), log_(log), rng_(o.seed), start_(std::chrono::steady_clock::now()) {
     size_t a = 1, b = 1, c = 1;
     for (const TuneShape& s : o.shapes) {
       require(s.m > 0 && s.n > 0 && s.k > 0, "tune-gemm: shape " + tune_shape_name(s) + " has a zero dimension");
@@ -439,7 +439,6 @@ class Tuner {
 
  private:
   Context& ctx_;
-  TuneGemmOptions options_;
   std::ostream* log_;
   std::mt19937_64 rng_;
   std::chrono::steady_clock::time_point start_;
