@@ -49,7 +49,8 @@ const Registrar registrar([] {
   // 6272 = 128 sequences x 49 tokens; linear weights are [out, in], so forward is A B^T, the
   // data gradient A B and the weight gradient A^T B accumulated (beta = 1). Attention: batch 32
   // x 16 heads over 49 tokens, and 32 x 8 heads over 197 frames. The AE tiny preset's conv1d
-  // (width 64, kernel 3) over 32 x 64 frames: 2048 rows of 192 im2col columns.
+  // (width 64, kernel 3) over 32 x 64 frames: 2048 rows of 192 im2col columns; its longest
+  // weight gradient (4096 rows) and its 64-item batches of 63 x 64 x 66 products.
   const GemmCase cases[] = {
       make("linear_fwd", N, T, 6272, 1024, 1024, 1, 0.0f),
       make("linear_dgrad", N, N, 6272, 1024, 1024, 1, 0.0f),
@@ -62,6 +63,9 @@ const Registrar registrar([] {
       make("ae_conv_fwd", N, T, 2048, 64, 192, 1, 0.0f),
       make("ae_conv_dgrad", N, N, 2048, 192, 64, 1, 0.0f),
       make("ae_conv_wgrad", T, N, 64, 192, 2048, 1, 1.0f),
+      make("ae_wgrad_long", T, N, 64, 198, 4096, 1, 1.0f),
+      make("ae_batched", N, T, 63, 64, 66, 64, 1.0f),
+      make("ae_batched", N, N, 63, 64, 66, 64, 1.0f),
       make("attn_scores", N, T, 49, 49, 64, 32 * 16, 0.0f),
       make("attn_values", N, N, 49, 64, 49, 32 * 16, 0.0f),
       make("attn_scores", N, T, 197, 197, 64, 32 * 8, 0.0f),
