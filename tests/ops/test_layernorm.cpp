@@ -1,3 +1,4 @@
+#include "conditioning.h"
 #include "op_test.h"
 #include "ops/layernorm.h"
 #include "ref/layernorm.h"
@@ -97,40 +98,11 @@ TEST(Layernorm, ReferenceBackwardMatchesFiniteDifferences) {
                   "d_bias");
 }
 
-// adaLN conditioning for the modulated LN: shift and scale as chunks 0 and 1 of one [B, 3C]
-// projection read in place (stride 3C; chunk 2 must stay untouched), or as dense [B, C] tensors.
-struct Conditioning {
-  Conditioning(int B, int C, bool fused)
-      : B(B), C(C), fused(fused), buffer({B, fused ? 3 * C : 2 * C}, "adaln") {}
-  int64_t stride() const { return fused ? 3 * int64_t{C} : 0; }
-  size_t at(int chunk) const { return fused ? size_t(chunk) * C : size_t(chunk) * B * C; }
-  ops::Modulation modulation() const {
-    return {buffer.tensor().view(at(0), {B, C}, "shift"),
-            buffer.tensor().view(at(1), {B, C}, "scale"), stride()};
-  }
-  void set(const ref::Mat& shift, const ref::Mat& scale) {
-    ref::Vec v = buffer.get();
-    for (int b = 0; b < B; ++b)
-      for (int c = 0; c < C; ++c) {
-        v[index(0, b, c)] = shift(b, c);
-        v[index(1, b, c)] = scale(b, c);
-      }
-    buffer.set(v);
-  }
-  ref::Mat get(int chunk) const {
-    const ref::Vec v = buffer.get();
-    ref::Mat out(B, C);
-    for (int b = 0; b < B; ++b)
-      for (int c = 0; c < C; ++c) out(b, c) = v[index(chunk, b, c)];
-    return out;
-  }
-  int64_t index(int chunk, int b, int c) const {
-    return int64_t(at(chunk)) + int64_t{b} * (fused ? stride() : C) + c;
-  }
-  int B, C;
-  bool fused;
-  Guarded buffer;
-};
+// adaLN conditioning for the modulated LN: shift and scale as chunks 0 and 1 of three (chunk 2
+// must stay untouched), read in place (stride 3C) or as dense [B, C] tensors.
+ops::Modulation modulation(const Conditioning& cond) {
+  return {cond.chunk(0), cond.chunk(1), cond.stride()};
+}
 
 struct ModCase {
   int B, L, C;
@@ -165,12 +137,12 @@ TEST(Layernorm, ModulatedForwardMatchesReference) {
     const int rows = c.B * c.L;
     const ref::Mat x = inputs(rows, c.C, seed);
     const ref::Mat shift = random_mat(c.B, c.C, seed + 1), scale = random_mat(c.B, c.C, seed + 2);
-    Conditioning cond(c.B, c.C, c.fused);
-    cond.set(shift, scale);
+    Conditioning cond(c.B, c.C, 3, c.fused);
+    cond.set({shift, scale});
     Guarded in({c.B, c.L, c.C}, "in"), out({c.B, c.L, c.C}, "out"), mean({rows}, "mean"),
         rstd({rows}, "rstd");
     in.set(x);
-    ops::layernorm_forward(ctx(), out, mean, rstd, in, cond.modulation(), 1e-6f);
+    ops::layernorm_forward(ctx(), out, mean, rstd, in, modulation(cond), 1e-6f);
     const auto want = ref::layernorm_forward(x, ref::Vec(), ref::Vec(), 1e-6);
     expect_nmse(out.get_mat(rows, c.C), modulated_reference(x, shift, scale, 1e-6), 1e-11, "out");
     expect_nmse(mean.get(), want.mean, 1e-13, "mean");
@@ -195,8 +167,8 @@ TEST(Layernorm, ModulatedBackwardMatchesReference) {
       const auto fwd = ref::layernorm_forward(x, ref::Vec(), ref::Vec(), 1e-6);
       const auto m = ref::modulate_backward(g, fwd.out, scale);
       const auto want = ref::layernorm_backward(m.d_x, x, fwd.mean, fwd.rstd, ref::Vec());
-      Conditioning cond(c.B, c.C, c.fused), d_cond(c.B, c.C, c.fused);
-      cond.set(random_mat(c.B, c.C, seed + 3), scale);
+      Conditioning cond(c.B, c.C, 3, c.fused), d_cond(c.B, c.C, 3, c.fused);
+      cond.set({random_mat(c.B, c.C, seed + 3), scale});
       const ref::Mat d_skip = random_mat(rows, c.C, seed + 4);
       Guarded in({c.B, c.L, c.C}, "in"), d_out({c.B, c.L, c.C}, "d_out"),
           d_in({c.B, c.L, c.C}, "d_in"), d_skip_dev({c.B, c.L, c.C}, "d_skip"),
@@ -210,8 +182,8 @@ TEST(Layernorm, ModulatedBackwardMatchesReference) {
       const Tensor skip_tensor = skip == Skip::none       ? Tensor()
                                  : skip == Skip::separate ? d_skip_dev.tensor()
                                                           : d_in.tensor();
-      ops::layernorm_backward(ctx(), d_in, d_cond.modulation(), d_out, in, mean, rstd,
-                              cond.modulation(), skip_tensor);
+      ops::layernorm_backward(ctx(), d_in, modulation(d_cond), d_out, in, mean, rstd,
+                              modulation(cond), skip_tensor);
       expect_nmse(d_in.get_mat(rows, c.C),
                   skip == Skip::none ? want.d_in : ref::Mat(want.d_in + d_skip), 1e-9, "d_in");
       expect_nmse(d_cond.get(0), m.d_shift, 1e-10, "d_shift");

@@ -1,54 +1,12 @@
 #include <cmath>
 
+#include "conditioning.h"
 #include "op_test.h"
 #include "ops/modulate.h"
 #include "ref/modulate.h"
 
 namespace coamd::test {
 namespace {
-
-// Conditioning as the model lays it out: k chunks of [B, C] side by side in one [B, k*C] tensor
-// (read with cond_stride = k*C), or one dense [B, C] tensor per chunk (cond_stride = 0).
-class Conditioning {
- public:
-  Conditioning(int B, int C, int chunks, bool fused)
-      : B_(B),
-        C_(C),
-        chunks_(chunks),
-        fused_(fused),
-        buffer_({B, fused ? chunks * C : C * chunks}, "adaln") {}
-  int64_t stride() const { return fused_ ? int64_t{chunks_} * C_ : 0; }
-  Tensor chunk(int i) const {
-    // Dense layout: chunk i is rows [i*B, (i+1)*B) of a [chunks*B, C] block.
-    const size_t at = fused_ ? size_t(i) * C_ : size_t(i) * B_ * C_;
-    return buffer_.tensor().view(at, {B_, C_}, "chunk" + std::to_string(i));
-  }
-  void set(const std::vector<ref::Mat>& values) {
-    ref::Mat all(B_, int64_t{chunks_} * C_);
-    for (int i = 0; i < chunks_; ++i) all.middleCols(int64_t{i} * C_, C_) = values[i];
-    buffer_.set(fused_ ? all : layout_dense(values));
-  }
-  // Chunk i as written by the device; untouched chunks read back as the poison (NaN).
-  ref::Mat get(int i) const {
-    const ref::Vec v = buffer_.get();
-    ref::Mat out(B_, C_);
-    for (int b = 0; b < B_; ++b)
-      for (int c = 0; c < C_; ++c)
-        out(b, c) =
-            fused_ ? v[(int64_t{b} * chunks_ + i) * C_ + c] : v[(int64_t{i} * B_ + b) * C_ + c];
-    return out;
-  }
-
- private:
-  ref::Mat layout_dense(const std::vector<ref::Mat>& values) const {
-    ref::Mat all(int64_t{chunks_} * B_, C_);
-    for (int i = 0; i < chunks_; ++i) all.middleRows(int64_t{i} * B_, B_) = values[i];
-    return as_mat(flat(all), B_, int64_t{chunks_} * C_);
-  }
-  int B_, C_, chunks_;
-  bool fused_;
-  Guarded buffer_;
-};
 
 struct Case {
   int B, L, C;
@@ -116,43 +74,33 @@ TEST(Modulate, BackwardMatchesReferenceAndLeavesOtherChunksAlone) {
   }
 }
 
-TEST(GateResidual, ForwardUpdatesResidualInPlace) {
-  for (const Case& c : cases()) {
-    const uint64_t seed = fresh_seed();
-    SCOPED_TRACE(describe(c, seed));
-    const int64_t rows = int64_t{c.B} * c.L;
-    // One-signed, so residual + gate * x cannot cancel (see Modulate.ForwardMatchesReference).
-    const ref::Mat r0 = random_mat(rows, c.C, seed, 0.1, 1.0);
-    const ref::Mat x = random_mat(rows, c.C, seed + 1, 0.1, 1.0);
-    const ref::Mat gate = random_mat(c.B, c.C, seed + 2, 0.1, 1.0);
-    Conditioning cond(c.B, c.C, 3, c.fused);
-    cond.set({random_mat(c.B, c.C, seed + 3), random_mat(c.B, c.C, seed + 4), gate});
-    Guarded residual({c.B, c.L, c.C}, "residual"), in({c.B, c.L, c.C}, "x");
-    residual.set(r0);
-    in.set(x);
-    ops::gate_residual_forward(ctx(), residual, in, cond.chunk(2), cond.stride());
-    expect_nmse(residual.get_mat(rows, c.C), ref::gate_residual_forward(r0, x, gate), 1e-13,
-                "residual");
-  }
-}
-
-TEST(GateResidual, ForwardOutOfPlaceLeavesResidual) {
-  for (const Case& c : cases()) {
-    const uint64_t seed = fresh_seed();
-    SCOPED_TRACE(describe(c, seed));
-    const int64_t rows = int64_t{c.B} * c.L;
-    const ref::Mat r0 = random_mat(rows, c.C, seed, 0.1, 1.0);
-    const ref::Mat x = random_mat(rows, c.C, seed + 1, 0.1, 1.0);
-    const ref::Mat gate = random_mat(c.B, c.C, seed + 2, 0.1, 1.0);
-    Conditioning cond(c.B, c.C, 3, c.fused);
-    cond.set({random_mat(c.B, c.C, seed + 3), random_mat(c.B, c.C, seed + 4), gate});
-    Guarded residual({c.B, c.L, c.C}, "residual"), in({c.B, c.L, c.C}, "x"),
-        out({c.B, c.L, c.C}, "out");
-    residual.set(r0);
-    in.set(x);
-    ops::gate_residual_forward(ctx(), out, residual, in, cond.chunk(2), cond.stride());
-    expect_nmse(out.get_mat(rows, c.C), ref::gate_residual_forward(r0, x, gate), 1e-13, "out");
-    expect_nmse(residual.get_mat(rows, c.C), r0, 0.0, "residual is unchanged");
+// In place (the residual stream updated) and out of place (the residual left as it was).
+TEST(GateResidual, ForwardMatchesReferenceInPlaceAndOutOfPlace) {
+  for (const bool in_place : {true, false}) {
+    for (const Case& c : cases()) {
+      const uint64_t seed = fresh_seed();
+      SCOPED_TRACE(describe(c, seed) + (in_place ? " in place" : " out of place"));
+      const int64_t rows = int64_t{c.B} * c.L;
+      // One-signed, so residual + gate * x cannot cancel (see Modulate.ForwardMatchesReference).
+      const ref::Mat r0 = random_mat(rows, c.C, seed, 0.1, 1.0);
+      const ref::Mat x = random_mat(rows, c.C, seed + 1, 0.1, 1.0);
+      const ref::Mat gate = random_mat(c.B, c.C, seed + 2, 0.1, 1.0);
+      Conditioning cond(c.B, c.C, 3, c.fused);
+      cond.set({random_mat(c.B, c.C, seed + 3), random_mat(c.B, c.C, seed + 4), gate});
+      Guarded residual({c.B, c.L, c.C}, "residual"), in({c.B, c.L, c.C}, "x"),
+          out({c.B, c.L, c.C}, "out");
+      residual.set(r0);
+      in.set(x);
+      const ref::Mat want = ref::gate_residual_forward(r0, x, gate);
+      if (in_place) {
+        ops::gate_residual_forward(ctx(), residual, in, cond.chunk(2), cond.stride());
+        expect_nmse(residual.get_mat(rows, c.C), want, 1e-13, "residual");
+      } else {
+        ops::gate_residual_forward(ctx(), out, residual, in, cond.chunk(2), cond.stride());
+        expect_nmse(out.get_mat(rows, c.C), want, 1e-13, "out");
+        expect_nmse(residual.get_mat(rows, c.C), r0, 0.0, "residual is unchanged");
+      }
+    }
   }
 }
 
