@@ -115,6 +115,9 @@ struct Autoencoder::Impl {
   std::unique_ptr<Arena> act_arena, grad_arena;
   std::map<std::string, Tensor> act, grad;
   Tensor workspace, lengths, mask_joint, mask_motion, bone_ref;
+  // Masks and lengths change with every batch: uploaded without waiting for the device.
+  StagedUpload<float> upload_mask_joint, upload_mask_motion;
+  StagedUpload<int32_t> upload_lengths;
   Tensor loss_joint, loss_bone, loss_motion;
   Tensor x, z;  // the inputs of the last encode / decode pass
   bool train = false;
@@ -307,9 +310,9 @@ Tensor Autoencoder::encode_forward(const Tensor& x, const std::vector<int>& leng
       mj[size_t(b) * T + t] = 1.0f;
       mm[size_t(b) * T + t] = t > 0 ? 1.0f : 0.0f;
     }
-  upload(ctx_, m.mask_joint, mj);
-  upload(ctx_, m.mask_motion, mm);
-  upload(ctx_, m.lengths, std::vector<int32_t>(lengths.begin(), lengths.end()));
+  m.upload_mask_joint(ctx_, m.mask_joint, mj);
+  m.upload_mask_motion(ctx_, m.mask_motion, mm);
+  m.upload_lengths(ctx_, m.lengths, std::vector<int32_t>(lengths.begin(), lengths.end()));
 
   Passes p{ctx_, config_, params_, m, B, T};
   ops::streams_forward(ctx_, m.A("bone"), m.A("motion"), x, m.lengths, m.bone_ref);

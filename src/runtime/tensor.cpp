@@ -129,6 +129,30 @@ std::vector<T> read_host(Context& ctx, const Tensor& t) {
 
 }  // namespace
 
+template <class T>
+StagedUpload<T>::~StagedUpload() {
+  for (cl::Event& e : written_)
+    if (e() != nullptr) e.wait();  // errors cannot leave a destructor; the wait is all that matters
+}
+
+template <class T>
+void StagedUpload<T>::operator()(Context& ctx, const Tensor& t, const std::vector<T>& data) {
+  check_transfer(t, data.size(), "upload");
+  if (data.empty()) return;
+  cl::Event& written = written_[next_];
+  if (written() != nullptr)
+    check_cl(written.wait(), "clWaitForEvents", "staged upload to tensor '" + t.name + "'");
+  std::vector<T>& slot = slots_[next_];
+  slot = data;
+  check_cl(ctx.queue().enqueueWriteBuffer(t.buffer, CL_FALSE, t.offset * 4, t.bytes(), slot.data(),
+                                          nullptr, &written),
+           "clEnqueueWriteBuffer", "tensor '" + t.name + "'");
+  next_ ^= 1;
+}
+
+template class StagedUpload<float>;
+template class StagedUpload<int32_t>;
+
 void upload(Context& ctx, const Tensor& t, const std::vector<float>& data) { write_host(ctx, t, data); }
 void upload(Context& ctx, const Tensor& t, const std::vector<int32_t>& data) { write_host(ctx, t, data); }
 std::vector<float> download(Context& ctx, const Tensor& t) { return read_host<float>(ctx, t); }

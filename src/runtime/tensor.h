@@ -52,6 +52,25 @@ void upload(Context& ctx, const Tensor& t, const std::vector<float>& data);
 void upload(Context& ctx, const Tensor& t, const std::vector<int32_t>& data);
 std::vector<float> download(Context& ctx, const Tensor& t);
 std::vector<int32_t> download_i32(Context& ctx, const Tensor& t);
+// Uploads that do not wait for the device: the data is copied into one of two host slots, used
+// in turn, and written without blocking; a slot is refilled only once its previous write has
+// completed. A training step thus hands over its batch without draining the queue (issue 5).
+// One StagedUpload per destination stream (its slots alternate between consecutive calls).
+template <class T>
+class StagedUpload {
+ public:
+  StagedUpload() = default;
+  StagedUpload(const StagedUpload&) = delete;
+  StagedUpload& operator=(const StagedUpload&) = delete;
+  ~StagedUpload();  // waits for pending writes: their host slots die with this object
+  void operator()(Context& ctx, const Tensor& t, const std::vector<T>& data);
+
+ private:
+  std::vector<T> slots_[2];
+  cl::Event written_[2];
+  int next_ = 0;
+};
+
 // Non-blocking fill of every element with a 32-bit pattern.
 void fill(Context& ctx, const Tensor& t, float value);
 // Device-side copy, non-blocking; shapes must have equal numel.

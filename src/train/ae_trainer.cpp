@@ -328,6 +328,7 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   const Tensor x = make_tensor(ctx, {o.batch, o.window, config.dims()}, "ae.batch");
   const std::vector<int> lengths(o.batch, o.window);
   std::vector<float> host;
+  StagedUpload<float> upload_batch;  // the step's batch goes to the device without a queue drain
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   auto checkpoint = [&] { save_checkpoint(ctx, o.out, ae, stats, opt, ema.empty() ? nullptr : &ema, rng, seed, o); };
@@ -336,7 +337,7 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   models::AeLoss loss;  // of the last step read
   while (step < o.steps) {
     sampler.sample(rng, o.batch, host);
-    upload(ctx, x, host);
+    upload_batch(ctx, x, host);
     ae.params().zero_grads(ctx);
     ae.forward_enqueue(x, lengths, true, dropout_seed(seed, step));
     const bool full = pending.push(ae.loss_terms(), step);

@@ -2,6 +2,7 @@
 #include <cstdlib>
 
 #include "op_test.h"
+#include "ops/elementwise.h"
 #include "runtime/context.h"
 #include "runtime/kernel_sources.h"
 
@@ -149,6 +150,28 @@ TEST(Profiling, RecordsOneTimingPerLaunch) {
   EXPECT_EQ(timings[0].name, "activation.relu_forward");
   EXPECT_GE(timings[0].milliseconds, 0.0);
   EXPECT_EQ(profiled.launch_count(), 2u);
+}
+
+TEST(Tensors, StagedUploadsArriveInOrderAndCopyTheirData) {
+  Context& c = ctx();
+  Tensor t = make_tensor(c, {5}, "staged");
+  Tensor sum = make_tensor(c, {5}, "sum");
+  fill(c, sum, 0.0f);
+  StagedUpload<float> staged;
+  std::vector<float> data(5);
+  float expected = 0.0f;
+  for (int step = 1; step <= 5; ++step) {
+    for (size_t i = 0; i < data.size(); ++i) data[i] = float(step * 10 + int(i));
+    staged(c, t, data);
+    data.assign(5, -1.0f);  // the upload owns a copy: changing the source must not matter
+    ops::add_forward(c, sum, sum, t);
+    expected += float(step * 10);
+  }
+  const std::vector<float> got = download(c, sum);
+  for (size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], expected + 5.0f * float(i)) << i;
+  EXPECT_EQ(download(c, t), (std::vector<float>{50, 51, 52, 53, 54}));
+  std::vector<float> wrong(4);
+  expect_error([&] { staged(c, t, wrong); }, Status::invalid_argument);
 }
 
 TEST(Startup, RecordsBuildsAndTheFirstLaunch) {
