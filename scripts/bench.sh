@@ -6,14 +6,9 @@
 #   scripts/bench.sh [build-dir] [coamd_bench flags, e.g. --benchmark_filter=gemm --benchmark_repetitions=3]
 # The OpenBLAS peer uses OPENBLAS_NUM_THREADS (default: every core, like PoCL).
 set -euo pipefail
-cd "$(dirname "$0")/.."
-build=build
-if [[ $# -gt 0 && $1 != -* ]]; then build=$1; shift; fi
-bench="$build/benchmarks/coamd_bench"
-[[ -x $bench ]] || { echo "bench.sh: $bench not found; build the coamd_bench target" >&2; exit 1; }
+source "$(dirname "$0")/bench_env.sh"
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-$(nproc)}"
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
-export POCL_CACHE_DIR="${POCL_CACHE_DIR:-$PWD/$build/pocl-cache}"
 json="$build/bench.json"
 # The ceilings are always measured, whatever the filter selects.
 "$bench" --benchmark_filter='^ceiling/' --benchmark_out="$build/bench-ceiling.json" \

@@ -6,12 +6,7 @@
 # OpenCL launches per coamd step. Times are medians per step (coamd: the mean of its iterations).
 #   scripts/bench_e2e.sh [build-dir] [coamd_bench flags]
 set -euo pipefail
-cd "$(dirname "$0")/.."
-build=build
-if [[ $# -gt 0 && $1 != -* ]]; then build=$1; shift; fi
-bench="$build/benchmarks/coamd_bench"
-[[ -x $bench ]] || { echo "bench_e2e.sh: $bench not found; build the coamd_bench target" >&2; exit 1; }
-export POCL_CACHE_DIR="${POCL_CACHE_DIR:-$PWD/$build/pocl-cache}"
+source "$(dirname "$0")/bench_env.sh"
 peer=benchmarks/peer/pytorch_peer.py
 (unset OPENBLAS_NUM_THREADS; /usr/bin/python3 "$peer") >"$build/peer-default.jsonl"
 OPENBLAS_NUM_THREADS=1 /usr/bin/python3 "$peer" >"$build/peer-1thread.jsonl"
