@@ -228,19 +228,34 @@ TEST(Dropout, ReferenceBackwardMatchesFiniteDifferences) {
                   ref::dropout_backward(g, p, seed, 7), 1e-6, "dropout");
 }
 
-// Box-Muller in float (sqrt and the kernel's series log, cos, sin) against double: measured NMSE
-// <= 1e-13, bound 1e-11.
-// Uniform: one float rounding, bound 1e-12.
+// Noise errors are normalised by the distribution's second moment E[x^2], not by the sample's:
+// a short sample can sit near zero (x = mean + std z with z = -mean / std), where the float
+// rounding of the affine step alone gives any per-sample NMSE (CI saw 3e-10 at n = 1).
+void expect_noise_error(const ref::Vec& got, const ref::Vec& want, double second_moment,
+                        double bound, const std::string& what) {
+  ASSERT_EQ(got.size(), want.size()) << what;
+  EXPECT_TRUE(got.allFinite()) << what << ": NaN/Inf (unwritten elements)";
+  const double e = (got - want).squaredNorm() / (second_moment * static_cast<double>(got.size()));
+  EXPECT_LE(e, bound) << what << ": squared error / (n E[x^2]) = " << e << " exceeds " << bound;
+}
+
+// Box-Muller in float (sqrt and the kernel's series log, cos, sin) against double: measured
+// <= 1e-13, bound 1e-11. Uniform: one float rounding, bound 1e-12.
 TEST(Noise, GaussianAndUniformMatchReference) {
+  const double mean = 0.5, sigma = 2.0, lo = -1.5, hi = 2.5;
   for (int n : {1, 15, 16, 17, 63, 64, 65, 1000, 5000}) {
     for (uint64_t offset : kOffsets) {
       const uint64_t seed = fresh_seed();
       SCOPED_TRACE(trace(n, offset, seed));
       Guarded normal({n}, "normal"), uniform({n}, "uniform");
-      ops::gaussian_noise(ctx(), normal, seed, offset, 0.5f, 2.0f);
-      ops::uniform_noise(ctx(), uniform, seed, offset, -1.5f, 2.5f);
-      expect_nmse(normal.get(), ref::gaussian_noise(n, seed, offset, 0.5, 2.0), 1e-11, "gaussian");
-      expect_nmse(uniform.get(), ref::uniform_noise(n, seed, offset, -1.5, 2.5), 1e-12, "uniform");
+      ops::gaussian_noise(ctx(), normal, seed, offset, static_cast<float>(mean),
+                          static_cast<float>(sigma));
+      ops::uniform_noise(ctx(), uniform, seed, offset, static_cast<float>(lo),
+                         static_cast<float>(hi));
+      expect_noise_error(normal.get(), ref::gaussian_noise(n, seed, offset, mean, sigma),
+                         mean * mean + sigma * sigma, 1e-11, "gaussian");
+      expect_noise_error(uniform.get(), ref::uniform_noise(n, seed, offset, lo, hi),
+                         (lo * lo + lo * hi + hi * hi) / 3.0, 1e-12, "uniform");
     }
   }
 }
