@@ -94,16 +94,18 @@ inline void gemm_store_row(__global float* crow, const int cols, const int cs, c
 }
 
 #define GEMM_ROW_DECL(r) float16 c##r##a = 0.0f, c##r##b = 0.0f;
-#define GEMM_ROW_FMA(r)                          \
-  c##r##a = fma((float16)(xv.s##r), y0, c##r##a); \
-  c##r##b = fma((float16)(xv.s##r), y1, c##r##b);
-#define GEMM_K_LOOP(load_x)                                                  \
-  for (int p = 0; p < kb; ++p) {                                             \
-    const float8 xv = load_x;                                                \
-    const float16 y0 = vload16(0, yp + (size_t)p * y_ps);                    \
-    const float16 y1 = vload16(1, yp + (size_t)p * y_ps);                    \
-    GEMM_ROW_FMA(0) GEMM_ROW_FMA(1) GEMM_ROW_FMA(2) GEMM_ROW_FMA(3)          \
-    GEMM_ROW_FMA(4) GEMM_ROW_FMA(5) GEMM_ROW_FMA(6) GEMM_ROW_FMA(7)          \
+// X_AT(r) is X(row + r, p), read as a scalar so that the compiler broadcasts it straight from
+// memory (a load port); one vector load of the 8 values needs a lane shuffle per row on the port
+// the FMAs use, which made the tiles 20-25 % slower.
+#define GEMM_ROW_FMA(r)                            \
+  c##r##a = fma((float16)(X_AT(r)), y0, c##r##a); \
+  c##r##b = fma((float16)(X_AT(r)), y1, c##r##b);
+#define GEMM_K_LOOP                                                 \
+  for (int p = 0; p < kb; ++p) {                                    \
+    const float16 y0 = vload16(0, yp + (size_t)p * y_ps);           \
+    const float16 y1 = vload16(1, yp + (size_t)p * y_ps);           \
+    GEMM_ROW_FMA(0) GEMM_ROW_FMA(1) GEMM_ROW_FMA(2) GEMM_ROW_FMA(3) \
+    GEMM_ROW_FMA(4) GEMM_ROW_FMA(5) GEMM_ROW_FMA(6) GEMM_ROW_FMA(7) \
   }
 // Gathered X: row r of the tile, clamped to the last row (its results are not stored).
 #define GEMM_X_ROW(r) const __global float* x##r = xp + (size_t)min(r, last) * x_rs;
@@ -117,8 +119,7 @@ inline void gemm_store_row(__global float* crow, const int cols, const int cs, c
 // batch item, X m x k and Y k x n; later blocks pass beta = 1 and no bias. X panel iq starts at
 // x + iq * x_panel and holds X(row + r, p) at [r * x_rs + p * x_cs]: packed panels, or X in place.
 // x_vec says the 8 values for one p are adjacent (x_rs = 1) and all 8 may be read (zero padding,
-// or rows past m that exist in the buffer): one vector load; otherwise they are gathered, rows
-// clamped to m. Y panel jq starts at y + jq * y_panel and holds Y(p, col + j) at [p * y_ps + j];
+// or rows past m that exist in the buffer); otherwise they are gathered, rows clamped to m. Y panel jq starts at y + jq * y_panel and holds Y(p, col + j) at [p * y_ps + j];
 // all 32 values may always be read (the host packs Y when they could not), so that columns past
 // n only feed accumulators that are never stored. Consecutive work-items share one panel and
 // stream the other operand's panels: with x_fast they walk X panels (work-item (X panel, Y panel
@@ -148,13 +149,16 @@ __kernel void gemm_packed_tile(TENSOR(c), TENSOR(x), TENSOR(y), TENSOR(bias), co
   GEMM_ROW_DECL(0) GEMM_ROW_DECL(1) GEMM_ROW_DECL(2) GEMM_ROW_DECL(3)
   GEMM_ROW_DECL(4) GEMM_ROW_DECL(5) GEMM_ROW_DECL(6) GEMM_ROW_DECL(7)
   if (x_vec) {
-    GEMM_K_LOOP(vload8(0, xp + (size_t)p * x_cs))
+#define X_AT(r) xp[(size_t)p * x_cs + r]
+    GEMM_K_LOOP
+#undef X_AT
   } else {
     const int last = min(PANEL_ROWS, m - row) - 1;
     GEMM_X_ROW(0) GEMM_X_ROW(1) GEMM_X_ROW(2) GEMM_X_ROW(3)
     GEMM_X_ROW(4) GEMM_X_ROW(5) GEMM_X_ROW(6) GEMM_X_ROW(7)
-    GEMM_K_LOOP(((float8)(x0[p * x_cs], x1[p * x_cs], x2[p * x_cs], x3[p * x_cs],
-                          x4[p * x_cs], x5[p * x_cs], x6[p * x_cs], x7[p * x_cs])))
+#define X_AT(r) x##r[p * x_cs]
+    GEMM_K_LOOP
+#undef X_AT
   }
   const int cols = min(PANEL_COLS, n - col);
   float16 b_lo = 0.0f, b_hi = 0.0f;
