@@ -113,6 +113,7 @@ void gemm_on(GemmBackend backend, Context& ctx, const GemmShape& s, float alpha,
     beta = 1.0f;
   }
   ensure_clblast_tuning(ctx);  // shipped or COAMD_CLBLAST_TUNING parameters, once per device
+  mark_written(c);  // CLBlast writes C without Context::launch (tensor.h: packed-weight cache)
   cl_event event = nullptr;
   auto status =
       clblast::Gemm<float>(clblast::Layout::kRowMajor, to_clblast(s.trans_a), to_clblast(s.trans_b),
@@ -135,6 +136,7 @@ void gemm_strided_batched_on(GemmBackend backend, Context& ctx, const GemmShape&
     return;
   }
   ensure_clblast_tuning(ctx);  // shipped or COAMD_CLBLAST_TUNING parameters, once per device
+  mark_written(c);  // CLBlast writes C without Context::launch (tensor.h: packed-weight cache)
   cl_event event = nullptr;
   auto status = clblast::GemmStridedBatched<float>(
       clblast::Layout::kRowMajor, to_clblast(s.trans_a), to_clblast(s.trans_b), s.m, s.n, s.k,

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <string>
+#include <tuple>
 
 #include "ops/check.h"
 
@@ -39,6 +41,14 @@ constexpr size_t kPackDepth = 16;
 
 size_t ceil_div(size_t a, size_t b) { return (a + b - 1) / b; }
 
+// The GEMM only reads its operands: without their parameter versions, passing them to a kernel
+// does not mark them written (Context::launch), which would make every cached packing stale.
+Tensor read_only(const Tensor& t) {
+  Tensor r = t;
+  r.param_versions.reset();
+  return r;
+}
+
 int as_int(size_t n) { return ops::checked_int("gemm", static_cast<int64_t>(n)); }
 
 // Row and column strides of op(X) for a row-major X with leading dimension ld.
@@ -73,7 +83,8 @@ PackedOperand pack(Context& ctx, PackedOperand p, const Tensor& x, size_t rs, si
   const size_t chunks = ceil_div(p.depth, kPackDepth);
   const Range range =
       rs == 1 ? Range::grid(panel_rows, chunks, 16, 1) : Range::grid(chunks, panel_rows, 16, 1);
-  ctx.launch("gemm_packed", rs == 1 ? "gemm_pack_copy" : "gemm_pack_transpose", range, p.data, x,
+  ctx.launch("gemm_packed", rs == 1 ? "gemm_pack_copy" : "gemm_pack_transpose", range, p.data,
+             read_only(x),
              as_int(p.rows), as_int(p.depth), as_int(rs == 1 ? cs : rs), as_int(p.width),
              as_int(p.panels), as_int(p.items), static_cast<uint64_t>(stride),
              static_cast<uint64_t>(p.item_stride()));
@@ -103,7 +114,107 @@ Tensor scratch(Context& ctx, int slot, size_t elements) {
   return t;
 }
 
+// Packed copies of parameter operands, so that a weight is packed once per update rather than on
+// every call (issue 5). An entry is valid while the operand's param_version equals the stamp it
+// was packed at: every write to parameters changes it (tensor.h). Entries are per OpenCL context,
+// held like scratch(); beyond kCacheBytes per context the least recently used go.
+constexpr size_t kCacheBytes = size_t(1) << 30;
+
+struct PackKey {
+  cl_mem buffer;
+  size_t offset, rows, depth, width, rs, cs, stride, items;
+  bool operator<(const PackKey& o) const {
+    return std::tie(buffer, offset, rows, depth, width, rs, cs, stride, items) <
+           std::tie(o.buffer, o.offset, o.rows, o.depth, o.width, o.rs, o.cs, o.stride, o.items);
+  }
+};
+
+struct PackEntry {
+  PackedOperand packed;
+  uint64_t stamp = 0;                     // param_version packed; 0: contents invalid
+  std::weak_ptr<ParamVersions> owner;     // expired: the store is gone, the entry is useless
+  uint64_t last_use = 0;
+};
+
+struct PackCache {
+  cl::Context context;
+  std::map<PackKey, PackEntry> entries;
+  size_t bytes = 0;
+  uint64_t clock = 0;
+  PackCacheStats stats;
+};
+
+std::mutex cache_mutex;
+std::map<cl_context, PackCache> caches;
+
+size_t entry_bytes(const PackEntry& e) { return static_cast<size_t>(e.packed.data.numel()) * 4; }
+
+// Makes room for `need` more bytes: entries of dead stores first, then the least recently used.
+void evict(PackCache& c, size_t need) {
+  for (auto it = c.entries.begin(); it != c.entries.end();) {
+    if (!it->second.owner.expired()) {
+      ++it;
+      continue;
+    }
+    c.bytes -= entry_bytes(it->second);
+    it = c.entries.erase(it);
+  }
+  while (!c.entries.empty() && c.bytes + need > kCacheBytes) {
+    auto oldest = c.entries.begin();
+    for (auto it = c.entries.begin(); it != c.entries.end(); ++it)
+      if (it->second.last_use < oldest->second.last_use) oldest = it;
+    c.bytes -= entry_bytes(oldest->second);
+    c.entries.erase(oldest);
+  }
+}
+
+// X packed as p: from the cache when X is a parameter (packing it there on a miss), else into
+// scratch slot `slot`.
+PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x, size_t rs,
+                           size_t cs, size_t stride, int slot) {
+  const uint64_t version = param_version(x);
+  const size_t bytes = p.size() * 4;
+  if (version == 0 || bytes > kCacheBytes)
+    return pack(ctx, p, x, rs, cs, stride, scratch(ctx, slot, p.size()));
+  std::lock_guard<std::mutex> lock(cache_mutex);
+  PackCache& c = caches[ctx.cl_context()()];
+  c.context = ctx.cl_context();
+  const PackKey key{x.buffer(), x.offset, p.rows, p.depth, p.width, rs, cs, stride, p.items};
+  auto it = c.entries.find(key);
+  if (it != c.entries.end() && it->second.stamp == version) {
+    it->second.last_use = ++c.clock;
+    ++c.stats.hits;
+    return it->second.packed;
+  }
+  if (it == c.entries.end()) {
+    evict(c, bytes);
+    PackEntry e;
+    e.packed.data = make_tensor(ctx, {static_cast<int64_t>(std::max<size_t>(p.size(), 1))},
+                                "gemm packed '" + x.name + "'");
+    it = c.entries.emplace(key, std::move(e)).first;
+    c.bytes += entry_bytes(it->second);
+  }
+  PackEntry& e = it->second;
+  e.stamp = 0;  // until the pack below is enqueued
+  e.packed = pack(ctx, p, x, rs, cs, stride, e.packed.data);
+  e.stamp = version;
+  e.owner = x.param_versions;
+  e.last_use = ++c.clock;
+  ++c.stats.packs;
+  return e.packed;
+}
+
 }  // namespace
+
+PackCacheStats pack_cache_stats(Context& ctx) {
+  std::lock_guard<std::mutex> lock(cache_mutex);
+  const auto it = caches.find(ctx.cl_context()());
+  if (it == caches.end()) return {};
+  PackCacheStats s = it->second.stats;
+  s.entries = it->second.entries.size();
+  s.bytes = it->second.bytes;
+  return s;
+}
 
 PackedOperand packed_a_layout(const GemmShape& s, size_t stride_a, size_t batch) {
   return layout(s.m, s.k, kPanelRows, stride_a, batch);
@@ -148,7 +259,7 @@ Side in_place_side(const Tensor& z, size_t rows, size_t depth, Strides x, size_t
   const size_t panels = ceil_div(rows, width);
   const size_t reach = (batch - 1) * stride + (panels * width - 1) * x.rs + (depth - 1) * x.cs + 1;
   *full = depth > 0 && reach <= static_cast<size_t>(z.numel());
-  return {z, panels, width * x.rs, x.rs, x.cs, stride, false};
+  return {read_only(z), panels, width * x.rs, x.rs, x.cs, stride, false};
 }
 
 // alpha * X Y (rows x cols, depth k) + beta * C, element (i, j) to c[i * cx.rs + j * cx.cs];
@@ -212,19 +323,17 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
   const bool y_rereads = cols * s.k > kInPlace && ceil_div(rows, kPanelRows) > kFewRereadsY;
   if (zs.rs != 1 || !y_full || y_rereads) {
     const PackedOperand layout_y = layout(cols, s.k, kPanelCols, z_stride, batch);
-    y = packed_side(pack(ctx, layout_y, zt, zs.rs, zs.cs, z_stride,
-                         scratch(ctx, 1, layout_y.size())));
+    y = packed_side(pack_operand(ctx, layout_y, zt, zs.rs, zs.cs, z_stride, 1));
   }
   bool x_full = false;
   Side x = in_place_side(xt, rows, s.k, xs, kPanelRows, x_stride, batch, &x_full);
   x.vec = xs.rs == 1 && x_full;
   if (rows * s.k > kInPlace && y.panels > kFewRereadsX) {
     const PackedOperand layout_x = layout(rows, s.k, kPanelRows, x_stride, batch);
-    x = packed_side(pack(ctx, layout_x, xt, xs.rs, xs.cs, x_stride,
-                         scratch(ctx, 0, layout_x.size())));
+    x = packed_side(pack_operand(ctx, layout_x, xt, xs.rs, xs.cs, x_stride, 0));
   }
   tiles(ctx, rows, cols, s.k, alpha, x, y, beta, c, swap ? Strides{1, s.ldc} : Strides{s.ldc, 1},
-        stride_c, batch, bias, bias.empty() ? 0 : swap ? 2 : 1);
+        stride_c, batch, read_only(bias), bias.empty() ? 0 : swap ? 2 : 1);
 }
 
 }  // namespace coamd::gemm_cpu

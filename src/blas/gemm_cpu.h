@@ -3,8 +3,9 @@
 // packed into panels (into a per-context scratch) where that pays: Y when its 32 values for one k
 // are not adjacent, X when it is large and re-read by many column panels. With at most 32 rows
 // C^T = B^T A^T is computed so that the large B is X, read in place. Packing is also a step of its
-// own, into a tensor the caller provides (pack_a, pack_b, gemm_packed), so that a weight matrix
-// can be packed once and reused across calls; gemm_strided_batched does not cache packings.
+// own, into a tensor the caller provides (pack_a, pack_b, gemm_packed). gemm_strided_batched
+// packs a ParamStore parameter once per update: its packing is cached per context and reused
+// while the parameter's version (tensor.h: param_version) is unchanged.
 #pragma once
 
 #include <cstddef>
@@ -45,6 +46,15 @@ PackedOperand pack_b(Context& ctx, const GemmShape& shape, const Tensor& b, size
 void gemm_packed(Context& ctx, const GemmShape& shape, float alpha, const PackedOperand& a,
                  const PackedOperand& b, float beta, const Tensor& c, size_t stride_c,
                  size_t batch);
+
+// The packed-parameter cache of a context: packings reused and made (tests, benchmarks).
+struct PackCacheStats {
+  uint64_t hits = 0;   // packs skipped because the parameter was unchanged
+  uint64_t packs = 0;  // parameters packed into the cache (first use or after a write)
+  size_t entries = 0;
+  size_t bytes = 0;
+};
+PackCacheStats pack_cache_stats(Context& ctx);
 
 // C_i = alpha * op(A_i) op(B_i) + beta * C_i (+ bias[j] on every column j of every C_i unless bias
 // is empty); gemm.cpp has checked the operands.

@@ -121,6 +121,7 @@ void Context::set_arg(cl::Kernel& k, cl_uint& index, const std::string& kernel_n
                       const Tensor& t) {
   if (t.empty())
     fail(Status::internal, kernel_name + ": tensor '" + t.name + "' has no buffer");
+  mark_written(t);  // the kernel may write it (tensor.h: the packed-weight cache's invariant)
   check_cl(k.setArg(index, t.buffer), "clSetKernelArg",
            kernel_name + " argument " + std::to_string(index) + " (tensor " + t.name + ")");
   ++index;

@@ -1,5 +1,7 @@
 #include "runtime/tensor.h"
 
+#include <algorithm>
+#include <atomic>
 #include <sstream>
 
 #include "runtime/context.h"
@@ -33,6 +35,39 @@ void check_transfer(const Tensor& t, size_t count, const char* what) {
 }
 
 }  // namespace
+
+// Stamps come from one process-wide clock, so a stamp never recurs, not even for a new store
+// whose buffer reuses a freed cl_mem handle. A write through a view of one entry stamps that
+// entry; any other write stamps the whole buffer (flat).
+struct ParamVersions {
+  explicit ParamVersions(size_t entries) : entry(entries) {}
+  std::atomic<uint64_t> any{0}, flat{0};
+  std::vector<std::atomic<uint64_t>> entry;
+};
+
+namespace {
+
+uint64_t next_stamp() {
+  static std::atomic<uint64_t> clock{0};
+  return ++clock;
+}
+
+}  // namespace
+
+void mark_written(const Tensor& t) {
+  ParamVersions* v = t.param_versions.get();
+  if (v == nullptr) return;
+  const uint64_t stamp = next_stamp();
+  (t.param_entry >= 0 ? v->entry[static_cast<size_t>(t.param_entry)] : v->flat) = stamp;
+  v->any = stamp;
+}
+
+uint64_t param_version(const Tensor& t) {
+  const ParamVersions* v = t.param_versions.get();
+  if (v == nullptr) return 0;
+  if (t.param_entry < 0) return v->any;
+  return std::max(v->entry[static_cast<size_t>(t.param_entry)].load(), v->flat.load());
+}
 
 int64_t shape_numel(const Shape& shape) {
   int64_t n = 1;
@@ -114,6 +149,7 @@ template <class T>
 void write_host(Context& ctx, const Tensor& t, const std::vector<T>& data) {
   check_transfer(t, data.size(), "upload");
   if (data.empty()) return;
+  mark_written(t);
   check_cl(ctx.queue().enqueueWriteBuffer(t.buffer, CL_TRUE, t.offset * 4, t.bytes(), data.data()),
            "clEnqueueWriteBuffer", "tensor '" + t.name + "'");
 }
@@ -144,6 +180,7 @@ void StagedUpload<T>::operator()(Context& ctx, const Tensor& t, const std::vecto
     check_cl(written.wait(), "clWaitForEvents", "staged upload to tensor '" + t.name + "'");
   std::vector<T>& slot = slots_[next_];
   slot = data;
+  mark_written(t);
   check_cl(ctx.queue().enqueueWriteBuffer(t.buffer, CL_FALSE, t.offset * 4, t.bytes(), slot.data(),
                                           nullptr, &written),
            "clEnqueueWriteBuffer", "tensor '" + t.name + "'");
@@ -160,6 +197,7 @@ std::vector<int32_t> download_i32(Context& ctx, const Tensor& t) { return read_h
 
 void fill(Context& ctx, const Tensor& t, float value) {
   if (t.numel() == 0) return;
+  mark_written(t);
   check_cl(ctx.queue().enqueueFillBuffer(t.buffer, value, t.offset * 4, t.bytes()),
            "clEnqueueFillBuffer", "tensor '" + t.name + "'");
 }
@@ -169,6 +207,7 @@ void copy(Context& ctx, const Tensor& dst, const Tensor& src) {
     fail(Status::invalid_argument, "copy from '" + src.name + "' " + shape_string(src.shape) +
                                        " to '" + dst.name + "' " + shape_string(dst.shape));
   if (src.numel() == 0) return;
+  mark_written(dst);
   check_cl(ctx.queue().enqueueCopyBuffer(src.buffer, dst.buffer, src.offset * 4, dst.offset * 4,
                                          src.bytes()),
            "clEnqueueCopyBuffer", "'" + src.name + "' to '" + dst.name + "'");
@@ -211,6 +250,7 @@ void ParamStore::allocate(Context& ctx) {
   size_ = align_up(size_, kParamAlign);
   buffer_ = create_buffer(ctx, size_ * 4, "parameters");
   grad_buffer_ = create_buffer(ctx, size_ * 4, "gradients");
+  versions_ = std::make_shared<ParamVersions>(entries_.size());
   // Padding between entries must be zero so that flat reductions (norms) ignore it.
   fill(ctx, flat_params(), 0.0f);
   zero_grads(ctx);
@@ -236,6 +276,8 @@ Tensor ParamStore::param(size_t index) const {
   t.offset = e.offset;
   t.shape = e.shape;
   t.name = e.name;
+  t.param_versions = versions_;
+  t.param_entry = static_cast<int>(index);
   return t;
 }
 
@@ -243,6 +285,8 @@ Tensor ParamStore::grad(size_t index) const {
   Tensor t = param(index);
   t.buffer = grad_buffer_;
   t.name = "grad(" + t.name + ")";
+  t.param_versions.reset();  // gradients are not parameters
+  t.param_entry = -1;
   return t;
 }
 
@@ -251,6 +295,7 @@ Tensor ParamStore::flat_params() const {
   t.buffer = buffer_;
   t.shape = {static_cast<int64_t>(size_)};
   t.name = "parameters";
+  t.param_versions = versions_;
   return t;
 }
 
@@ -258,6 +303,7 @@ Tensor ParamStore::flat_grads() const {
   Tensor t = flat_params();
   t.buffer = grad_buffer_;
   t.name = "gradients";
+  t.param_versions.reset();
   return t;
 }
 

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,8 @@ namespace coamd {
 class Context;
 
 using Shape = std::vector<int64_t>;
+
+struct ParamVersions;  // write stamps of one ParamStore's parameters (tensor.cpp)
 
 enum class DType { f32, i32 };  // both 4 bytes
 
@@ -26,6 +29,10 @@ struct Tensor {
   Shape shape;
   DType dtype = DType::f32;
   std::string name;
+  // Set on views of a ParamStore's parameters, null elsewhere: the GEMM caches packed weights by
+  // version (param_version), and every write marks them stale (mark_written).
+  std::shared_ptr<ParamVersions> param_versions;
+  int param_entry = -1;  // the ParamStore entry this view lies in; -1: anywhere in the buffer
 
   int64_t numel() const { return shape_numel(shape); }
   size_t bytes() const { return static_cast<size_t>(numel()) * 4; }
@@ -40,6 +47,16 @@ struct Tensor {
   // A view of `new_shape` elements at `element_offset` from this tensor's start.
   Tensor view(size_t element_offset, const Shape& new_shape, const std::string& view_name) const;
 };
+
+// Invariant of the packed-weight cache (gemm_cpu): every write to parameter memory changes the
+// version of the tensors that see it. upload, StagedUpload, fill and copy mark their destination,
+// Context::launch marks every tensor it passes to a kernel (a kernel may write any argument), and
+// the CLBlast GEMM marks C; code that writes a parameter's buffer by other means (raw OpenCL
+// calls, a Tensor rebuilt from the bare buffer) must call mark_written itself.
+void mark_written(const Tensor& t);  // no-op for tensors that are not parameters
+// A stamp unique in the process to the parameter values t sees, changed by any write to them;
+// 0 for tensors that are not parameters.
+uint64_t param_version(const Tensor& t);
 
 // Throws Status::invalid_argument naming both tensors unless the shapes are equal.
 void require_shape(const Tensor& t, const Shape& expected, const char* op);
@@ -127,6 +144,7 @@ class ParamStore {
   size_t size_ = 0;
   cl::Buffer buffer_;
   cl::Buffer grad_buffer_;
+  std::shared_ptr<ParamVersions> versions_;  // shared by copies of the store, like the buffers
 };
 
 }  // namespace coamd
