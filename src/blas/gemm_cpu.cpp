@@ -141,24 +141,32 @@ struct PackCache {
   std::map<PackKey, PackEntry> entries;
   size_t bytes = 0;
   uint64_t clock = 0;
-  PackCacheStats stats;
 };
 
 std::mutex cache_mutex;
 std::map<cl_context, PackCache> caches;
+std::map<cl_context, PackCacheStats> cache_stats;  // kept when a cache is dropped
 
 size_t entry_bytes(const PackEntry& e) { return static_cast<size_t>(e.packed.data.numel()) * 4; }
 
-// Makes room for `need` more bytes: entries of dead stores first, then the least recently used.
-void evict(PackCache& c, size_t need) {
-  for (auto it = c.entries.begin(); it != c.entries.end();) {
-    if (!it->second.owner.expired()) {
-      ++it;
-      continue;
+// Drops the entries of stores that are gone, in every context, and the caches left empty (with
+// their cl::Context reference), so a dead context's packings do not wait for the process's end.
+void drop_dead_entries() {
+  for (auto c = caches.begin(); c != caches.end();) {
+    for (auto it = c->second.entries.begin(); it != c->second.entries.end();) {
+      if (!it->second.owner.expired()) {
+        ++it;
+        continue;
+      }
+      c->second.bytes -= entry_bytes(it->second);
+      it = c->second.entries.erase(it);
     }
-    c.bytes -= entry_bytes(it->second);
-    it = c.entries.erase(it);
+    c = c->second.entries.empty() ? caches.erase(c) : std::next(c);
   }
+}
+
+// Makes room for `need` more bytes by dropping the least recently used entries.
+void evict(PackCache& c, size_t need) {
   while (!c.entries.empty() && c.bytes + need > kCacheBytes) {
     auto oldest = c.entries.begin();
     for (auto it = c.entries.begin(); it != c.entries.end(); ++it)
@@ -177,15 +185,21 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
   if (version == 0 || bytes > kCacheBytes)
     return pack(ctx, p, x, rs, cs, stride, scratch(ctx, slot, p.size()));
   std::lock_guard<std::mutex> lock(cache_mutex);
+  const PackKey key{x.buffer(), x.offset, p.rows, p.depth, p.width, rs, cs, stride, p.items};
+  const auto found = caches.find(ctx.cl_context()());
+  if (found != caches.end()) {
+    PackCache& c = found->second;
+    const auto it = c.entries.find(key);
+    if (it != c.entries.end() && it->second.stamp == version) {
+      it->second.last_use = ++c.clock;
+      ++cache_stats[ctx.cl_context()()].hits;
+      return it->second.packed;
+    }
+  }
+  drop_dead_entries();
   PackCache& c = caches[ctx.cl_context()()];
   c.context = ctx.cl_context();
-  const PackKey key{x.buffer(), x.offset, p.rows, p.depth, p.width, rs, cs, stride, p.items};
   auto it = c.entries.find(key);
-  if (it != c.entries.end() && it->second.stamp == version) {
-    it->second.last_use = ++c.clock;
-    ++c.stats.hits;
-    return it->second.packed;
-  }
   if (it == c.entries.end()) {
     evict(c, bytes);
     PackEntry e;
@@ -200,7 +214,7 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
   e.stamp = version;
   e.owner = x.param_versions;
   e.last_use = ++c.clock;
-  ++c.stats.packs;
+  ++cache_stats[ctx.cl_context()()].packs;
   return e.packed;
 }
 
@@ -208,11 +222,13 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
 
 PackCacheStats pack_cache_stats(Context& ctx) {
   std::lock_guard<std::mutex> lock(cache_mutex);
+  const auto counted = cache_stats.find(ctx.cl_context()());
+  PackCacheStats s = counted == cache_stats.end() ? PackCacheStats() : counted->second;
   const auto it = caches.find(ctx.cl_context()());
-  if (it == caches.end()) return {};
-  PackCacheStats s = it->second.stats;
-  s.entries = it->second.entries.size();
-  s.bytes = it->second.bytes;
+  if (it != caches.end()) {
+    s.entries = it->second.entries.size();
+    s.bytes = it->second.bytes;
+  }
   return s;
 }
 

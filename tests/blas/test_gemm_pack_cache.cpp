@@ -220,6 +220,7 @@ TEST(GemmPackCache, OrdinaryTensorsAreNeverCached) {
 }
 
 // A fresh store may get a freed store's cl_mem handle; its versions never match the old entries.
+// The packings of dead stores are dropped at the next miss.
 TEST(GemmPackCache, ANewStoreNeverSeesAnOldStoresPacking) {
   const Use u = kUses[0];
   const uint64_t seed = fresh_seed();
@@ -229,6 +230,7 @@ TEST(GemmPackCache, ANewStoreNeverSeesAnOldStoresPacking) {
   for (uint64_t i = 0; i < 3; ++i) {
     Weights w(u, seed + 10 * i);
     multiply(u, w.store.param(0), x);
+    EXPECT_EQ(gemm_cpu::pack_cache_stats(ctx()).entries, 1u) << "only the live store's packing";
   }
 }
 
