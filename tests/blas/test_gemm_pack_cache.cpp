@@ -109,6 +109,9 @@ TEST(GemmPackCache, RepeatedCallsPackTheWeightOnceAndGiveIdenticalBits) {
     EXPECT_EQ(hit.hits, 1u);
     EXPECT_EQ(hit.launches + 1, miss.launches) << "the second call must skip the pack launch";
     EXPECT_EQ(first, second) << "a cached packing must give the same bits";
+    const Tensor plain = make_tensor(ctx(), weight_shape(u), "plain copy");
+    copy(ctx(), plain, w.store.param(0));
+    EXPECT_EQ(multiply(u, plain, x), first) << "the same bits as a weight packed per call";
   }
 }
 
