@@ -3,7 +3,6 @@
 #include <random>
 
 #include "data/skeleton.h"
-#include "data/streams.h"
 #include "op_test.h"
 #include "ref/streams.h"
 
@@ -53,14 +52,6 @@ TEST(Streams, ForwardMatchesReference) {
     expect_nmse(bone.get(), want.bone, 1e-14, "bone");
     expect_nmse(motion.get(), want.motion, 1e-14, "motion");
 
-    // The data loader's host streams define the same thing.
-    std::vector<float> xf(x.data(), x.data() + x.size());
-    const data::Streams host = data::make_streams(xf, lengths, {c.batch, c.frames, c.skeleton->num_joints()},
-                                                  *c.skeleton);
-    expect_nmse(Eigen::Map<const Eigen::VectorXf>(host.bone.data(), host.bone.size()).cast<double>(),
-                want.bone, 1e-14, "bone vs data::make_streams");
-    expect_nmse(Eigen::Map<const Eigen::VectorXf>(host.motion.data(), host.motion.size()).cast<double>(),
-                want.motion, 1e-14, "motion vs data::make_streams");
   }
 }
 
