@@ -131,7 +131,9 @@ TEST(Dropout, AddForwardMatchesHostPhiloxBitExactly) {
       for (float p : {0.3f, 0.0f}) {
         const uint64_t seed = fresh_seed();
         SCOPED_TRACE(trace(n, offset, seed) + " p=" + std::to_string(p));
-        const ref::Vec x = random_vec(n, seed + 1), r = random_vec(n, seed + 2);
+        // Positive terms: a sum that cancels to near zero would turn the rounding of x * scale
+        // into any relative error (CI saw NMSE 3e-12 at n = 1); the bit check covers the rest.
+        const ref::Vec x = random_vec(n, seed + 1, 0.1, 1.0), r = random_vec(n, seed + 2, 0.1, 1.0);
         Guarded in({n}, "in"), residual({n}, "residual"), out({n}, "out");
         in.set(x);
         residual.set(r);
