@@ -47,11 +47,17 @@ __kernel void sum_squares_partials(TENSOR(partial), TENSOR(x), const long n, con
   partial[i] = s;
 }
 
-// out[0] = sqrt(the sum of partial[0..parts)).
+// out[0] = sqrt(the sum of partial[0..parts)). Sixteen interleaved running sums keep each
+// rounding chain at parts / 16 additions (a single running sum over 4096 partials lost ~1e-6).
 __kernel void sqrt_of_sum(TENSOR(out), TENSOR(partial), const int parts) {
   BIND(out); BIND(partial);
   if (get_global_id(0) != 0) return;
-  float s = 0.0f;
-  for (int i = 0; i < parts; ++i) s += partial[i];
+  float16 s16 = (float16)(0.0f);
+  int i = 0;
+  for (; i + 16 <= parts; i += 16) s16 += vload16(0, partial + i);
+  const float8 s8 = s16.lo + s16.hi;
+  const float4 s4 = s8.lo + s8.hi;
+  float s = (s4.x + s4.y) + (s4.z + s4.w);
+  for (; i < parts; ++i) s += partial[i];
   out[0] = sqrt(s);
 }

@@ -1,5 +1,7 @@
 #include "ops/reduce.h"
 
+#include <cmath>
+
 #include "expect_error.h"
 #include "op_test.h"
 #include "ref/reduce.h"
@@ -41,7 +43,16 @@ TEST(ColumnSums, IsBitIdenticalAcrossRuns) {
   for (int c = 0; c < cols; ++c) EXPECT_EQ(a[c], b[c]) << "column " << c;
 }
 
-// One float sum of squares: bound 1e-12 on the squared relative error.
+// A float sum of n positive terms in chains of at most c additions errs by at most c 2^-24
+// relative; the square root halves that. The chains: a partial's float4 lane, then one of the
+// sixteen running sums over the partials, then at most 32 more (pair sums, tails, the square root). A partial lost or counted
+// twice errs by 1 / parts, orders of magnitude above the bound.
+double l2_norm_bound(int64_t n) {
+  const double parts = static_cast<double>(ops::l2_norm_scratch_size(n));
+  const double chain = std::ceil(n / parts / 4) + std::ceil(parts / 16) + 32;
+  return std::pow(chain * 0x1p-24 / 2, 2);
+}
+
 TEST(L2Norm, MatchesReference) {
   for (int64_t n : {1, 15, 16, 17, 63, 64, 65, 100003}) {
     const uint64_t seed = fresh_seed();
@@ -51,7 +62,7 @@ TEST(L2Norm, MatchesReference) {
     Guarded scratch({int64_t(ops::l2_norm_scratch_size(n))}, "scratch");
     in.set(x);
     ops::l2_norm(ctx(), out, in, scratch);
-    expect_nmse(out.get(), ref::Vec::Constant(1, ref::l2_norm(x)), 1e-12, "l2_norm");
+    expect_nmse(out.get(), ref::Vec::Constant(1, ref::l2_norm(x)), l2_norm_bound(n), "l2_norm");
   }
 }
 
