@@ -94,13 +94,22 @@ Delta measure(F call) {
   return {after.packs - before.packs, after.hits - before.hits, ctx().launch_count() - launches};
 }
 
-TEST(GemmPackCache, RepeatedCallsPackTheWeightOnceAndGiveIdenticalBits) {
+// Runs body(use, seed, weights, x) for every use, each with a fresh seed (in the trace), a store
+// holding the weight and a random other operand x.
+template <class F>
+void for_each_use(F body) {
   for (const Use& u : kUses) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE(describe(u) + " seed=" + std::to_string(seed));
     Weights w(u, seed);
     const Tensor x = make_tensor(ctx(), other_shape(u), "x");
     set_random(x, seed + 2);
+    body(u, seed, w, x);
+  }
+}
+
+TEST(GemmPackCache, RepeatedCallsPackTheWeightOnceAndGiveIdenticalBits) {
+  for_each_use([&](const Use& u, uint64_t, Weights& w, const Tensor& x) {
     std::vector<float> first, second;
     const Delta miss = measure([&] { first = multiply(u, w.store.param(0), x); });
     const Delta hit = measure([&] { second = multiply(u, w.store.param(0), x); });
@@ -112,16 +121,11 @@ TEST(GemmPackCache, RepeatedCallsPackTheWeightOnceAndGiveIdenticalBits) {
     const Tensor plain = make_tensor(ctx(), weight_shape(u), "plain copy");
     copy(ctx(), plain, w.store.param(0));
     EXPECT_EQ(multiply(u, plain, x), first) << "the same bits as a weight packed per call";
-  }
+  });
 }
 
 TEST(GemmPackCache, AdamWStepIsSeenByTheNextGemm) {
-  for (const Use& u : kUses) {
-    const uint64_t seed = fresh_seed();
-    SCOPED_TRACE(describe(u) + " seed=" + std::to_string(seed));
-    Weights w(u, seed);
-    const Tensor x = make_tensor(ctx(), other_shape(u), "x");
-    set_random(x, seed + 2);
+  for_each_use([&](const Use& u, uint64_t seed, Weights& w, const Tensor& x) {
     const std::vector<float> before = multiply(u, w.store.param(0), x);
     for (size_t i = 0; i < 2; ++i) set_random(w.store.grad(i), seed + 3 + i);
     train::AdamW adamw(ctx(), w.store, {});
@@ -130,7 +134,7 @@ TEST(GemmPackCache, AdamWStepIsSeenByTheNextGemm) {
     const Delta d = measure([&] { after = multiply(u, w.store.param(0), x); });
     EXPECT_EQ(d.packs, 1u);
     EXPECT_NE(before, after) << "the step must change the product";
-  }
+  });
 }
 
 // Every host-side way of writing parameters, each followed by a product with the new values.
@@ -185,12 +189,7 @@ TEST(GemmPackCache, WritesOfEveryKindAreSeenByTheNextGemm) {
 }
 
 TEST(GemmPackCache, SubTensorsOfOneBufferNeverShareAPacking) {
-  for (const Use& u : kUses) {
-    const uint64_t seed = fresh_seed();
-    SCOPED_TRACE(describe(u) + " seed=" + std::to_string(seed));
-    Weights w(u, seed);
-    const Tensor x = make_tensor(ctx(), other_shape(u), "x");
-    set_random(x, seed + 2);
+  for_each_use([&](const Use& u, uint64_t seed, Weights& w, const Tensor& x) {
     // Each product is checked against its own weight; the third and fourth come from the cache.
     const Delta d = measure([&] {
       const std::vector<float> c0 = multiply(u, w.store.param(0), x);
@@ -201,7 +200,7 @@ TEST(GemmPackCache, SubTensorsOfOneBufferNeverShareAPacking) {
     });
     EXPECT_EQ(d.packs, 2u);
     EXPECT_EQ(d.hits, 2u);
-  }
+  });
 }
 
 TEST(GemmPackCache, OrdinaryTensorsAreNeverCached) {
