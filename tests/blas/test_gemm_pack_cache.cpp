@@ -189,7 +189,7 @@ TEST(GemmPackCache, WritesOfEveryKindAreSeenByTheNextGemm) {
 }
 
 TEST(GemmPackCache, SubTensorsOfOneBufferNeverShareAPacking) {
-  for_each_use([&](const Use& u, uint64_t seed, Weights& w, const Tensor& x) {
+  for_each_use([&](const Use& u, uint64_t, Weights& w, const Tensor& x) {
     // Each product is checked against its own weight; the third and fourth come from the cache.
     const Delta d = measure([&] {
       const std::vector<float> c0 = multiply(u, w.store.param(0), x);
