@@ -119,9 +119,10 @@ inline void gemm_store_row(__global float* crow, const int cols, const int cs, c
 // batch item, X m x k and Y k x n; later blocks pass beta = 1 and no bias. X panel iq starts at
 // x + iq * x_panel and holds X(row + r, p) at [r * x_rs + p * x_cs]: packed panels, or X in place.
 // x_vec says the 8 values for one p are adjacent (x_rs = 1) and all 8 may be read (zero padding,
-// or rows past m that exist in the buffer); otherwise they are gathered, rows clamped to m. Y panel jq starts at y + jq * y_panel and holds Y(p, col + j) at [p * y_ps + j];
-// all 32 values may always be read (the host packs Y when they could not), so that columns past
-// n only feed accumulators that are never stored. Consecutive work-items share one panel and
+// or rows past m that exist in the buffer); otherwise they are gathered, rows clamped to m. Y
+// panel jq starts at y + jq * y_panel and holds Y(p, col + j) at [p * y_ps + j]; all 32 values
+// may always be read (the host packs Y when they could not), so that columns past n only feed
+// accumulators that are never stored. Consecutive work-items share one panel and
 // stream the other operand's panels: with x_fast they walk X panels (work-item (X panel, Y panel
 // + y_panels * item)), otherwise Y panels. Element (i, j) goes to c[i * c_rs + j * c_cs]: c_cs = 1
 // normally, c_rs = 1 when the host computes C^T = B^T A^T. bias_mode 1 adds bias[j] to column j,
