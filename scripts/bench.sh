@@ -2,7 +2,9 @@
 # Runs the benchmarks (benchmarks/, binary coamd_bench) and prints one table: each coamd result
 # beside its peer (OpenBLAS) and the machine's ceilings measured in the same run (FMA peak for
 # GFLOP/s, STREAM triad for GB/s). ratio = peer time / coamd time (> 1: coamd is faster). With
-# repetitions, each row shows the best one.
+# repetitions, each row shows the best one. Without a --benchmark_filter, and with PyTorch
+# installed, the end-to-end stages are timed against it by bench_e2e.sh and its table follows, so
+# that one command prints every comparison.
 #   scripts/bench.sh [build-dir] [coamd_bench flags, e.g. --benchmark_filter=gemm --benchmark_repetitions=3]
 # The OpenBLAS peer uses OPENBLAS_NUM_THREADS (default: every core, like PoCL).
 set -euo pipefail
@@ -13,7 +15,11 @@ json="$build/bench.json"
 # The ceilings are always measured, whatever the filter selects.
 "$bench" --benchmark_filter='^ceiling/' --benchmark_out="$build/bench-ceiling.json" \
   --benchmark_out_format=json >/dev/null
-"$bench" --benchmark_out="$json" --benchmark_out_format=json "$@" >&2
+filter=()
+if [[ " $* " != *" --benchmark_filter="* ]] && /usr/bin/python3 -c 'import torch' 2>/dev/null; then
+  filter=(--benchmark_filter='-^e2e_')  # timed beside the peer below instead
+fi
+"$bench" --benchmark_out="$json" --benchmark_out_format=json "${filter[@]}" "$@" >&2
 /usr/bin/python3 - "$build/bench-ceiling.json" "$json" "$OPENBLAS_NUM_THREADS" <<'PY'
 import json, sys
 from collections import OrderedDict
@@ -68,3 +74,7 @@ for i, row in enumerate(rows):
     if i == 0:
         print("  ".join("-" * w for w in widths))
 PY
+if [[ ${#filter[@]} -gt 0 ]]; then
+  echo
+  scripts/bench_e2e.sh "$build" "$@"  # bench_env.sh moved to the checkout
+fi
