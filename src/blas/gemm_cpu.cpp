@@ -186,36 +186,41 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
     return pack(ctx, p, x, rs, cs, stride, scratch(ctx, slot, p.size()));
   std::lock_guard<std::mutex> lock(cache_mutex);
   const PackKey key{x.buffer(), x.offset, p.rows, p.depth, p.width, rs, cs, stride, p.items};
+  PackCache* c = nullptr;
+  PackEntry* e = nullptr;
   const auto found = caches.find(ctx.cl_context()());
   if (found != caches.end()) {
-    PackCache& c = found->second;
-    const auto it = c.entries.find(key);
-    if (it != c.entries.end() && it->second.stamp == version) {
-      it->second.last_use = ++c.clock;
-      ++cache_stats[ctx.cl_context()()].hits;
-      return it->second.packed;
+    c = &found->second;
+    const auto it = c->entries.find(key);
+    if (it != c->entries.end()) {
+      if (it->second.stamp == version) {
+        it->second.last_use = ++c->clock;
+        ++cache_stats[ctx.cl_context()()].hits;
+        return it->second.packed;
+      }
+      e = &it->second;  // stale: repacked in its own buffer below
     }
   }
-  drop_dead_entries();
-  PackCache& c = caches[ctx.cl_context()()];
-  c.context = ctx.cl_context();
-  auto it = c.entries.find(key);
-  if (it == c.entries.end()) {
-    evict(c, bytes);
-    PackEntry e;
-    e.packed.data = make_tensor(ctx, {static_cast<int64_t>(std::max<size_t>(p.size(), 1))},
-                                "gemm packed '" + x.name + "'");
-    it = c.entries.emplace(key, std::move(e)).first;
-    c.bytes += entry_bytes(it->second);
+  if (e == nullptr) {
+    // The cache grows only here, so this is where dead stores' packings are dropped (not on
+    // every repack, which training does for each weight at every step).
+    drop_dead_entries();
+    c = &caches[ctx.cl_context()()];
+    c->context = ctx.cl_context();
+    evict(*c, bytes);
+    PackEntry fresh;
+    fresh.packed.data = make_tensor(ctx, {static_cast<int64_t>(std::max<size_t>(p.size(), 1))},
+                                    "gemm packed '" + x.name + "'");
+    e = &c->entries.emplace(key, std::move(fresh)).first->second;
+    c->bytes += entry_bytes(*e);
   }
-  PackEntry& e = it->second;
-  e.stamp = 0;  // until the pack below is enqueued
-  e.packed = pack(ctx, p, x, rs, cs, stride, e.packed.data);
-  e.stamp = version;
-  e.owner = x.param_versions;
-  e.last_use = ++c.clock;
+  e->stamp = 0;  // until the pack below is enqueued
+  e->packed = pack(ctx, p, x, rs, cs, stride, e->packed.data);
+  e->stamp = version;
+  e->owner = x.param_versions;
+  e->last_use = ++c->clock;
   ++cache_stats[ctx.cl_context()()].packs;
-  return e.packed;
+  return e->packed;
 }
 
 }  // namespace

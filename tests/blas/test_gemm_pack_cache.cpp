@@ -222,7 +222,7 @@ TEST(GemmPackCache, OrdinaryTensorsAreNeverCached) {
 }
 
 // A fresh store may get a freed store's cl_mem handle; its versions never match the old entries.
-// The packings of dead stores are dropped at the next miss.
+// The packings of dead stores are dropped before the cache next grows.
 TEST(GemmPackCache, ANewStoreNeverSeesAnOldStoresPacking) {
   const Use u = kUses[0];
   const uint64_t seed = fresh_seed();
