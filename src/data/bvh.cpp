@@ -1,6 +1,9 @@
 #include "data/bvh.h"
 
+#include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <sstream>
 
@@ -69,12 +72,14 @@ class Tokens {
   std::string file_;
 };
 
+// In BvhChannel order.
+const char* const channel_names[] = {"Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"};
+
 BvhChannel parse_channel(Tokens& in) {
-  static const char* names[] = {"Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"};
   const int at = in.line();
   const std::string name = in.next();
   for (int i = 0; i < 6; ++i)
-    if (name == names[i]) return static_cast<BvhChannel>(i);
+    if (name == channel_names[i]) return static_cast<BvhChannel>(i);
   in.error_at(at, "unknown channel '" + name + "'");
 }
 
@@ -300,5 +305,217 @@ Motion import_bvh(const Bvh& bvh, const JointMap& map, const Skeleton& skeleton,
   if (options.canonicalize) canonicalize(motion, skeleton);
   return motion;
 }
+
+JointMap own_joint_map(const Bvh& bvh, const Skeleton& skeleton) {
+  JointMap map;
+  for (const auto& name : skeleton.joint_names)
+    if (bvh.joint(name) < 0) return {};
+  for (const auto& name : skeleton.joint_names) map.sources.push_back({name});
+  return map;
+}
+
+// --- export ---------------------------------------------------------------------------------------
+//
+// Positions fix each bone's direction, not the rotation about it, so the rotations are chosen as:
+// - pelvis and spine3 (three children each): the frame of their children, x from the right to the
+//   left child, y towards the middle child (made orthogonal to x), z = x cross y (forward). The
+//   rest offsets of the three children are their mean coordinates in that frame, so a rigid
+//   layout (as SMPL's) is reproduced exactly.
+// - a joint with one child: the smallest rotation, relative to the parent's frame, that turns the
+//   rest bone (a T-pose direction times the mean length) onto the observed bone, i.e. no twist
+//   about the bone. The child/sibling plane would also fix the twist, but it is undefined for a
+//   straight limb (a common pose); zero twist is defined everywhere and keeps the rotation curves
+//   smooth in an animation tool.
+// - a leaf (feet, head, wrists): the parent's frame (nothing below it to place).
+// Bone lengths are the means over the clip, so the round trip is exact up to their variation.
+namespace {
+
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+
+// T-pose direction of the bone ending at `child` (left is +X, up +Y, forward +Z), for the bones
+// whose parent has one child.
+Vector3d rest_direction(const std::string& child) {
+  if (child == "l_foot" || child == "r_foot") return Vector3d::UnitZ();
+  if (child.compare(0, 2, "l_") == 0 && child != "l_knee" && child != "l_ankle") return Vector3d::UnitX();
+  if (child.compare(0, 2, "r_") == 0 && child != "r_knee" && child != "r_ankle") return -Vector3d::UnitX();
+  if (child == "l_knee" || child == "r_knee" || child == "l_ankle" || child == "r_ankle") return -Vector3d::UnitY();
+  return Vector3d::UnitY();  // spine2, spine3, head
+}
+
+Vector3d point(const Motion& motion, int t, int j) {
+  const float* p = motion.at(t, j);
+  return {p[0], p[1], p[2]};
+}
+
+// The children of a joint with several: right, left and middle (mirror of itself).
+struct Trio {
+  int left = -1, right = -1, middle = -1;
+};
+
+Matrix3d trio_frame(const Motion& motion, int t, int joint, const Trio& trio) {
+  const Vector3d x = (point(motion, t, trio.left) - point(motion, t, trio.right)).normalized();
+  const Vector3d up = point(motion, t, trio.middle) - point(motion, t, joint);
+  const Vector3d y = (up - up.dot(x) * x).normalized();
+  Matrix3d frame;
+  frame << x, y, x.cross(y);
+  return frame;
+}
+
+// Angles (a, b, c) in degrees with R = Rz(a) Rx(b) Ry(c), b in [-90, 90].
+Vector3d zxy_degrees(const Matrix3d& r) {
+  const double b = std::asin(std::clamp(r(2, 1), -1.0, 1.0));
+  double a, c;
+  if (std::abs(r(2, 1)) < 1.0 - 1e-12) {
+    a = std::atan2(-r(0, 1), r(1, 1));
+    c = std::atan2(-r(2, 0), r(2, 2));
+  } else {  // gimbal lock: only a + c (or a - c) is defined; put it all in a
+    a = std::atan2(r(1, 0), r(0, 0));
+    c = 0.0;
+  }
+  return Vector3d(a, b, c) * (180.0 / M_PI);
+}
+
+}  // namespace
+
+Bvh motion_to_bvh(const Motion& motion, const Skeleton& skeleton, const BvhExportOptions& options) {
+  require(skeleton.name == "smpl22", "motion_to_bvh: only the smpl22 skeleton is supported, not " + skeleton.name);
+  check_motion(motion, skeleton, "motion_to_bvh");
+  require(options.scale > 0.0 && options.fps > 0.0, "motion_to_bvh: scale and fps must be positive");
+  const int J = skeleton.num_joints(), T = motion.frames;
+  std::vector<std::vector<int>> children(J);
+  for (int j = 1; j < J; ++j) children[skeleton.parents[j]].push_back(j);
+  std::vector<Trio> trios(J);
+  for (int j = 0; j < J; ++j) {
+    if (children[j].size() < 2) continue;
+    for (const int c : children[j]) {
+      if (skeleton.mirror[c] == c) trios[j].middle = c;
+      else if (skeleton.joint_names[c][0] == 'l') trios[j].left = c;
+      else trios[j].right = c;
+    }
+    if (children[j].size() != 3 || trios[j].left < 0 || trios[j].right < 0 || trios[j].middle < 0)
+      fail(Status::internal, "motion_to_bvh: joint " + skeleton.joint_names[j] + " lacks a left/right/middle child");
+  }
+  require(children[0].size() == 3, "motion_to_bvh: the root must have three children");
+
+  // Rest offsets in metres, [joint] (the root's stays zero: its position channels replace it).
+  std::vector<Vector3d> offset(J, Vector3d::Zero());
+  for (int j = 1; j < J; ++j) {
+    const int p = skeleton.parents[j];
+    Vector3d sum = Vector3d::Zero();
+    if (children[p].size() == 1) {
+      for (int t = 0; t < T; ++t) sum.x() += (point(motion, t, j) - point(motion, t, p)).norm();
+      offset[j] = sum.x() / T * rest_direction(skeleton.joint_names[j]);
+    } else {
+      for (int t = 0; t < T; ++t)
+        sum += trio_frame(motion, t, p, trios[p]).transpose() * (point(motion, t, j) - point(motion, t, p));
+      offset[j] = sum / T;
+    }
+  }
+
+  Bvh bvh;
+  bvh.frame_time = 1.0 / options.fps;
+  bvh.frames = T;
+  std::vector<int> bvh_index(J);
+  // Depth-first, children in skeleton order: the order parse_bvh gives back.
+  auto add = [&](auto&& self, int j, int parent) -> void {
+    bvh_index[j] = static_cast<int>(bvh.joints.size());
+    BvhJoint joint{skeleton.joint_names[j], parent, {}, {}, bvh.channels};
+    for (int c = 0; c < 3; ++c) joint.offset[c] = offset[j][c] * options.scale;
+    if (parent < 0)
+      joint.channels = {BvhChannel::x_position, BvhChannel::y_position, BvhChannel::z_position};
+    joint.channels.insert(joint.channels.end(), {BvhChannel::z_rotation, BvhChannel::x_rotation, BvhChannel::y_rotation});
+    bvh.channels += static_cast<int>(joint.channels.size());
+    bvh.joints.push_back(joint);
+    const int here = bvh_index[j];
+    if (children[j].empty()) {
+      // A leaf's end site continues its bone by half its length, so an animation tool draws it.
+      const Vector3d end = 0.5 * offset[j] * options.scale;
+      bvh.joints.push_back({joint.name + "/End Site", here, {end.x(), end.y(), end.z()}, {}, bvh.channels});
+    }
+    for (const int c : children[j]) self(self, c, here);
+  };
+  add(add, 0, -1);
+
+  bvh.values.assign(static_cast<size_t>(T) * bvh.channels, 0.0);
+  std::vector<Matrix3d> global(J);
+  std::vector<Vector3d> previous(J, Vector3d::Zero());
+  for (int t = 0; t < T; ++t) {
+    double* values = bvh.values.data() + static_cast<size_t>(t) * bvh.channels;
+    for (int j = 0; j < J; ++j) {  // skeleton order has parents first
+      const int p = skeleton.parents[j];
+      const Matrix3d parent = p < 0 ? Matrix3d::Identity() : global[p];
+      if (children[j].size() > 1) {
+        global[j] = trio_frame(motion, t, j, trios[j]);
+      } else if (children[j].size() == 1) {
+        const int c = children[j][0];
+        const Vector3d rest = parent * offset[c].normalized();
+        const Vector3d bone = point(motion, t, c) - point(motion, t, j);
+        global[j] = bone.norm() > 1e-9
+                        ? Matrix3d(Eigen::Quaterniond::FromTwoVectors(rest, bone).toRotationMatrix() * parent)
+                        : parent;
+      } else {
+        global[j] = parent;
+      }
+      Vector3d angles = zxy_degrees(parent.transpose() * global[j]);
+      // Unwrap against the previous frame so the curves have no 360-degree jumps.
+      if (t > 0)
+        for (int c = 0; c < 3; ++c) angles[c] += 360.0 * std::round((previous[j][c] - angles[c]) / 360.0);
+      previous[j] = angles;
+      const BvhJoint& joint = bvh.joints[bvh_index[j]];
+      int channel = joint.first_channel;
+      if (p < 0)
+        for (int c = 0; c < 3; ++c) values[channel++] = motion.at(t, j)[c] * options.scale;
+      for (int c = 0; c < 3; ++c) values[channel++] = angles[c];
+    }
+  }
+  return bvh;
+}
+
+std::string format_bvh(const Bvh& bvh) {
+  std::string out = "HIERARCHY\n";
+  char number[64];
+  auto append_offset = [&](const std::array<double, 3>& o, const std::string& indent) {
+    std::snprintf(number, sizeof number, "OFFSET %.6f %.6f %.6f\n", o[0], o[1], o[2]);
+    out += indent + number;
+  };
+  const int J = static_cast<int>(bvh.joints.size());
+  auto write = [&](auto&& self, int j, int depth) -> void {
+    const std::string indent(2 * depth, ' ');
+    const BvhJoint& joint = bvh.joints[j];
+    const size_t site = joint.name.rfind("/End Site");
+    if (site != std::string::npos && site + 9 == joint.name.size()) {
+      out += indent + "End Site\n" + indent + "{\n";
+      append_offset(joint.offset, indent + "  ");
+      out += indent + "}\n";
+      return;
+    }
+    out += indent + (joint.parent < 0 ? "ROOT " : "JOINT ") + joint.name + "\n" + indent + "{\n";
+    append_offset(joint.offset, indent + "  ");
+    if (!joint.channels.empty()) {
+      out += indent + "  CHANNELS " + std::to_string(joint.channels.size());
+      for (const auto c : joint.channels) out += std::string(" ") + channel_names[static_cast<int>(c)];
+      out += "\n";
+    }
+    for (int c = j + 1; c < J; ++c)
+      if (bvh.joints[c].parent == j) self(self, c, depth + 1);
+    out += indent + "}\n";
+  };
+  require(J > 0 && bvh.joints[0].parent < 0, "format_bvh: the hierarchy has no root");
+  write(write, 0, 0);
+  std::snprintf(number, sizeof number, "Frame Time: %.8f\n", bvh.frame_time);
+  out += "MOTION\nFrames: " + std::to_string(bvh.frames) + "\n" + number;
+  out.reserve(out.size() + bvh.values.size() * 12);
+  for (int t = 0; t < bvh.frames; ++t) {
+    for (int c = 0; c < bvh.channels; ++c) {
+      std::snprintf(number, sizeof number, c ? " %.6f" : "%.6f", bvh.values[static_cast<size_t>(t) * bvh.channels + c]);
+      out += number;
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+void write_bvh(const std::string& path, const Bvh& bvh) { io::write_file_atomic(path, format_bvh(bvh)); }
 
 }  // namespace coamd::data

@@ -62,4 +62,30 @@ struct BvhImportOptions {
 Motion import_bvh(const Bvh& bvh, const JointMap& map, const Skeleton& skeleton,
                   const BvhImportOptions& options = {});
 
+// The identity map when the file has a joint named after every skeleton joint (a file that
+// motion_to_bvh wrote), else an empty map (no sources).
+JointMap own_joint_map(const Bvh& bvh, const Skeleton& skeleton);
+
+// --- export ---------------------------------------------------------------------------------------
+
+struct BvhExportOptions {
+  double scale = 100.0;  // metres to file units: centimetres, the importer's default unit
+  double fps = 20.0;     // the motion's frame rate
+};
+
+// A motion on the SMPL-22 skeleton as joint rotations: the hierarchy's offsets come from the
+// motion's mean bone lengths (T-pose directions for limbs and spine, the mean pelvis and chest
+// layout for their three children), the root has position channels, every joint Zrotation
+// Xrotation Yrotation. Joints are named as in the skeleton, so own_joint_map recognises the file.
+// Forward kinematics of the result reproduces the motion up to the variation of its bone lengths
+// (bvh.cpp says how the rotations are chosen). Status::invalid_argument for another skeleton, a
+// motion of the wrong shape, no frames, or a non-finite value.
+Bvh motion_to_bvh(const Motion& motion, const Skeleton& skeleton, const BvhExportOptions& options = {});
+
+// BVH text of a hierarchy in parents-before-children depth-first order (as parse_bvh returns it).
+std::string format_bvh(const Bvh& bvh);
+
+// format_bvh, written atomically.
+void write_bvh(const std::string& path, const Bvh& bvh);
+
 }  // namespace coamd::data

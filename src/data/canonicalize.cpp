@@ -10,15 +10,6 @@
 namespace coamd::data {
 namespace {
 
-void check(const Motion& motion, const Skeleton& skeleton, const char* what) {
-  require(motion.joints == skeleton.num_joints() &&
-              motion.xyz.size() == static_cast<size_t>(motion.frames) * motion.joints * 3,
-          std::string(what) + ": the motion has " + std::to_string(motion.joints) + " joints and " +
-              std::to_string(motion.xyz.size()) + " values, the " + skeleton.name + " skeleton has " +
-              std::to_string(skeleton.num_joints()) + " joints");
-  require(motion.frames > 0, std::string(what) + ": the motion has no frames");
-}
-
 bool is_letter(char c) { return std::isalpha(static_cast<unsigned char>(c)) != 0; }
 
 }  // namespace
@@ -31,7 +22,7 @@ void put_on_floor(Motion& motion) {
 }
 
 std::array<double, 2> facing_xz(const Motion& motion, int t, const Skeleton& skeleton) {
-  check(motion, skeleton, "facing_xz");
+  check_motion(motion, skeleton, "facing_xz", false);
   require(t >= 0 && t < motion.frames, "facing_xz: frame " + std::to_string(t) + " is outside the clip");
   double across[3];
   for (int c = 0; c < 3; c += 2)
@@ -46,7 +37,7 @@ std::array<double, 2> facing_xz(const Motion& motion, int t, const Skeleton& ske
 }
 
 void canonicalize(Motion& motion, const Skeleton& skeleton) {
-  check(motion, skeleton, "canonicalize");
+  check_motion(motion, skeleton, "canonicalize", false);
   put_on_floor(motion);
   const double root_x = motion.at(0, 0)[0], root_z = motion.at(0, 0)[2];
   const auto f = facing_xz(motion, 0, skeleton);
@@ -60,7 +51,7 @@ void canonicalize(Motion& motion, const Skeleton& skeleton) {
 }
 
 void mirror(Motion& motion, const Skeleton& skeleton) {
-  check(motion, skeleton, "mirror");
+  check_motion(motion, skeleton, "mirror", false);
   std::vector<float> frame(static_cast<size_t>(motion.joints) * 3);
   for (int t = 0; t < motion.frames; ++t) {
     std::copy_n(motion.at(t, 0), frame.size(), frame.begin());
