@@ -20,6 +20,10 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
+# Pictures of motions (src/render, src/io/gif): Cairo draws, giflib encodes.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+pkg_check_modules(GIFLIB REQUIRED IMPORTED_TARGET libgif)
 
 # --- kernels: every kernels/*.cl and *.clh is embedded into the library as a string -------------
 file(GLOB COAMD_KERNEL_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.cl
@@ -44,13 +48,14 @@ target_compile_definitions(coamd PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
                                         CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(coamd PUBLIC OpenCL::Headers OpenCL::HeadersCpp OpenCL::OpenCL clblast
                                     Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(coamd PRIVATE PkgConfig::CAIRO PkgConfig::GIFLIB)
 target_compile_options(coamd PRIVATE -Wall -Wextra -Wno-ignored-attributes)
 set_target_properties(coamd PROPERTIES OUTPUT_NAME coamd)
 
 # Internal headers (src/) are visible to the CLI, tests and benchmarks, which exercise internals.
 add_library(coamd_internal INTERFACE)
 target_include_directories(coamd_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(coamd_internal INTERFACE coamd)
+target_link_libraries(coamd_internal INTERFACE coamd PkgConfig::CAIRO PkgConfig::GIFLIB)
 
 # --- the command-line tool: CLI11 is included by main.cpp only (it is slow to compile) ------------
 file(GLOB COAMD_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/coamd/*.cpp)

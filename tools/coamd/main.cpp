@@ -19,6 +19,8 @@
 #include "data/skeleton.h"
 #include "data/bvh.h"
 #include "data/humanml3d.h"
+#include "data/motion_file.h"
+#include "render/stick_figure.h"
 #include "data/normalization.h"
 #include "eval/ae_eval.h"
 #include "train/ae_trainer.h"
@@ -152,7 +154,9 @@ int main(int argc, char** argv) {
   bool bvh_no_floor = false;
   auto* bvh_cmd = app.add_subcommand("import-bvh", "Convert a BVH file to 22 SMPL joints (HumanML3D layout)");
   bvh_cmd->add_option("--in", bvh_in, "BVH file")->required();
-  bvh_cmd->add_option("--map", bvh_map, "Joint map (e.g. data/bandai.map)")->required();
+  bvh_cmd->add_option("--map", bvh_map,
+                      "Joint map (e.g. data/bandai.map); without it the joints must have coamd's SMPL-22 names (a "
+                      "file `coamd export-bvh` wrote), whose heights are kept (no flooring)");
   bvh_cmd->add_option("--out", bvh_out, "Dataset directory to write new_joints/<id>.npy into")->required();
   bvh_cmd->add_option("--id", bvh_id, "Clip id (default: the file name without .bvh)");
   bvh_cmd->add_option("--scale", bvh_options.scale, "File units to metres")->capture_default_str();
@@ -162,10 +166,11 @@ int main(int argc, char** argv) {
   bvh_cmd->add_option("--caption", bvh_captions, "Whole-clip caption(s) for texts/<id>.txt");
   bvh_cmd->add_option("--split", bvh_split, "Also list the id in <out>/<split>.txt");
   bvh_cmd->callback([&] {
-    bvh_options.floor = !bvh_no_floor;
+    bvh_options.floor = !bvh_no_floor && !bvh_map.empty();
     const auto& skeleton = coamd::data::smpl22();
-    const auto motion = coamd::data::import_bvh(coamd::data::read_bvh(bvh_in),
-                                                coamd::data::read_joint_map(bvh_map, skeleton), skeleton, bvh_options);
+    const auto bvh = coamd::data::read_bvh(bvh_in);
+    const auto motion = coamd::data::import_bvh(bvh, coamd::data::bvh_joint_map(bvh, bvh_in, bvh_map, skeleton),
+                                                skeleton, bvh_options);
     if (bvh_id.empty()) {
       bvh_id = bvh_in.substr(bvh_in.find_last_of('/') + 1);
       if (bvh_id.size() > 4 && bvh_id.compare(bvh_id.size() - 4, 4, ".bvh") == 0) bvh_id.resize(bvh_id.size() - 4);
@@ -177,6 +182,61 @@ int main(int argc, char** argv) {
     std::cout << "wrote " << bvh_out << "/new_joints/" << bvh_id << ".npy: " << motion.frames << " frames at "
               << bvh_options.fps << " fps\n";
   });
+
+  // `render` and `export-bvh`: a (T, 22, 3) motion (.npy, or .bvh through the importer) as
+  // pictures or as joint rotations. The motion is read and checked before anything is written.
+  std::string render_in, render_gif, render_png, render_camera = "follow", render_map;
+  coamd::render::RenderOptions render_options;
+  int render_key_frames = 6;
+  auto* render_cmd = app.add_subcommand("render", "Draw a motion as an animated GIF and/or a PNG strip of key frames");
+  render_cmd->add_option("motion", render_in, "Motion: (T, 22, 3) .npy in metres, or .bvh")->required();
+  render_cmd->add_option("-o,--out", render_gif, "Animated GIF to write");
+  render_cmd->add_option("--png", render_png, "PNG strip of key frames to write");
+  render_cmd->add_option("--frames", render_key_frames, "Key frames in the PNG strip")->capture_default_str();
+  render_cmd->add_option("--caption", render_options.caption, "Text drawn at the top");
+  render_cmd->add_option("--width", render_options.width, "Width of the GIF, and of each strip panel")->capture_default_str();
+  render_cmd->add_option("--height", render_options.height, "Height in pixels")->capture_default_str();
+  render_cmd->add_option("--camera", render_camera, "follow (the root, smoothly) or whole (frames all the motion)")
+      ->capture_default_str();
+  render_cmd->add_option("--map", render_map, "Joint map for a .bvh whose joints are not coamd's (e.g. data/bandai.map)");
+  render_cmd->callback([&] {
+    if (render_gif.empty() && render_png.empty())
+      coamd::fail(coamd::Status::invalid_argument, "render: give -o out.gif and/or --png strip.png");
+    const auto& skeleton = coamd::data::smpl22();
+    const auto motion = coamd::data::read_motion_file(render_in, skeleton, render_map);
+    render_options.camera = coamd::render::camera_mode_by_name(render_camera);
+    render_options.fps = skeleton.fps;
+    // Both pictures are made before either is written, so a bad option writes nothing.
+    const auto start = std::chrono::steady_clock::now();
+    const std::string gif = render_gif.empty() ? "" : coamd::render::render_gif(motion, skeleton, render_options);
+    const double gif_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const std::string png =
+        render_png.empty() ? "" : coamd::render::render_png_strip(motion, skeleton, render_options, render_key_frames);
+    if (!render_gif.empty()) {
+      coamd::io::write_file_atomic(render_gif, gif);
+      std::printf("wrote %s: %d frames of %dx%d, %.1f kB, rendered at %.0f frames/s\n", render_gif.c_str(),
+                  motion.frames, render_options.width, render_options.height, gif.size() / 1e3,
+                  motion.frames / std::max(gif_seconds, 1e-9));
+    }
+    if (!render_png.empty()) {
+      coamd::io::write_file_atomic(render_png, png);
+      std::printf("wrote %s: %d key frames, %dx%d\n", render_png.c_str(), render_key_frames,
+                  render_key_frames * render_options.width, render_options.height);
+    }
+  });
+
+  std::string export_in, export_out, export_map;
+  auto* export_cmd = app.add_subcommand("export-bvh", "Write a motion as BVH joint rotations on an SMPL-22 skeleton (opens in Blender)");
+  export_cmd->add_option("motion", export_in, "Motion: (T, 22, 3) .npy in metres, or .bvh")->required();
+  export_cmd->add_option("-o,--out", export_out, "BVH file to write (centimetres, 20 fps)")->required();
+  export_cmd->add_option("--map", export_map, "Joint map for a .bvh input whose joints are not coamd's");
+  export_cmd->callback([&] {
+    const auto& skeleton = coamd::data::smpl22();
+    const auto motion = coamd::data::read_motion_file(export_in, skeleton, export_map);
+    coamd::data::write_bvh(export_out, coamd::data::motion_to_bvh(motion, skeleton));
+    std::printf("wrote %s: %d frames at %.0f fps, 22 joints\n", export_out.c_str(), motion.frames, skeleton.fps);
+  });
+
   // --- model commands ---
   // `train` and `eval` group one subcommand per model; whichever model registers first creates them.
   auto group = [&](const std::string& name, const std::string& description) {

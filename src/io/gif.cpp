@@ -1,0 +1,84 @@
+#include "io/gif.h"
+
+#include <gif_lib.h>
+
+#include "runtime/error.h"
+
+namespace coamd::io {
+
+int GifWriter::append(GifFileType* gif, const uint8_t* data, int length) {
+  static_cast<GifWriter*>(gif->UserData)->bytes_.append(reinterpret_cast<const char*>(data), length);
+  return length;
+}
+
+void GifWriter::gif_fail(const char* call, int code) const {
+  fail(Status::internal, std::string("GIF encoding: ") + call + " failed at frame " + std::to_string(frames_) +
+                             ": " + (GifErrorString(code) ? GifErrorString(code) : "unknown error"));
+}
+
+GifWriter::GifWriter(int width, int height, const std::vector<Rgb>& palette, int delay_cs)
+    : width_(width), height_(height), delay_cs_(delay_cs) {
+  require(width > 0 && height > 0 && width <= 65535 && height <= 65535,
+          "GIF: the image must be 1..65535 pixels wide and high, not " + std::to_string(width) + "x" +
+              std::to_string(height));
+  require(!palette.empty() && palette.size() <= 256,
+          "GIF: the palette must have 1..256 colours, not " + std::to_string(palette.size()));
+  require(delay_cs >= 0 && delay_cs <= 65535, "GIF: the frame delay must be 0..65535 cs");
+  colours_ = 2;  // GIF colour tables have a power-of-two size
+  while (colours_ < static_cast<int>(palette.size())) colours_ *= 2;
+  int code = 0;
+  gif_ = EGifOpen(this, &GifWriter::append, &code);
+  if (!gif_) gif_fail("EGifOpen", code);
+  EGifSetGifVersion(gif_, true);  // GIF89a: delays and the loop extension
+  std::vector<GifColorType> colours(colours_, GifColorType{0, 0, 0});
+  for (size_t i = 0; i < palette.size(); ++i) colours[i] = {palette[i].r, palette[i].g, palette[i].b};
+  ColorMapObject* map = GifMakeMapObject(colours_, colours.data());
+  if (!map) fail(Status::out_of_memory, "GIF: cannot allocate the colour map");
+  const int put = EGifPutScreenDesc(gif_, width, height, 8, 0, map);
+  GifFreeMapObject(map);
+  if (put == GIF_ERROR) gif_fail("EGifPutScreenDesc", gif_->Error);
+  // Loop forever: application extension NETSCAPE2.0, sub-block {1, loop count 0 (little endian)}.
+  const uint8_t loop[3] = {1, 0, 0};
+  if (EGifPutExtensionLeader(gif_, APPLICATION_EXT_FUNC_CODE) == GIF_ERROR ||
+      EGifPutExtensionBlock(gif_, 11, "NETSCAPE2.0") == GIF_ERROR ||
+      EGifPutExtensionBlock(gif_, 3, loop) == GIF_ERROR || EGifPutExtensionTrailer(gif_) == GIF_ERROR)
+    gif_fail("the loop extension", gif_->Error);
+}
+
+GifWriter::~GifWriter() {
+  if (gif_) {
+    int ignored = 0;
+    EGifCloseFile(gif_, &ignored);
+  }
+}
+
+void GifWriter::add_frame(const uint8_t* indices) {
+  require(gif_ != nullptr, "GIF: add_frame after finish");
+  GraphicsControlBlock gcb{};
+  gcb.DisposalMode = DISPOSE_DO_NOT;
+  gcb.DelayTime = delay_cs_;
+  gcb.TransparentColor = NO_TRANSPARENT_COLOR;
+  GifByteType extension[4];
+  const size_t length = EGifGCBToExtension(&gcb, extension);
+  if (EGifPutExtension(gif_, GRAPHICS_EXT_FUNC_CODE, static_cast<int>(length), extension) == GIF_ERROR)
+    gif_fail("EGifPutExtension", gif_->Error);
+  if (EGifPutImageDesc(gif_, 0, 0, width_, height_, false, nullptr) == GIF_ERROR)
+    gif_fail("EGifPutImageDesc", gif_->Error);
+  // giflib takes non-const rows; it does not modify them.
+  auto* pixels = const_cast<GifPixelType*>(indices);
+  for (int y = 0; y < height_; ++y)
+    if (EGifPutLine(gif_, pixels + static_cast<size_t>(y) * width_, width_) == GIF_ERROR)
+      gif_fail("EGifPutLine", gif_->Error);
+  ++frames_;
+}
+
+std::string GifWriter::finish() {
+  require(gif_ != nullptr, "GIF: finish called twice");
+  int code = 0;
+  GifFileType* gif = gif_;
+  gif_ = nullptr;
+  if (EGifCloseFile(gif, &code) == GIF_ERROR) gif_fail("EGifCloseFile", code);
+  return std::move(bytes_);
+}
+
+}  // namespace coamd::io

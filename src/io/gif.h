@@ -1,0 +1,39 @@
+// Animated GIF encoding with giflib: frames of palette indices over one global palette of up to
+// 256 colours, a fixed frame delay, looping forever (the NETSCAPE2.0 extension).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+struct GifFileType;
+
+namespace coamd::io {
+
+struct Rgb {
+  uint8_t r = 0, g = 0, b = 0;
+};
+
+class GifWriter {
+ public:
+  // delay_cs: the time each frame shows, in hundredths of a second. Status::invalid_argument for
+  // an empty or too large image or palette.
+  GifWriter(int width, int height, const std::vector<Rgb>& palette, int delay_cs);
+  ~GifWriter();
+  GifWriter(const GifWriter&) = delete;
+  GifWriter& operator=(const GifWriter&) = delete;
+
+  // One frame: width * height indices into the palette, row by row.
+  void add_frame(const uint8_t* indices);
+  // Ends the file and returns its bytes; the writer takes no more frames.
+  std::string finish();
+
+ private:
+  static int append(GifFileType* gif, const uint8_t* data, int length);
+  [[noreturn]] void gif_fail(const char* call, int code) const;
+  GifFileType* gif_ = nullptr;
+  std::string bytes_;
+  int width_, height_, delay_cs_, colours_, frames_ = 0;
+};
+
+}  // namespace coamd::io

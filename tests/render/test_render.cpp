@@ -1,0 +1,138 @@
+// Rendering: a GIF that giflib decodes (DGifSlurp) to one frame per motion frame at the stated
+// size and delay, frames that differ, a PNG strip that Cairo reads back at K * width by height,
+// and bad motions or options refused before anything is written.
+#include <cairo.h>
+#include <gif_lib.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <random>
+#include <set>
+
+#include "data/animator.h"
+#include "io/atomic_file.h"
+#include "render/stick_figure.h"
+#include "../data/data_test.h"
+
+namespace coamd::test {
+namespace {
+
+struct Reader {
+  const std::string* bytes;
+  size_t pos = 0;
+};
+
+int read_bytes(GifFileType* gif, GifByteType* out, int n) {
+  auto* r = static_cast<Reader*>(gif->UserData);
+  const size_t take = std::min<size_t>(n, r->bytes->size() - r->pos);
+  std::memcpy(out, r->bytes->data() + r->pos, take);
+  r->pos += take;
+  return static_cast<int>(take);
+}
+
+// A clip of the procedural dataset; the seed varies with the test's random seed.
+data::Motion some_clip() {
+  const auto index = static_cast<uint64_t>(::testing::UnitTest::GetInstance()->random_seed());
+  data::SynthOptions options;
+  options.max_frames = 80;
+  return data::synthesize_clip(11, index, options).motion;
+}
+
+TEST(RenderGif, DecodesToOneFramePerMotionFrameAtTheStatedSize) {
+  const auto motion = some_clip();
+  render::RenderOptions options;
+  options.width = 160;
+  options.height = 120;
+  options.caption = "a person walks forward and waves with the left hand";
+  const std::string bytes = render::render_gif(motion, data::smpl22(), options);
+  Reader reader{&bytes};
+  int code = 0;
+  GifFileType* gif = DGifOpen(&reader, read_bytes, &code);
+  ASSERT_NE(gif, nullptr) << GifErrorString(code);
+  ASSERT_EQ(DGifSlurp(gif), GIF_OK) << GifErrorString(gif->Error);
+  EXPECT_EQ(gif->SWidth, 160);
+  EXPECT_EQ(gif->SHeight, 120);
+  ASSERT_EQ(gif->ImageCount, motion.frames);
+  int differing = 0;
+  const auto* first = gif->SavedImages[0].RasterBits;
+  for (int i = 0; i < gif->ImageCount; ++i) {
+    const auto& image = gif->SavedImages[i];
+    ASSERT_EQ(image.ImageDesc.Width, 160);
+    ASSERT_EQ(image.ImageDesc.Height, 120);
+    GraphicsControlBlock gcb;
+    ASSERT_EQ(DGifSavedExtensionToGCB(gif, i, &gcb), GIF_OK);
+    EXPECT_EQ(gcb.DelayTime, 5) << "20 fps";
+    if (std::memcmp(image.RasterBits, first, 160 * 120) != 0) ++differing;
+  }
+  EXPECT_GE(differing, gif->ImageCount / 2) << "most frames should differ from the first";
+  // The figure's colours (left blue, right orange) are on the first frame.
+  std::set<int> used(first, first + 160 * 120);
+  EXPECT_GE(used.size(), 8u);
+  DGifCloseFile(gif, &code);
+}
+
+TEST(RenderPng, StripHasKPanelsOfTheStatedSize) {
+  const auto motion = some_clip();
+  render::RenderOptions options;
+  options.width = 100;
+  options.height = 140;
+  options.caption = "a person jumps";
+  for (const auto camera : {render::CameraMode::follow, render::CameraMode::whole}) {
+    options.camera = camera;
+    const std::string bytes = render::render_png_strip(motion, data::smpl22(), options, 4);
+    Reader reader{&bytes};
+    cairo_surface_t* png = cairo_image_surface_create_from_png_stream(
+        [](void* closure, unsigned char* out, unsigned int n) {
+          auto* r = static_cast<Reader*>(closure);
+          if (r->bytes->size() - r->pos < n) return CAIRO_STATUS_READ_ERROR;
+          std::memcpy(out, r->bytes->data() + r->pos, n);
+          r->pos += n;
+          return CAIRO_STATUS_SUCCESS;
+        },
+        &reader);
+    ASSERT_EQ(cairo_surface_status(png), CAIRO_STATUS_SUCCESS);
+    EXPECT_EQ(cairo_image_surface_get_width(png), 400);
+    EXPECT_EQ(cairo_image_surface_get_height(png), 140);
+    // The figure is in the middle of every panel: the central column is not all background.
+    const auto* data = cairo_image_surface_get_data(png);
+    const int stride = cairo_image_surface_get_stride(png);
+    for (int k = 0; k < 4; ++k) {
+      std::set<uint32_t> colours;
+      for (int y = 0; y < 140; ++y)
+        colours.insert(*reinterpret_cast<const uint32_t*>(data + y * stride + 4 * (k * 100 + 50)));
+      EXPECT_GE(colours.size(), 4u) << "panel " << k;
+    }
+    cairo_surface_destroy(png);
+  }
+}
+
+TEST(Render, BadMotionsAndOptionsAreRefusedAndNothingIsWritten) {
+  TempDir dir;
+  const auto& s = data::smpl22();
+  const auto clip = some_clip();
+  render::RenderOptions options;
+  options.width = options.height = 64;
+  auto render_to = [&](const data::Motion& m, const std::string& path) {
+    io::write_file_atomic(path, render::render_gif(m, s, options));
+  };
+  data::Motion nan = clip;
+  nan.at(2, 0)[0] = NAN;
+  expect_error([&] { render_to(nan, dir / "a.gif"); }, Status::numeric_error, {"frame 2", "pelvis"});
+  data::Motion wrong{clip.frames, 21, std::vector<float>(static_cast<size_t>(clip.frames) * 21 * 3)};
+  expect_error([&] { render_to(wrong, dir / "a.gif"); }, Status::invalid_argument, {"21 joints"});
+  data::Motion empty{0, 22, {}};
+  expect_error([&] { render_to(empty, dir / "a.gif"); }, Status::invalid_argument, {"no frames"});
+  expect_error([&] { render_to(clip, dir / "no/such/dir/a.gif"); }, Status::io_error, {"no/such/dir/a.gif"});
+  expect_error([&] { render::render_png_strip(clip, s, options, clip.frames + 1); }, Status::invalid_argument,
+               {"key frames"});
+  expect_error([&] { render::render_png_strip(clip, s, options, 0); }, Status::invalid_argument, {"key frames"});
+  options.width = 10;
+  expect_error([&] { render_to(clip, dir / "a.gif"); }, Status::invalid_argument, {"image size"});
+  expect_error([&] { render::camera_mode_by_name("orbit"); }, Status::invalid_argument, {"orbit"});
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+}  // namespace
+}  // namespace coamd::test
