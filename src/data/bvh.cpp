@@ -476,7 +476,8 @@ std::string format_bvh(const Bvh& bvh) {
   std::string out = "HIERARCHY\n";
   char number[64];
   auto append_offset = [&](const std::array<double, 3>& o, const std::string& indent) {
-    std::snprintf(number, sizeof number, "OFFSET %.6f %.6f %.6f\n", o[0], o[1], o[2]);
+    // + 0.0 turns -0 (from negated axes) into 0.
+    std::snprintf(number, sizeof number, "OFFSET %.6f %.6f %.6f\n", o[0] + 0.0, o[1] + 0.0, o[2] + 0.0);
     out += indent + number;
   };
   const int J = static_cast<int>(bvh.joints.size());

@@ -120,7 +120,7 @@ struct Scene {
     c.up = c.right.cross(c.forward);
     c.focal = 0.5 * height / std::tan(0.5 * kFieldOfView);
     c.cx = 0.5 * width;
-    c.cy = 0.56 * height;  // a little low: the caption takes the top
+    c.cy = 0.54 * height;  // a little low: the caption takes the top
     return c;
   }
 };
@@ -146,15 +146,16 @@ Scene make_scene(const data::Motion& motion, const data::Skeleton& skeleton, con
     lowest = std::min<double>(lowest, motion.xyz[i]), highest = std::max<double>(highest, motion.xyz[i]);
   const double height = std::max(0.5, highest - std::min(lowest, 0.0));
   const double tan_half = std::tan(0.5 * kFieldOfView);
-  s.distance = 1.5 * height / (2.0 * tan_half);  // the body fills about 2/3 of the frame's height
+  s.distance = 1.85 * height / (2.0 * tan_half);  // the body fills about half the frame height
 
   s.target.resize(T);
   if (options.camera == CameraMode::follow) {
-    // The root's floor position averaged over +-1 s (shorter at the ends): smooth, yet close.
-    const int half = std::max(1, static_cast<int>(std::lround(options.fps)));
+    // The root's floor position averaged over +-1 s: smooth, yet close. The window shrinks
+    // symmetrically at the ends, so a steady walk stays centred up to the last frame.
+    const int reach = std::max(1, static_cast<int>(std::lround(options.fps)));
     for (int t = 0; t < T; ++t) {
       Vector3d sum = Vector3d::Zero();
-      const int a = std::max(0, t - half), b = std::min(T - 1, t + half);
+      const int half = std::min({reach, t, T - 1 - t}), a = t - half, b = t + half;
       for (int u = a; u <= b; ++u) sum += s.joint(u, 0);
       s.target[t] = sum / (b - a + 1);
     }
