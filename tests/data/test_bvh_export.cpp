@@ -40,7 +40,8 @@ double round_trip_error(const data::Motion& motion, const std::string& dir) {
 
 TEST(BvhExport, ProceduralClipsRoundTripWithin1mm) {
   TempDir dir;
-  for (uint64_t index : {0, 7, 23}) {
+  const auto seeded = static_cast<uint64_t>(::testing::UnitTest::GetInstance()->random_seed());
+  for (uint64_t index : {uint64_t{0}, uint64_t{7}, uint64_t{23}, 100 + seeded}) {
     const auto clip = data::synthesize_clip(5, index);
     const double worst = round_trip_error(clip.motion, dir.path());
     std::cout << "[ measure  ] synth clip " << index << " (" << clip.motion.frames

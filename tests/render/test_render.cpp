@@ -40,12 +40,17 @@ data::Motion some_clip() {
   return data::synthesize_clip(11, index, options).motion;
 }
 
+render::RenderOptions sized(int width, int height, const std::string& caption) {
+  render::RenderOptions options;
+  options.width = width;
+  options.height = height;
+  options.caption = caption;
+  return options;
+}
+
 TEST(RenderGif, DecodesToOneFramePerMotionFrameAtTheStatedSize) {
   const auto motion = some_clip();
-  render::RenderOptions options;
-  options.width = 160;
-  options.height = 120;
-  options.caption = "a person walks forward and waves with the left hand";
+  const auto options = sized(160, 120, "a person walks forward and waves with the left hand");
   const std::string bytes = render::render_gif(motion, data::smpl22(), options);
   Reader reader{&bytes};
   int code = 0;
@@ -75,10 +80,7 @@ TEST(RenderGif, DecodesToOneFramePerMotionFrameAtTheStatedSize) {
 
 TEST(RenderPng, StripHasKPanelsOfTheStatedSize) {
   const auto motion = some_clip();
-  render::RenderOptions options;
-  options.width = 100;
-  options.height = 140;
-  options.caption = "a person jumps";
+  auto options = sized(100, 140, "a person jumps");
   for (const auto camera : {render::CameraMode::follow, render::CameraMode::whole}) {
     options.camera = camera;
     const std::string bytes = render::render_png_strip(motion, data::smpl22(), options, 4);
@@ -112,8 +114,7 @@ TEST(Render, BadMotionsAndOptionsAreRefusedAndNothingIsWritten) {
   TempDir dir;
   const auto& s = data::smpl22();
   const auto clip = some_clip();
-  render::RenderOptions options;
-  options.width = options.height = 64;
+  auto options = sized(64, 64, "");
   auto render_to = [&](const data::Motion& m, const std::string& path) {
     io::write_file_atomic(path, render::render_gif(m, s, options));
   };
