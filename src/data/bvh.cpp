@@ -327,7 +327,9 @@ JointMap own_joint_map(const Bvh& bvh, const Skeleton& skeleton) {
 //   straight limb (a common pose); zero twist is defined everywhere and keeps the rotation curves
 //   smooth in an animation tool.
 // - a leaf (feet, head, wrists): the parent's frame (nothing below it to place).
-// Bone lengths are the means over the clip, so the round trip is exact up to their variation.
+// Bone lengths are the means over the clip, so the round trip is exact up to their variation;
+// with `stretch` each joint's position channels carry its frame's bone vector in the parent's
+// frame (for a one-child parent: the rest direction times that frame's length).
 namespace {
 
 using Eigen::Matrix3d;
@@ -422,7 +424,7 @@ Bvh motion_to_bvh(const Motion& motion, const Skeleton& skeleton, const BvhExpor
     bvh_index[j] = static_cast<int>(bvh.joints.size());
     BvhJoint joint{skeleton.joint_names[j], parent, {}, {}, bvh.channels};
     for (int c = 0; c < 3; ++c) joint.offset[c] = offset[j][c] * options.scale;
-    if (parent < 0)
+    if (parent < 0 || options.stretch)
       joint.channels = {BvhChannel::x_position, BvhChannel::y_position, BvhChannel::z_position};
     joint.channels.insert(joint.channels.end(), {BvhChannel::z_rotation, BvhChannel::x_rotation, BvhChannel::y_rotation});
     bvh.channels += static_cast<int>(joint.channels.size());
@@ -464,8 +466,12 @@ Bvh motion_to_bvh(const Motion& motion, const Skeleton& skeleton, const BvhExpor
       previous[j] = angles;
       const BvhJoint& joint = bvh.joints[bvh_index[j]];
       int channel = joint.first_channel;
-      if (p < 0)
+      if (p < 0) {
         for (int c = 0; c < 3; ++c) values[channel++] = motion.at(t, j)[c] * options.scale;
+      } else if (options.stretch) {
+        const Vector3d local = parent.transpose() * (point(motion, t, j) - point(motion, t, p)) * options.scale;
+        for (int c = 0; c < 3; ++c) values[channel++] = local[c];
+      }
       for (int c = 0; c < 3; ++c) values[channel++] = angles[c];
     }
   }

@@ -71,6 +71,10 @@ JointMap own_joint_map(const Bvh& bvh, const Skeleton& skeleton);
 struct BvhExportOptions {
   double scale = 100.0;  // metres to file units: centimetres, the importer's default unit
   double fps = 20.0;     // the motion's frame rate
+  // Position channels on every joint too, holding each frame's own bone vector in the parent's
+  // frame: bones then change length, but any motion comes back exactly (one whose bone lengths
+  // vary, as a generated or resampled one does, included). Off: a rigid rig.
+  bool stretch = false;
 };
 
 // A motion on the SMPL-22 skeleton as joint rotations: the hierarchy's offsets come from the
@@ -78,7 +82,7 @@ struct BvhExportOptions {
 // layout for their three children), the root has position channels, every joint Zrotation
 // Xrotation Yrotation. Joints are named as in the skeleton, so own_joint_map recognises the file.
 // Forward kinematics of the result reproduces the motion up to the variation of its bone lengths
-// (bvh.cpp says how the rotations are chosen). Status::invalid_argument for another skeleton, a
+// (exactly with `stretch`; bvh.cpp says how the rotations are chosen). Status::invalid_argument for another skeleton, a
 // motion of the wrong shape, no frames, or a non-finite value.
 Bvh motion_to_bvh(const Motion& motion, const Skeleton& skeleton, const BvhExportOptions& options = {});
 

@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <filesystem>
+#include <random>
 
 #include "data/animator.h"
 #include "data/bvh.h"
@@ -15,10 +16,12 @@ namespace {
 
 // Largest joint distance (metres) between a motion and its export re-imported like
 // `coamd import-bvh` without --map (own joint map, no flooring, centimetres).
-double round_trip_error(const data::Motion& motion, const std::string& dir) {
+double round_trip_error(const data::Motion& motion, const std::string& dir, bool stretch = false) {
   const auto& skeleton = data::smpl22();
   const std::string path = dir + "/motion.bvh";
-  data::write_bvh(path, data::motion_to_bvh(motion, skeleton));
+  data::BvhExportOptions export_options;
+  export_options.stretch = stretch;
+  data::write_bvh(path, data::motion_to_bvh(motion, skeleton, export_options));
   const auto bvh = data::read_bvh(path);
   const auto map = data::own_joint_map(bvh, skeleton);
   EXPECT_EQ(map.sources.size(), 22u) << "the exported joint names are not recognised";
@@ -60,6 +63,21 @@ TEST(BvhExport, HumanML3DSampleRoundTripsWithin1mm) {
   std::cout << "[ measure  ] humanml3d_sample 000000 (" << motion.frames
             << " frames): max |import(export) - motion| = " << worst * 1000 << " mm\n";
   EXPECT_LT(worst, 1e-3);
+}
+
+// Bone lengths that vary over the clip (as in generated or resampled motions): up to 1 cm of
+// noise on every joint. The rigid rig cannot follow them; with stretch the round trip is exact.
+TEST(BvhExport, StretchReproducesVaryingBoneLengths) {
+  auto motion = data::synthesize_clip(5, 9).motion;
+  std::mt19937 rng(::testing::UnitTest::GetInstance()->random_seed());
+  std::uniform_real_distribution<float> noise(-0.01f, 0.01f);
+  for (auto& v : motion.xyz) v += noise(rng);
+  TempDir dir;
+  const double rigid = round_trip_error(motion, dir.path()), stretched = round_trip_error(motion, dir.path(), true);
+  std::cout << "[ measure  ] 1 cm joint noise: rigid rig " << rigid * 1000 << " mm, stretch " << stretched * 1000
+            << " mm\n";
+  EXPECT_GT(rigid, 5e-3);
+  EXPECT_LT(stretched, 1e-5);
 }
 
 TEST(BvhExport, HierarchyHasMeanBoneLengthsAndATPose) {

@@ -230,10 +230,14 @@ int main(int argc, char** argv) {
   export_cmd->add_option("motion", export_in, "Motion: (T, 22, 3) .npy in metres, or .bvh")->required();
   export_cmd->add_option("-o,--out", export_out, "BVH file to write (centimetres, 20 fps)")->required();
   export_cmd->add_option("--map", export_map, "Joint map for a .bvh input whose joints are not coamd's");
+  coamd::data::BvhExportOptions export_options;
+  export_cmd->add_flag("--stretch", export_options.stretch,
+                       "Position channels on every joint too: exact for any motion, but bones change length");
   export_cmd->callback([&] {
     const auto& skeleton = coamd::data::smpl22();
     const auto motion = coamd::data::read_motion_file(export_in, skeleton, export_map);
-    coamd::data::write_bvh(export_out, coamd::data::motion_to_bvh(motion, skeleton));
+    export_options.fps = skeleton.fps;
+    coamd::data::write_bvh(export_out, coamd::data::motion_to_bvh(motion, skeleton, export_options));
     std::printf("wrote %s: %d frames at %.0f fps, 22 joints\n", export_out.c_str(), motion.frames, skeleton.fps);
   });
 
