@@ -55,7 +55,7 @@ set_target_properties(coamd PROPERTIES OUTPUT_NAME coamd)
 # Internal headers (src/) are visible to the CLI, tests and benchmarks, which exercise internals.
 add_library(coamd_internal INTERFACE)
 target_include_directories(coamd_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(coamd_internal INTERFACE coamd PkgConfig::CAIRO PkgConfig::GIFLIB)
+target_link_libraries(coamd_internal INTERFACE coamd)
 
 # --- the command-line tool: CLI11 is included by main.cpp only (it is slow to compile) ------------
 file(GLOB COAMD_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/coamd/*.cpp)
