@@ -34,8 +34,9 @@ foreach(dir IN LISTS COAMD_TEST_AREAS)
     TIMEOUT 1200)
 endforeach()
 
-# The render tests decode what they rendered with giflib and Cairo themselves.
+# The render and GIF tests decode what was written with giflib and Cairo themselves.
 target_link_libraries(test_render PRIVATE PkgConfig::CAIRO PkgConfig::GIFLIB)
+target_link_libraries(test_io PRIVATE PkgConfig::GIFLIB)
 
 # The C API header compiled as C.
 add_executable(test_capi_c capi/c_header_check.c)

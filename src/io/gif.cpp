@@ -2,6 +2,8 @@
 
 #include <gif_lib.h>
 
+#include <algorithm>
+
 #include "runtime/error.h"
 
 namespace coamd::io {
@@ -25,7 +27,8 @@ GifWriter::GifWriter(int width, int height, const std::vector<Rgb>& palette, int
           "GIF: the palette must have 1..256 colours, not " + std::to_string(palette.size()));
   require(delay_cs >= 0 && delay_cs <= 65535, "GIF: the frame delay must be 0..65535 cs");
   colours_ = 2;  // GIF colour tables have a power-of-two size
-  while (colours_ < static_cast<int>(palette.size())) colours_ *= 2;
+  while (colours_ < static_cast<int>(palette.size()) + 1 && colours_ < 256) colours_ *= 2;
+  if (static_cast<int>(palette.size()) < colours_) transparent_ = static_cast<int>(palette.size());
   int code = 0;
   gif_ = EGifOpen(this, &GifWriter::append, &code);
   if (!gif_) gif_fail("EGifOpen", code);
@@ -54,21 +57,43 @@ GifWriter::~GifWriter() {
 
 void GifWriter::add_frame(const uint8_t* indices) {
   require(gif_ != nullptr, "GIF: add_frame after finish");
+  const size_t pixels = static_cast<size_t>(width_) * height_;
+  // The rectangle that differs from the previous frame (all of the first frame).
+  int x0 = 0, y0 = 0, x1 = width_, y1 = height_;
+  if (!previous_.empty()) {
+    x0 = width_, y0 = height_, x1 = 0, y1 = 0;
+    for (int y = 0; y < height_; ++y) {
+      const size_t row = static_cast<size_t>(y) * width_;
+      for (int x = 0; x < width_; ++x)
+        if (indices[row + x] != previous_[row + x]) {
+          x0 = std::min(x0, x), x1 = std::max(x1, x + 1), y0 = std::min(y0, y), y1 = std::max(y1, y + 1);
+        }
+    }
+    if (x1 == 0) x0 = y0 = 0, x1 = y1 = 1;  // unchanged: one pixel, so the frame and its delay stay
+  }
+  const bool masked = !previous_.empty() && transparent_ >= 0;
+  const int w = x1 - x0, h = y1 - y0;
+  patch_.resize(static_cast<size_t>(w) * h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const size_t at = static_cast<size_t>(y0 + y) * width_ + x0 + x;
+      patch_[static_cast<size_t>(y) * w + x] =
+          masked && indices[at] == previous_[at] ? static_cast<uint8_t>(transparent_) : indices[at];
+    }
+
   GraphicsControlBlock gcb{};
-  gcb.DisposalMode = DISPOSE_DO_NOT;
+  gcb.DisposalMode = DISPOSE_DO_NOT;  // the next frame is drawn over this one
   gcb.DelayTime = delay_cs_;
-  gcb.TransparentColor = NO_TRANSPARENT_COLOR;
+  gcb.TransparentColor = masked ? transparent_ : NO_TRANSPARENT_COLOR;
   GifByteType extension[4];
   const size_t length = EGifGCBToExtension(&gcb, extension);
   if (EGifPutExtension(gif_, GRAPHICS_EXT_FUNC_CODE, static_cast<int>(length), extension) == GIF_ERROR)
     gif_fail("EGifPutExtension", gif_->Error);
-  if (EGifPutImageDesc(gif_, 0, 0, width_, height_, false, nullptr) == GIF_ERROR)
-    gif_fail("EGifPutImageDesc", gif_->Error);
-  // giflib takes non-const rows; it does not modify them.
-  auto* pixels = const_cast<GifPixelType*>(indices);
-  for (int y = 0; y < height_; ++y)
-    if (EGifPutLine(gif_, pixels + static_cast<size_t>(y) * width_, width_) == GIF_ERROR)
+  if (EGifPutImageDesc(gif_, x0, y0, w, h, false, nullptr) == GIF_ERROR) gif_fail("EGifPutImageDesc", gif_->Error);
+  for (int y = 0; y < h; ++y)
+    if (EGifPutLine(gif_, patch_.data() + static_cast<size_t>(y) * w, w) == GIF_ERROR)
       gif_fail("EGifPutLine", gif_->Error);
+  previous_.assign(indices, indices + pixels);
   ++frames_;
 }
 

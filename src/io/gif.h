@@ -1,5 +1,8 @@
 // Animated GIF encoding with giflib: frames of palette indices over one global palette of up to
-// 256 colours, a fixed frame delay, looping forever (the NETSCAPE2.0 extension).
+// 256 colours, a fixed frame delay, looping forever (the NETSCAPE2.0 extension). After the first
+// frame only the rectangle that changed is stored, its unchanged pixels transparent (when the
+// palette leaves a slot for that), over the previous frame kept in place: a viewer shows the same
+// frames, in a smaller file.
 #pragma once
 
 #include <cstdint>
@@ -34,6 +37,9 @@ class GifWriter {
   GifFileType* gif_ = nullptr;
   std::string bytes_;
   int width_, height_, delay_cs_, colours_, frames_ = 0;
+  int transparent_ = -1;          // palette index of unchanged pixels, -1 when the palette is full
+  std::vector<uint8_t> previous_;  // the last frame's indices
+  std::vector<uint8_t> patch_;     // the changed rectangle being written
 };
 
 }  // namespace coamd::io

@@ -1,8 +1,7 @@
-// Rendering: a GIF that giflib decodes (DGifSlurp) to one frame per motion frame at the stated
-// size and delay, frames that differ, a PNG strip that Cairo reads back at K * width by height,
-// and bad motions or options refused before anything is written.
+// Rendering: a GIF that giflib decodes (DGifSlurp, tests/common/gif_frames.h) to one frame per
+// motion frame at the stated size and delay, frames that differ, a PNG strip that Cairo reads
+// back at K * width by height, and bad motions or options refused before anything is written.
 #include <cairo.h>
-#include <gif_lib.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -12,6 +11,7 @@
 #include <set>
 
 #include "data/animator.h"
+#include "gif_frames.h"
 #include "io/atomic_file.h"
 #include "render/stick_figure.h"
 #include "../data/data_test.h"
@@ -19,18 +19,11 @@
 namespace coamd::test {
 namespace {
 
+// The PNG reader's position in the bytes.
 struct Reader {
   const std::string* bytes;
   size_t pos = 0;
 };
-
-int read_bytes(GifFileType* gif, GifByteType* out, int n) {
-  auto* r = static_cast<Reader*>(gif->UserData);
-  const size_t take = std::min<size_t>(n, r->bytes->size() - r->pos);
-  std::memcpy(out, r->bytes->data() + r->pos, take);
-  r->pos += take;
-  return static_cast<int>(take);
-}
 
 // A clip of the procedural dataset; the seed varies with the test's random seed.
 data::Motion some_clip() {
@@ -51,31 +44,20 @@ render::RenderOptions sized(int width, int height, const std::string& caption) {
 TEST(RenderGif, DecodesToOneFramePerMotionFrameAtTheStatedSize) {
   const auto motion = some_clip();
   const auto options = sized(160, 120, "a person walks forward and waves with the left hand");
-  const std::string bytes = render::render_gif(motion, data::smpl22(), options);
-  Reader reader{&bytes};
-  int code = 0;
-  GifFileType* gif = DGifOpen(&reader, read_bytes, &code);
-  ASSERT_NE(gif, nullptr) << GifErrorString(code);
-  ASSERT_EQ(DGifSlurp(gif), GIF_OK) << GifErrorString(gif->Error);
-  EXPECT_EQ(gif->SWidth, 160);
-  EXPECT_EQ(gif->SHeight, 120);
-  ASSERT_EQ(gif->ImageCount, motion.frames);
+  const auto gif = decode_gif(render::render_gif(motion, data::smpl22(), options));
+  ASSERT_EQ(gif.error, "");
+  EXPECT_EQ(gif.width, 160);
+  EXPECT_EQ(gif.height, 120);
+  ASSERT_EQ(gif.frames.size(), static_cast<size_t>(motion.frames));
   int differing = 0;
-  const auto* first = gif->SavedImages[0].RasterBits;
-  for (int i = 0; i < gif->ImageCount; ++i) {
-    const auto& image = gif->SavedImages[i];
-    ASSERT_EQ(image.ImageDesc.Width, 160);
-    ASSERT_EQ(image.ImageDesc.Height, 120);
-    GraphicsControlBlock gcb;
-    ASSERT_EQ(DGifSavedExtensionToGCB(gif, i, &gcb), GIF_OK);
-    EXPECT_EQ(gcb.DelayTime, 5) << "20 fps";
-    if (std::memcmp(image.RasterBits, first, 160 * 120) != 0) ++differing;
+  for (size_t i = 0; i < gif.frames.size(); ++i) {
+    EXPECT_EQ(gif.delays_cs[i], 5) << "20 fps";
+    if (gif.frames[i] != gif.frames[0]) ++differing;
   }
-  EXPECT_GE(differing, gif->ImageCount / 2) << "most frames should differ from the first";
-  // The figure's colours (left blue, right orange) are on the first frame.
-  std::set<int> used(first, first + 160 * 120);
+  EXPECT_GE(differing, motion.frames / 2) << "most frames should differ from the first";
+  // The figure's colours (left blue, right orange) and the backgrounds' shades are there.
+  std::set<int> used(gif.frames[0].begin(), gif.frames[0].end());
   EXPECT_GE(used.size(), 8u);
-  DGifCloseFile(gif, &code);
 }
 
 TEST(RenderPng, StripHasKPanelsOfTheStatedSize) {
