@@ -4,7 +4,6 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -128,6 +127,7 @@ struct Scene {
 Scene make_scene(const data::Motion& motion, const data::Skeleton& skeleton, const RenderOptions& options) {
   Scene s{&motion, &skeleton, {}, {}, {}, 0.0, options.fps};
   const int J = skeleton.num_joints(), T = motion.frames;
+  // A joint that mirrors to another is on the side its name starts with ("l_knee", KIT's "LK").
   for (int j = 0; j < J; ++j)
     s.side.push_back(skeleton.mirror[j] == j ? middle : (skeleton.joint_names[j][0] | 0x20) == 'l' ? left : right);
 
