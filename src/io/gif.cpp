@@ -19,7 +19,7 @@ void GifWriter::gif_fail(const char* call, int code) const {
 }
 
 GifWriter::GifWriter(int width, int height, const std::vector<Rgb>& palette, int delay_cs)
-    : width_(width), height_(height), delay_cs_(delay_cs) {
+    : width_(width), height_(height), delay_cs_(delay_cs), palette_size_(static_cast<int>(palette.size())) {
   require(width > 0 && height > 0 && width <= 65535 && height <= 65535,
           "GIF: the image must be 1..65535 pixels wide and high, not " + std::to_string(width) + "x" +
               std::to_string(height));
@@ -58,6 +58,9 @@ GifWriter::~GifWriter() {
 void GifWriter::add_frame(const uint8_t* indices) {
   require(gif_ != nullptr, "GIF: add_frame after finish");
   const size_t pixels = static_cast<size_t>(width_) * height_;
+  const uint8_t largest = *std::max_element(indices, indices + pixels);
+  require(largest < palette_size_, "GIF: frame " + std::to_string(frames_) + " uses colour " + std::to_string(largest) +
+                                       " of a palette of " + std::to_string(palette_size_));
   // The rectangle that differs from the previous frame (all of the first frame).
   int x0 = 0, y0 = 0, x1 = width_, y1 = height_;
   if (!previous_.empty()) {

@@ -26,7 +26,8 @@ class GifWriter {
   GifWriter(const GifWriter&) = delete;
   GifWriter& operator=(const GifWriter&) = delete;
 
-  // One frame: width * height indices into the palette, row by row.
+  // One frame: width * height indices into the palette, row by row (Status::invalid_argument for
+  // an index past the palette).
   void add_frame(const uint8_t* indices);
   // Ends the file and returns its bytes; the writer takes no more frames.
   std::string finish();
@@ -36,7 +37,7 @@ class GifWriter {
   [[noreturn]] void gif_fail(const char* call, int code) const;
   GifFileType* gif_ = nullptr;
   std::string bytes_;
-  int width_, height_, delay_cs_, colours_, frames_ = 0;
+  int width_, height_, delay_cs_, colours_, palette_size_, frames_ = 0;
   int transparent_ = -1;          // palette index of unchanged pixels, -1 when the palette is full
   std::vector<uint8_t> previous_;  // the last frame's indices
   std::vector<uint8_t> patch_;     // the changed rectangle being written

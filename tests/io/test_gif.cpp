@@ -75,6 +75,9 @@ TEST(GifWriter, RefusesBadSizesAndPalettes) {
   EXPECT_THROW(io::GifWriter(10, 10, std::vector<io::Rgb>(257), 5), Error);
   io::GifWriter writer(4, 4, grey_palette(4), 5);
   std::vector<uint8_t> frame(16, 1);
+  frame[5] = 4;
+  EXPECT_THROW(writer.add_frame(frame.data()), Error);
+  frame[5] = 3;
   writer.add_frame(frame.data());
   writer.finish();
   EXPECT_THROW(writer.add_frame(frame.data()), Error);
