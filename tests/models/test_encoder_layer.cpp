@@ -1,7 +1,6 @@
 // models::encoder_layer (post-norm, fused in_proj, four dropouts) against ref::encoder_layer: a
 // stack of one or two layers with padded keys, output, d_x and every parameter gradient
-// (accumulated onto what the store held; the key part of in_proj.bias, whose true gradient is zero,
-// by magnitude), with and without dropout, a second pass bit-identical, and the input gradient
+// (accumulated onto what the store held), with and without dropout, a second pass bit-identical, and the input gradient
 // alone (no parameter gradient touched). The reference backward is checked by finite differences.
 #include <limits>
 #include <tuple>
@@ -139,22 +138,7 @@ TEST(EncoderLayer, DeviceForwardAndBackwardMatchReference) {
     const auto want = RefStack{t, seed, true}.run(P, x, G, true);
     expect_nmse(to_doubles(y), flat(want.y), 1e-10, "y");
     expect_nmse(got_d_x, flat(want.d_x), 1e-8, "d_x");
-    const ref::Vec want_g = pack_params(store, want.grads);
-    for (const auto& e : store.entries()) {
-      const int64_t n = shape_numel(e.shape);
-      const ref::Vec got = g.segment(e.offset, n) - grads0.segment(e.offset, n);
-      const ref::Vec w = want_g.segment(e.offset, n);
-      if (e.name.find("in_proj.bias") == std::string::npos) {
-        expect_nmse(got, w, 1e-8, "gradient of " + e.name);
-        continue;
-      }
-      // Softmax ignores a shift shared by all keys of a row: the key bias's gradient is zero
-      // (rounding noise on both sides), so only the q and v parts are compared.
-      const int W = t.W();
-      expect_nmse(ref::Vec(got.head(W)), ref::Vec(w.head(W)), 1e-8, "gradient of " + e.name + " (q)");
-      expect_nmse(ref::Vec(got.tail(W)), ref::Vec(w.tail(W)), 1e-8, "gradient of " + e.name + " (v)");
-      EXPECT_LE(got.segment(W, W).norm(), 1e-4 * w.head(W).norm() + 1e-6) << e.name << " (k)";
-    }
+    expect_grads_match(store, g - grads0, want.grads, 1e-8);
     // A second pass from the same state is bit-identical.
     upload(ctx(), store.flat_grads(), to_floats(grads0));
     const auto [y2, d_x2, g2] = pass(true);
