@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -78,7 +79,8 @@ std::string MarConfig::to_json() const {
                         {"temperature", temperature},
                         {"recognition_temperature", recognition_temperature},
                         {"recognition_weight", recognition_weight},
-                        {"false_negative_threshold", false_negative_threshold}}
+                        {"false_negative_threshold", false_negative_threshold},
+                        {"false_negatives", false_negatives}}
       .dump();
 }
 
@@ -105,6 +107,7 @@ MarConfig MarConfig::from_json(const std::string& text) {
     c.recognition_temperature = j.value("recognition_temperature", c.recognition_temperature);
     c.recognition_weight = j.value("recognition_weight", c.recognition_weight);
     c.false_negative_threshold = j.value("false_negative_threshold", c.false_negative_threshold);
+    c.false_negatives = j.value("false_negatives", c.false_negatives);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, std::string("recognizer config JSON: ") + e.what());
   }
@@ -171,7 +174,7 @@ struct Recognizer::Impl {
   std::array<Tensor, kLossTerms> terms;
   std::array<Tensor, kMarEmbeddings> d_e;
   int loss_rows = 0;
-  StagedUpload<float> upload_exclude_class;
+  StagedUpload<float> upload_exclude, upload_exclude_class;
   // The last forward's state, for backward().
   bool has_forward = false, recognition = false, train = false;
   uint64_t seed = 0;
@@ -185,6 +188,8 @@ Recognizer::Recognizer(Context& ctx, const MarConfig& config, text::Vocabulary v
   require(config.embed > 0 && config.max_tokens > 0 && config.temperature > 0 &&
               config.recognition_temperature > 0,
           "recognizer: embed, max_tokens and the temperatures must be positive");
+  require(config.false_negatives == "words" || config.false_negatives == "text",
+          "recognizer: false_negatives '" + config.false_negatives + "' is not words or text");
   const data::Skeleton& skeleton = data::skeleton_by_name(config.skeleton);
   require(skeleton.num_joints() == config.joints,
           "recognizer: skeleton '" + config.skeleton + "' has " +
@@ -442,6 +447,32 @@ void similarity_backward(Context& ctx, const Recognizer::Impl::Similarity& s) {
                                   s.a_norm, s.b_norm);
 }
 
+// excl(i, j) = 1 where i != j and the word-count vectors of captions i and j have a cosine above
+// the threshold.
+std::vector<float> word_false_negatives(const std::vector<std::vector<int32_t>>& captions,
+                                        float threshold) {
+  const size_t N = captions.size();
+  std::vector<std::map<int32_t, double>> counts(N);
+  std::vector<double> norms(N);
+  for (size_t i = 0; i < N; ++i) {
+    for (int32_t id : captions[i]) counts[i][id] += 1;
+    for (const auto& [id, n] : counts[i]) norms[i] += n * n;
+    norms[i] = std::sqrt(norms[i]);
+  }
+  std::vector<float> exclude(N * N, 0.0f);
+  for (size_t i = 0; i < N; ++i)
+    for (size_t j = 0; j < N; ++j) {
+      if (i == j) continue;
+      double dot = 0;
+      for (const auto& [id, n] : counts[i]) {
+        const auto it = counts[j].find(id);
+        if (it != counts[j].end()) dot += n * it->second;
+      }
+      exclude[i * N + j] = dot > threshold * norms[i] * norms[j] ? 1.0f : 0.0f;
+    }
+  return exclude;
+}
+
 }  // namespace
 
 void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dropout_seed) {
@@ -491,13 +522,18 @@ void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dro
   m.t = text_forward(texts, train, dropout_seed);
   m.recognition = recognition, m.train = train, m.seed = dropout_seed;
   const Tensor captions = m.t.slice(0, N);
-  // False negatives: captions whose (detached) embedding is within the threshold of another's.
-  // exclude = relu(cos - threshold) is nonzero exactly where cos > threshold.
-  const Impl::Similarity& tt = m.sims[Impl::kSims - 1];
-  similarity_forward(ctx_, tt, captions, captions);
-  fill(ctx_, m.exclude, -config_.false_negative_threshold);
-  ops::axpy(ctx_, m.exclude, tt.sim, 1.0f);
-  ops::activation_forward(ctx_, ops::Activation::relu, m.exclude, m.exclude);
+  if (config_.false_negatives == "words") {
+    m.upload_exclude(ctx_, m.exclude,
+                     word_false_negatives(batch.captions, config_.false_negative_threshold));
+  } else {
+    // Captions whose (detached) embedding is within the threshold of another's:
+    // exclude = relu(cos - threshold) is nonzero exactly where cos > threshold.
+    const Impl::Similarity& tt = m.sims[Impl::kSims - 1];
+    similarity_forward(ctx_, tt, captions, captions);
+    fill(ctx_, m.exclude, -config_.false_negative_threshold);
+    ops::axpy(ctx_, m.exclude, tt.sim, 1.0f);
+    ops::activation_forward(ctx_, ops::Activation::relu, m.exclude, m.exclude);
+  }
   Tensor& total = m.terms[0];
   fill(ctx_, total, 0.0f);
   for (int k = 0; k < kMarEmbeddings; ++k) {

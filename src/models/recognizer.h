@@ -12,10 +12,15 @@
 //
 // Loss of a batch of N clips with one caption each (eq. 1, both towers trained):
 //   L = sum_k w_k InfoNCE_tau(cos(e_k, t), excl) + lambda * InfoNCE_tau_r(cos(e_f, l), excl_r)
-// with t the caption embeddings, w = (1, 1/3, 1/3, 1/3) for (f, j, b, m), excl(i, j) = cos(t_i,
-// t_j) > 0.8 (false negatives; t detached), l_i the embedding of the text of one class c_i of
+// with t the caption embeddings, w = (1, 1/3, 1/3, 1/3) for (f, j, b, m), excl(i, j) the false
+// negatives: captions j whose similarity to caption i exceeds 0.8, l_i the embedding of the text of one class c_i of
 // clip i, and excl_r(i, j) = [c_j is a class of clip i] (multi-label: any class of the clip is a
-// positive, so it is no negative). The released code trains only the recognition term and leaves
+// positive, so it is no negative). The paper judges caption similarity with frozen CLIP; here
+// false_negatives = "words" (the default) uses a judge that is frozen too, the cosine of the
+// captions' word-count vectors (the same words in nearly the same numbers), and "text" the
+// cosine of the (detached) text embeddings being trained. At initialisation the text embeddings
+// of unrelated captions have cosines of 0.78 to 0.98 (tiny, small and paper presets, measured),
+// so "text" would remove every negative until the tower has learnt. The released code trains only the recognition term and leaves
 // the text tower untrained (model-spec §5); following the paper, both are trained here.
 //
 // Guidance (§5.1, eq. 6): S_b = sum_k w_k cos(e_k(x_b), c_b) and dS/dx through the motion tower
@@ -52,6 +57,7 @@ struct MarConfig {
   float recognition_temperature = 0.1f;  // recognition InfoNCE against the class texts
   float recognition_weight = 0.5f;       // lambda
   float false_negative_threshold = 0.8f;
+  std::string false_negatives = "words";  // "words" or "text", see above
 
   int dims() const { return joints * 3; }
   PooledEncoderConfig stream_encoder() const;

@@ -1,5 +1,6 @@
 #include "ref/recognizer.h"
 
+#include <algorithm>
 #include <string>
 
 #include "data/skeleton.h"
@@ -251,8 +252,20 @@ MarRefResult recognizer_loss(const MarConfig& c, const NamedParams& P, const Mar
   r.e = motion.forward(batch.motion, batch.lengths, batch.frames);
   r.t = text.forward(texts);
   const Mat captions = r.t.topRows(N);
-  const Mat tt = cosine_similarity_forward(captions, captions, kCosineEps).out;
-  const Mat exclude = (tt.array() > c.false_negative_threshold).cast<double>().matrix();
+  Mat tt;
+  if (c.false_negatives == "text") {
+    tt = cosine_similarity_forward(captions, captions, kCosineEps).out;
+  } else {
+    // Word-count vectors of the captions.
+    int32_t words = 0;
+    for (const auto& ids : batch.captions)
+      for (int32_t id : ids) words = std::max(words, id + 1);
+    Mat counts = Mat::Zero(N, words);
+    for (int i = 0; i < N; ++i)
+      for (int32_t id : batch.captions[i]) counts(i, id) += 1;
+    tt = cosine_similarity_forward(counts, counts, kCosineEps).out;
+  }
+  const Mat exclude = (tt.array() > double(c.false_negative_threshold)).cast<double>().matrix();
   std::array<CosineSimilarityForward, kMarEmbeddings> sims;
   for (int k = 0; k < kMarEmbeddings; ++k) {
     sims[k] = cosine_similarity_forward(r.e[k], captions, kCosineEps);

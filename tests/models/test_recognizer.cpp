@@ -26,13 +26,14 @@ MarConfig micro_config(int word_dim, bool freeze, float dropout) {
   return c;
 }
 
+// Clips 2 and 3 of a batch of these are false negatives by their words (cosine 5/sqrt(30) = 0.91).
 const std::vector<std::string> kCaptions = {"a man walks forward", "someone jumps",
-                                            "a person kicks, then jumps"};
+                                            "a person kicks, then jumps", "a person kicks then jumps"};
 const std::vector<std::string> kClassTexts = {"walk", "jump", "kick"};
 
 text::Vocabulary micro_vocabulary() { return text::Vocabulary::build(kCaptions, nullptr); }
 
-// A padded batch of three clips with multi-label classes.
+// A padded batch of up to four clips with multi-label classes.
 struct Batch {
   models::MarBatch device;
   ref::MarRefBatch host;
@@ -53,8 +54,10 @@ Batch make_batch(Recognizer& mar, const std::vector<std::string>& captions,
     b.host.captions.push_back(mar.vocabulary().encode(c, mar.config().max_tokens, &quiet));
   for (const std::string& c : kClassTexts)
     b.host.class_texts.push_back(mar.vocabulary().encode(c, mar.config().max_tokens, &quiet));
-  b.host.target_class = {0, 1, 1};
-  b.host.classes = {{0}, {1}, {2, 1}};
+  const std::vector<int> targets = {0, 1, 1, 2};
+  const std::vector<std::vector<int>> classes = {{0}, {1}, {2, 1}, {2}};
+  b.host.target_class.assign(targets.begin(), targets.begin() + N);
+  b.host.classes.assign(classes.begin(), classes.begin() + N);
   b.device.motion = make_tensor(ctx(), {N, frames, 66}, "motion");
   upload(ctx(), b.device.motion, to_floats(x));
   b.device.lengths = lengths;
@@ -80,20 +83,27 @@ struct Variant {
   bool freeze;
   float dropout;
   bool recognition;
+  const char* false_negatives = "words";
 };
 std::string describe(const Variant& v) {
   return "word_dim=" + std::to_string(v.word_dim) + " freeze=" + std::to_string(v.freeze) +
-         " dropout=" + std::to_string(v.dropout) + " recognition=" + std::to_string(v.recognition);
+         " dropout=" + std::to_string(v.dropout) + " recognition=" + std::to_string(v.recognition) + " false_negatives=" + v.false_negatives;
 }
-const Variant kVariants[] = {{0, false, 0.0f, true}, {5, false, 0.2f, true},
-                             {5, true, 0.0f, false}, {0, true, 0.3f, true}};
+const Variant kVariants[] = {{0, false, 0.0f, true}, {5, false, 0.2f, true, "text"},
+                             {5, true, 0.0f, false}, {0, true, 0.3f, true, "text"}};
+
+MarConfig variant_config(const Variant& v) {
+  MarConfig c = micro_config(v.word_dim, v.freeze, v.dropout);
+  c.false_negatives = v.false_negatives;
+  return c;
+}
 
 TEST(Recognizer, ReferenceLossGradientsMatchFiniteDifferences) {
   for (const Variant& v : kVariants) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE("seed=" + std::to_string(seed) + " " + describe(v));
-    Recognizer mar(ctx(), micro_config(v.word_dim, v.freeze, v.dropout), micro_vocabulary(), seed);
-    Batch b = make_batch(mar, kCaptions, {5, 3, 2}, 5, seed + 1);
+    Recognizer mar(ctx(), variant_config(v), micro_vocabulary(), seed);
+    Batch b = make_batch(mar, kCaptions, {5, 3, 2, 4}, 5, seed + 1);
     if (!v.recognition) b.host.target_class.clear();
     const ref::NamedParams P = set_random_params(mar, seed);
     const auto r = ref::recognizer_loss(mar.config(), P, b.host, true, seed, true);
@@ -113,8 +123,8 @@ TEST(Recognizer, DeviceLossEmbeddingsAndGradientsMatchReference) {
   for (const Variant& v : kVariants) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE("seed=" + std::to_string(seed) + " " + describe(v));
-    Recognizer mar(ctx(), micro_config(v.word_dim, v.freeze, v.dropout), micro_vocabulary(), seed);
-    Batch b = make_batch(mar, kCaptions, {7, 4, 1}, 7, seed + 1);
+    Recognizer mar(ctx(), variant_config(v), micro_vocabulary(), seed);
+    Batch b = make_batch(mar, kCaptions, {7, 4, 1, 6}, 7, seed + 1);
     if (!v.recognition) b.device.target_class.clear(), b.host.target_class.clear();
     const ref::NamedParams P = set_random_params(mar, seed);
     const ref::Vec grads0 = random_vec(int64_t(mar.params().size()), seed + 2);
@@ -184,33 +194,42 @@ TEST(Recognizer, GuidanceScoreAndInputGradientMatchReferenceAndFiniteDifferences
 }
 
 TEST(Recognizer, FalseNegativesAreCaptionsAboveTheThreshold) {
-  const uint64_t seed = fresh_seed();
-  SCOPED_TRACE("seed=" + std::to_string(seed));
-  MarConfig config = micro_config(0, false, 0.0f);
-  config.embed = 32;
-  Recognizer mar(ctx(), config, micro_vocabulary(), seed);
-  // Clips 0 and 2 share a caption: each is a false negative of the other, whatever the weights.
-  const std::vector<std::string> captions = {kCaptions[0], kCaptions[1], kCaptions[0]};
-  Batch b = make_batch(mar, captions, {5, 4, 3}, 5, seed + 1);
-  b.device.target_class.clear();
-  set_random_params(mar, seed);
-  const models::MarLoss loss = mar.forward(b.device, false, 0);
-  const auto e = mar.encode_motion(b.device.motion, b.device.lengths);
-  const ref::Mat fused = as_mat(to_doubles(download(ctx(), e[models::kFused])), 3, config.embed);
-  const ref::Mat t = as_mat(to_doubles(download(ctx(), mar.encode_text(b.device.captions))), 3,
-                            config.embed);
-  const ref::Mat tt = ref::cosine_similarity_forward(t, t, 1e-8).out;
-  ASSERT_GT(tt(0, 2), 0.999);
-  ref::Mat exclude = ref::Mat::Zero(3, 3);
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) exclude(i, j) = i != j && tt(i, j) > 0.8;
-  EXPECT_EQ(exclude(0, 2), 1.0);
-  EXPECT_EQ(exclude(2, 0), 1.0);
-  const ref::Mat sim = ref::cosine_similarity_forward(fused, t, 1e-8).out;
-  const double with = ref::info_nce_forward(sim, exclude, config.temperature);
-  const double without = ref::info_nce_forward(sim, ref::Mat(), config.temperature);
-  EXPECT_NEAR(loss.description[models::kFused], with, 1e-4 * (1 + with));
-  EXPECT_GT(std::abs(with - without), 1e-3) << "removing the false negative changed nothing";
+  for (const std::string judge : {"words", "text"}) {
+    const uint64_t seed = fresh_seed();
+    SCOPED_TRACE("seed=" + std::to_string(seed) + " false_negatives=" + judge);
+    MarConfig config = micro_config(0, false, 0.0f);
+    config.embed = 32;
+    config.false_negatives = judge;
+    Recognizer mar(ctx(), config, micro_vocabulary(), seed);
+    // Clips 0 and 2 are false negatives of each other: their word counts have a cosine of
+    // 4 / sqrt(4 * 5) = 0.89; for the text judge the captions are identical.
+    const std::vector<std::string> captions = {
+        kCaptions[0], kCaptions[1], judge == "words" ? kCaptions[0] + " ." : kCaptions[0]};
+    Batch b = make_batch(mar, captions, {5, 4, 3}, 5, seed + 1);
+    b.device.target_class.clear();
+    set_random_params(mar, seed);
+    const models::MarLoss loss = mar.forward(b.device, false, 0);
+    const auto e = mar.encode_motion(b.device.motion, b.device.lengths);
+    const ref::Mat fused = as_mat(to_doubles(download(ctx(), e[models::kFused])), 3, config.embed);
+    const ref::Mat t = as_mat(to_doubles(download(ctx(), mar.encode_text(b.device.captions))), 3,
+                              config.embed);
+    ref::Mat exclude = ref::Mat::Zero(3, 3);
+    if (judge == "words") {
+      exclude(0, 2) = exclude(2, 0) = 1;
+    } else {
+      const ref::Mat tt = ref::cosine_similarity_forward(t, t, 1e-8).out;
+      ASSERT_GT(tt(0, 2), 0.999);
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) exclude(i, j) = i != j && tt(i, j) > 0.8;
+      EXPECT_EQ(exclude(0, 2), 1.0);
+      EXPECT_EQ(exclude(2, 0), 1.0);
+    }
+    const ref::Mat sim = ref::cosine_similarity_forward(fused, t, 1e-8).out;
+    const double with = ref::info_nce_forward(sim, exclude, config.temperature);
+    const double without = ref::info_nce_forward(sim, ref::Mat(), config.temperature);
+    EXPECT_NEAR(loss.description[models::kFused], with, 1e-4 * (1 + with));
+    EXPECT_GT(std::abs(with - without), 1e-3) << "removing the false negatives changed nothing";
+  }
 }
 
 TEST(Recognizer, PresetParameterCountsMatchModelSpec) {
@@ -254,7 +273,7 @@ TEST(Recognizer, DeterministicBySeed) {
   const auto pa = download(ctx(), a.params().flat_params());
   EXPECT_TRUE(pa == download(ctx(), b.params().flat_params()));
   EXPECT_FALSE(pa == download(ctx(), other.params().flat_params()));
-  Batch batch = make_batch(a, kCaptions, {5, 3, 2}, 5, 11);
+  Batch batch = make_batch(a, kCaptions, {5, 3, 2, 4}, 5, 11);
   b.set_class_texts(kClassTexts);
   const float la = a.forward(batch.device, true, 3).total;
   EXPECT_EQ(la, b.forward(batch.device, true, 3).total);
@@ -280,15 +299,15 @@ TEST(Recognizer, GloveRowsInitialiseTheWordTable) {
 
 TEST(Recognizer, RejectsBadInput) {
   Recognizer mar(ctx(), micro_config(0, false, 0.0f), micro_vocabulary(), 1);
-  Batch b = make_batch(mar, kCaptions, {5, 3, 2}, 5, 1);
+  Batch b = make_batch(mar, kCaptions, {5, 3, 2, 4}, 5, 1);
   models::MarBatch bad = b.device;
-  bad.lengths = {5, 0, 2};
+  bad.lengths = {5, 0, 2, 4};
   EXPECT_THROW(mar.forward(bad, false, 0), Error);
   bad = b.device;
   bad.captions[1].clear();
   EXPECT_THROW(mar.forward(bad, false, 0), Error);
   bad = b.device;
-  bad.target_class = {0, 1, 9};
+  bad.target_class = {0, 1, 9, 0};
   EXPECT_THROW(mar.forward(bad, false, 0), Error);
   bad = b.device;
   bad.captions.pop_back();
