@@ -1,7 +1,9 @@
 // End-to-end steps at the shapes of benchmarks/peer/pytorch_peer.py: one autoencoder training
 // step (zero grads, forward with the three-stream loss, backward, AdamW) for the tiny / small /
-// paper presets (window 64), and one DiT adaLN block forward + backward (B = 32, L = 49, random
-// key-padding lengths) at widths 128 / 384 / 1024. Wall-clock time per step, each step ending with
+// paper presets (window 64), one DiT adaLN block forward + backward (B = 32, L = 49, random
+// key-padding lengths) at widths 128 / 384 / 1024, the recognizer's training step (both losses,
+// backward, AdamW; batch 32, 196 frames) per preset and one guidance evaluation (S and dS/dx,
+// paper preset) at batch 1 and 32; these two have no peer entry yet. Wall-clock time per step, each step ending with
 // a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
 // the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
 // beside the peer's. A later network (flow head, recognizer, generator step) is one more step
@@ -16,6 +18,7 @@
 
 #include "bench_util.h"
 #include "models/autoencoder.h"
+#include "models/recognizer.h"
 #include "models/transformer_block.h"
 #include "train/optimizer.h"
 
@@ -132,6 +135,67 @@ void block_step(benchmark::State& state, int width, int heads) {
   });
 }
 
+// The recognizer's shapes: batch 32 (the released training), clips padded to 196 frames with
+// lengths 40..196, one caption each of 6..14 words (padded to max_tokens), ten class texts.
+struct MarInputs {
+  models::MarBatch batch;
+  std::vector<std::string> classes;
+};
+
+MarInputs mar_inputs(models::Recognizer& mar, int batch, uint64_t seed) {
+  Context& c = e2e_ctx();
+  const int frames = 196;
+  std::mt19937 rng(static_cast<unsigned>(seed));
+  MarInputs in;
+  in.batch.motion = uploaded(c, {batch, frames, mar.config().dims()}, "motion", seed);
+  for (int i = 0; i < batch; ++i) {
+    in.batch.lengths.push_back(std::uniform_int_distribution<int>(40, frames)(rng));
+    std::string caption;
+    const int words = std::uniform_int_distribution<int>(6, 14)(rng);
+    for (int w = 0; w < words; ++w)
+      caption += mar.vocabulary().word(std::uniform_int_distribution<int>(2, mar.vocabulary().size() - 1)(rng)) + " ";
+    in.batch.captions.push_back(mar.encode_words(caption));
+    in.batch.target_class.push_back(i % 10);
+    in.batch.classes.push_back({i % 10});
+  }
+  for (int k = 0; k < 10; ++k) in.classes.push_back(mar.vocabulary().word(2 + k));
+  return in;
+}
+
+text::Vocabulary mar_vocabulary() {
+  return text::Vocabulary::build({"a person walks forward slowly then turns around and jumps",
+                                  "someone waves the left hand while kicking with the right leg"},
+                                 nullptr);
+}
+
+void mar_step(benchmark::State& state, const std::string& preset) {
+  Context& c = e2e_ctx();
+  models::Recognizer mar(c, models::MarConfig::preset(preset), mar_vocabulary(), 0);
+  train::AdamW opt(c, mar.params(), train::AdamWConfig{});
+  const MarInputs in = mar_inputs(mar, 32, 1);
+  mar.set_class_texts(in.classes);
+  uint64_t seed = 0;
+  run_steps(state, [&] {
+    mar.params().zero_grads(c);
+    mar.forward_enqueue(in.batch, true, ++seed);
+    mar.backward();
+    opt.step(c, 1e-4f);
+  });
+  state.counters["params"] = double(mar.params().parameter_count());
+}
+
+// One guidance evaluation (paper preset): S and dS/dx for `batch` motions of 196 frames.
+void mar_guidance(benchmark::State& state, int batch) {
+  Context& c = e2e_ctx();
+  models::Recognizer mar(c, models::MarConfig::preset("paper"), mar_vocabulary(), 0);
+  const MarInputs in = mar_inputs(mar, batch, 2);
+  const Tensor text = uploaded(c, {batch, mar.config().embed}, "text", 3);
+  const Tensor d_x = make_tensor(c, in.batch.motion.shape, "d_x");
+  run_steps(state, [&] {
+    mar.guidance(in.batch.motion, in.batch.lengths, text, models::GuidanceWeights{}, d_x);
+  });
+}
+
 void add_e2e(const std::string& name, int iterations, std::function<void(benchmark::State&)> body) {
   auto* b = benchmark::RegisterBenchmark(name.c_str(), [body](benchmark::State& state) {
     try {
@@ -162,6 +226,16 @@ const Registrar registrar([] {
   for (const auto& p : blocks)
     add_e2e(std::string("e2e_transformer_block/") + p.preset + "/coamd", p.iterations,
             [p](benchmark::State& state) { block_step(state, p.width, p.heads); });
+  const struct {
+    const char* preset;
+    int iterations;
+  } mar[] = {{"tiny", 0}, {"small", 3}, {"paper", 1}};
+  for (const auto& p : mar)
+    add_e2e(std::string("e2e_mar_train_step/") + p.preset + "/coamd", p.iterations,
+            [p](benchmark::State& state) { mar_step(state, p.preset); });
+  for (const int batch : {1, 32})
+    add_e2e("e2e_mar_guidance/b" + std::to_string(batch) + "/coamd", batch == 1 ? 0 : 2,
+            [batch](benchmark::State& state) { mar_guidance(state, batch); });
 });
 
 }  // namespace

@@ -175,6 +175,10 @@ struct Recognizer::Impl {
   std::array<Tensor, kMarEmbeddings> d_e;
   int loss_rows = 0;
   StagedUpload<float> upload_exclude, upload_exclude_class;
+  // Guidance similarities for B samples against their texts.
+  std::unique_ptr<Arena> guidance_arena;
+  std::array<Similarity, kMarEmbeddings> guidance_sims;
+  int guidance_rows = 0;
   // The last forward's state, for backward().
   bool has_forward = false, recognition = false, train = false;
   uint64_t seed = 0;
@@ -608,22 +612,28 @@ std::vector<float> Recognizer::guidance(const Tensor& x, const std::vector<int>&
   // Guidance pairs sample b with text b: the diagonal of each B x B similarity, whose gradient
   // is w_k on the diagonal.
   const int64_t E = config_.embed;
-  Arena arena(ctx_, kMarEmbeddings * slots_size(similarity_slots(B, B, E)), "recognizer guidance");
-  std::array<Impl::Similarity, kMarEmbeddings> sims;
+  if (B != m.guidance_rows) {
+    m.guidance_arena.reset();
+    m.guidance_arena = std::make_unique<Arena>(
+        ctx_, kMarEmbeddings * slots_size(similarity_slots(B, B, E)), "recognizer guidance");
+    for (auto& s : m.guidance_sims)
+      s = slots_alloc(*m.guidance_arena, similarity_slots(B, B, E), "recognizer guidance");
+    m.guidance_rows = B;
+  }
   std::array<Tensor, kMarEmbeddings> d_e;
   for (int k = 0; k < kMarEmbeddings; ++k) {
-    sims[k] = slots_alloc(arena, similarity_slots(B, B, E), "recognizer guidance");
-    similarity_forward(ctx_, sims[k], e[k], c);
+    const Impl::Similarity& s = m.guidance_sims[k];
+    similarity_forward(ctx_, s, e[k], c);
     std::vector<float> diagonal(size_t(B) * B, 0.0f);
     for (int b = 0; b < B; ++b) diagonal[size_t(b) * B + b] = weights.w[k];
-    upload(ctx_, sims[k].d_sim, diagonal);
-    similarity_backward(ctx_, sims[k]);
-    d_e[k] = sims[k].d_a;
+    upload(ctx_, s.d_sim, diagonal);
+    similarity_backward(ctx_, s);
+    d_e[k] = s.d_a;
   }
   motion_backward(d_e, false, d_x);
   std::vector<float> score(B, 0.0f);
   for (int k = 0; k < kMarEmbeddings; ++k) {
-    const std::vector<float> sim = download(ctx_, sims[k].sim);
+    const std::vector<float> sim = download(ctx_, m.guidance_sims[k].sim);
     for (int b = 0; b < B; ++b) score[b] += weights.w[k] * sim[size_t(b) * B + b];
   }
   return score;

@@ -132,8 +132,9 @@ class Recognizer {
   // Token ids of a text (truncated to config.max_tokens with a warning on stderr).
   std::vector<int32_t> encode_words(const std::string& text) const;
 
-  // Losses of the batch, on the device (no host synchronisation): loss_terms() holds total,
-  // recognition and the four description terms (each [1]) until the next forward.
+  // Losses of the batch, on the device: loss_terms() holds total, recognition and the four
+  // description terms (each [1]) until the next forward. No loss is read back; the one blocking
+  // read is ops::embedding_forward's check of the token ids.
   void forward_enqueue(const MarBatch& batch, bool train, uint64_t dropout_seed);
   // forward_enqueue and a read of the terms.
   MarLoss forward(const MarBatch& batch, bool train, uint64_t dropout_seed);
