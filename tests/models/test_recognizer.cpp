@@ -11,6 +11,7 @@
 #include "ref/cosine_similarity.h"
 #include "ref/info_nce.h"
 #include "ref/recognizer.h"
+#include "train/optimizer.h"
 
 namespace coamd::test {
 namespace {
@@ -230,6 +231,27 @@ TEST(Recognizer, FalseNegativesAreCaptionsAboveTheThreshold) {
     EXPECT_NEAR(loss.description[models::kFused], with, 1e-4 * (1 + with));
     EXPECT_GT(std::abs(with - without), 1e-3) << "removing the false negatives changed nothing";
   }
+}
+
+// The gradients point downhill end to end: AdamW on one fixed batch (both towers, both losses)
+// drives the loss far below its start.
+TEST(Recognizer, AdamWFitsAFixedBatch) {
+  MarConfig config = micro_config(0, false, 0.0f);
+  config.width = config.text_width = config.embed = 16;
+  Recognizer mar(ctx(), config, micro_vocabulary(), 3);
+  Batch b = make_batch(mar, kCaptions, {5, 3, 2, 4}, 5, 4);
+  b.device.target_class = {0, 1, 2, 2};
+  b.device.classes = {{0}, {1}, {2}, {2}};
+  train::AdamW opt(ctx(), mar.params(), train::AdamWConfig{});
+  const float first = mar.forward(b.device, true, 0).total;
+  float last = first;
+  for (int step = 0; step < 40; ++step) {
+    mar.params().zero_grads(ctx());
+    last = mar.forward(b.device, true, 0).total;
+    mar.backward();
+    opt.step(ctx(), 3e-3f);
+  }
+  EXPECT_LT(last, 0.4f * first) << "loss " << first << " -> " << last;
 }
 
 TEST(Recognizer, PresetParameterCountsMatchModelSpec) {
