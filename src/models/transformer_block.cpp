@@ -2,6 +2,7 @@
 
 #include <vector>
 
+#include "models/arena_slots.h"
 #include "ops/activation.h"
 #include "ops/attention.h"
 #include "ops/elementwise.h"
@@ -27,13 +28,7 @@ ops::AttentionShape attention_shape(const TransformerBlockConfig& config, int ba
 }
 
 // Parameter names and shapes in declaration order, matched to the struct's members.
-struct ParamSlot {
-  Tensor TransformerBlockParams::*member;
-  const char* name;
-  Shape shape;
-};
-
-std::vector<ParamSlot> param_slots(const TransformerBlockConfig& config) {
+std::vector<ParamSlot<TransformerBlockParams>> param_slots(const TransformerBlockConfig& config) {
   const int64_t W = config.width, F = config.ffn;
   using P = TransformerBlockParams;
   return {{&P::ada_w, "adaln.weight", {6 * W, W}}, {&P::ada_b, "adaln.bias", {6 * W}},
@@ -44,14 +39,6 @@ std::vector<ParamSlot> param_slots(const TransformerBlockConfig& config) {
           {&P::fc1_w, "fc1.weight", {F, W}},       {&P::fc1_b, "fc1.bias", {F}},
           {&P::fc2_w, "fc2.weight", {W, F}},       {&P::fc2_b, "fc2.bias", {W}}};
 }
-
-// Arena tensors of a struct S, so sizing and allocation read one list.
-template <class S>
-struct ArenaSlot {
-  Tensor S::*member;
-  const char* name;
-  Shape shape;
-};
 
 std::vector<ArenaSlot<TransformerBlockActs>> act_slots(const TransformerBlockConfig& config,
                                                        int batch, int length) {
@@ -94,25 +81,6 @@ std::vector<ArenaSlot<TransformerBlockScratch>> scratch_slots(const TransformerB
           {&S::d_ada, "d_adaln", {B, 6 * W}}, {&S::d_s, "d_silu(c)", {B, W}}};
 }
 
-// The arena's alignment (tensor.h: views aligned to 64 elements).
-constexpr size_t kAlign = 64;
-
-template <class S>
-size_t slots_size(const std::vector<ArenaSlot<S>>& slots) {
-  size_t total = 0;
-  for (const auto& slot : slots)
-    total += (static_cast<size_t>(shape_numel(slot.shape)) + kAlign - 1) / kAlign * kAlign;
-  return total;
-}
-
-template <class S>
-S slots_alloc(Arena& arena, const std::vector<ArenaSlot<S>>& slots) {
-  S s;
-  for (const auto& slot : slots)
-    s.*slot.member = arena.alloc(slot.shape, std::string("transformer_block ") + slot.name);
-  return s;
-}
-
 // Chunk j of the [B, 6W] adaLN projection (or its gradient), read in place with row stride 6W.
 Tensor chunk(const Tensor& ada, const TransformerBlockConfig& config, int j) {
   return ada.view(static_cast<size_t>(j) * config.width, {ada.dim(0), config.width},
@@ -130,18 +98,13 @@ ops::Modulation modulation(const Tensor& ada, const TransformerBlockConfig& conf
 void transformer_block_declare(ParamStore& store, const std::string& prefix,
                                const TransformerBlockConfig& config) {
   check_config(config);
-  for (const ParamSlot& slot : param_slots(config)) store.add(prefix + slot.name, slot.shape);
+  slots_declare(store, prefix, param_slots(config));
 }
 
 TransformerBlockParams transformer_block_params(const ParamStore& store, const std::string& prefix,
                                                 bool grads) {
   // Shapes are the store's own; the config only names the members.
-  TransformerBlockParams p;
-  for (const ParamSlot& slot : param_slots(TransformerBlockConfig{})) {
-    const size_t index = store.index_of(prefix + slot.name);
-    p.*slot.member = grads ? store.grad(index) : store.param(index);
-  }
-  return p;
+  return slots_params(store, prefix, param_slots(TransformerBlockConfig{}), grads);
 }
 
 size_t transformer_block_acts_size(const TransformerBlockConfig& config, int batch, int length) {
@@ -157,14 +120,14 @@ size_t transformer_block_scratch_size(const TransformerBlockConfig& config, int 
 TransformerBlockActs transformer_block_acts(Arena& arena, const TransformerBlockConfig& config,
                                             int batch, int length) {
   check_config(config);
-  return slots_alloc(arena, act_slots(config, batch, length));
+  return slots_alloc(arena, act_slots(config, batch, length), "transformer_block");
 }
 
 TransformerBlockScratch transformer_block_scratch(Arena& arena,
                                                   const TransformerBlockConfig& config, int batch,
                                                   int length) {
   check_config(config);
-  return slots_alloc(arena, scratch_slots(config, batch, length));
+  return slots_alloc(arena, scratch_slots(config, batch, length), "transformer_block");
 }
 
 void transformer_block_forward(Context& ctx, const TransformerBlockConfig& config,

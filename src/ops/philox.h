@@ -7,6 +7,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 
 namespace coamd::ops::philox {
@@ -41,5 +42,25 @@ inline uint32_t stream_bits(uint64_t seed, uint64_t element) {
 inline float uniform(uint32_t bits) { return static_cast<float>(bits >> 8) * 0x1p-24f; }
 // The same grid shifted to (0, 1], for logarithms.
 inline float uniform_open0(uint32_t bits) { return static_cast<float>((bits >> 8) + 1) * 0x1p-24f; }
+
+// Element e of a standard normal stream on the host, in double: Box-Muller over the pair of
+// words e belongs to, the layout of ops::gaussian_noise (whose device arithmetic is float).
+inline double normal(uint64_t seed, uint64_t e) {
+  constexpr double kPi = 3.14159265358979323846;
+  const Block words = stream_block(seed, e >> 2);
+  const int pair = static_cast<int>(e & 2);  // the first word of e's Box-Muller pair
+  const double radius = std::sqrt(-2.0 * std::log(uniform_open0(words[pair])));
+  const double angle = 2.0 * kPi * uniform(words[pair + 1]);
+  return radius * ((e & 1) ? std::sin(angle) : std::cos(angle));
+}
+
+// The seed of sub-stream `stream` of `seed` (one splitmix64 step), so the draws of one training
+// step (masks, dropouts, noise) come from independent streams of a single step seed.
+inline uint64_t derive_seed(uint64_t seed, uint64_t stream) {
+  uint64_t z = seed + 0x9E3779B97F4A7C15ull * (stream + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
 
 }  // namespace coamd::ops::philox

@@ -24,16 +24,8 @@ Vec dropout_backward(const Vec& d_out, float p, uint64_t seed, uint64_t offset) 
 }
 
 Vec gaussian_noise(int64_t n, uint64_t seed, uint64_t offset, double mean, double std) {
-  constexpr double kPi = 3.14159265358979323846;
   Vec out(n);
-  for (int64_t i = 0; i < n; ++i) {
-    const uint64_t e = offset + i;
-    const ops::philox::Block words = ops::philox::stream_block(seed, e >> 2);
-    const int pair = static_cast<int>(e & 2);  // the first word of e's Box-Muller pair
-    const double radius = std::sqrt(-2.0 * std::log(ops::philox::uniform_open0(words[pair])));
-    const double angle = 2.0 * kPi * ops::philox::uniform(words[pair + 1]);
-    out[i] = mean + std * radius * ((e & 1) ? std::sin(angle) : std::cos(angle));
-  }
+  for (int64_t i = 0; i < n; ++i) out[i] = mean + std * ops::philox::normal(seed, offset + i);
   return out;
 }
 
