@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "models/generator.h"
+#include "model_test.h"
 #include "op_test.h"
 #include "ops/philox.h"
 #include "ref/flow_head.h"
@@ -43,38 +44,6 @@ ParamStore declared_store(const GeneratorConfig& c) {
   models::masked_transformer_declare(store, "transformer.", c.transformer);
   models::flow_head_declare(store, "head.", c.head);
   return store;
-}
-
-// Uniform parameters of Xavier-like scale; adaLN projections and the output are not zero (unlike
-// the model's init), so every path carries gradient.
-ref::Vec random_params(const ParamStore& store, uint64_t seed) {
-  ref::Vec P = ref::Vec::Zero(int64_t(store.size()));
-  for (size_t i = 0; i < store.entries().size(); ++i) {
-    const auto& e = store.entries()[i];
-    const double bound = e.shape.size() == 2 ? 1.5 / std::sqrt(double(e.shape[1])) : 0.3;
-    P.segment(e.offset, shape_numel(e.shape)) = random_vec(shape_numel(e.shape), seed + i, -bound, bound);
-  }
-  return P;
-}
-
-ref::ParamMap as_map(const ParamStore& store, const ref::Vec& P) {
-  ref::ParamMap m;
-  for (const auto& e : store.entries()) m[e.name] = P.segment(e.offset, shape_numel(e.shape));
-  return m;
-}
-
-ref::Vec as_flat(const ParamStore& store, const ref::ParamMap& m) {
-  ref::Vec P = ref::Vec::Zero(int64_t(store.size()));
-  for (const auto& e : store.entries()) {
-    const auto it = m.find(e.name);
-    if (it != m.end()) P.segment(e.offset, it->second.size()) = it->second;
-  }
-  return P;
-}
-
-std::vector<float> to_float(const ref::Vec& v) { return std::vector<float>(v.data(), v.data() + v.size()); }
-ref::Vec to_vec(const std::vector<float>& v) {
-  return Eigen::Map<const Eigen::VectorXf>(v.data(), int64_t(v.size())).cast<double>();
 }
 
 models::GeneratorBatch random_batch(const GeneratorConfig& c, const std::vector<int>& lengths,

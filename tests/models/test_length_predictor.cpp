@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "models/length_predictor.h"
+#include "model_test.h"
 #include "op_test.h"
 #include "ops/philox.h"
 #include "ref/length_predictor.h"
@@ -14,16 +15,6 @@ namespace coamd::test {
 namespace {
 
 using models::LengthPredictorConfig;
-
-ref::ParamMap as_map(const ParamStore& store, const ref::Vec& P) {
-  ref::ParamMap m;
-  for (const auto& e : store.entries()) m[e.name] = P.segment(e.offset, shape_numel(e.shape));
-  return m;
-}
-std::vector<float> to_float(const ref::Vec& v) { return std::vector<float>(v.data(), v.data() + v.size()); }
-ref::Vec to_vec(const std::vector<float>& v) {
-  return Eigen::Map<const Eigen::VectorXf>(v.data(), int64_t(v.size())).cast<double>();
-}
 
 TEST(LengthPredictor, LossAndGradientsMatchReference) {
   const LengthPredictorConfig config{17, {33, 16, 15}, 50, 0.3f, 0.2f, 1e-5f};

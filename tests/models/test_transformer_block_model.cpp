@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "models/transformer_block.h"
+#include "model_test.h"
 #include "op_test.h"
 #include "ref/transformer_block.h"
 
@@ -101,21 +102,6 @@ struct RefStack {
     return r;
   }
 };
-
-// Uniform weights of Xavier-like scale so activations stay of order one through the stack; the
-// adaLN output is not zero (unlike the model's init), so every path carries gradient.
-ref::Vec random_params(const ParamStore& store, uint64_t seed) {
-  ref::Vec P = ref::Vec::Zero(int64_t(store.size()));
-  for (size_t i = 0; i < store.entries().size(); ++i) {
-    const auto& e = store.entries()[i];
-    const double bound = e.shape.size() == 2 ? 1.5 / std::sqrt(double(e.shape[1])) : 0.3;
-    P.segment(e.offset, shape_numel(e.shape)) =
-        random_vec(shape_numel(e.shape), seed + i, -bound, bound);
-  }
-  return P;
-}
-
-std::vector<float> to_float(const ref::Vec& v) { return std::vector<float>(v.data(), v.data() + v.size()); }
 
 // The library stack: activations per layer, one scratch for all (the backward's temporaries).
 struct DeviceStack {
