@@ -1,7 +1,8 @@
 // End-to-end steps at the shapes of benchmarks/peer/pytorch_peer.py: one autoencoder training
 // step (zero grads, forward with the three-stream loss, backward, AdamW) for the tiny / small /
 // paper presets (window 64), and one DiT adaLN block forward + backward (B = 32, L = 49, random
-// key-padding lengths) at widths 128 / 384 / 1024. Wall-clock time per step, each step ending with
+// key-padding lengths) at widths 128 / 384 / 1024, and one generator training step (transformer +
+// flow head, B = 32 / 32 / 8, 49 tokens, multiplier 4). Wall-clock time per step, each step ending with
 // a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
 // the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
 // beside the peer's. A later network (flow head, recognizer, generator step) is one more step
@@ -16,6 +17,7 @@
 
 #include "bench_util.h"
 #include "models/autoencoder.h"
+#include "models/generator.h"
 #include "models/transformer_block.h"
 #include "train/optimizer.h"
 
@@ -132,6 +134,31 @@ void block_step(benchmark::State& state, int width, int heads) {
   });
 }
 
+// One generator training step (zero grads, masking + transformer + flow head + loss, backward,
+// AdamW) on B clips of 49 tokens with random lengths, multiplier 4: the peer's shapes.
+void generator_step(benchmark::State& state, const std::string& preset, int batch) {
+  Context& c = e2e_ctx();
+  const int L = 49;
+  const models::GeneratorConfig config = models::GeneratorConfig::preset(preset);
+  models::Generator gen(c, config, 0);
+  train::AdamW opt(c, gen.params(), train::AdamWConfig{0.9f, 0.99f, 1e-8f, 1e-5f, 0.0f});
+  models::GeneratorBatch b;
+  b.batch = batch;
+  b.length = L;
+  b.latents = random_host(size_t(batch) * L * config.transformer.channels, 1.0f, 7);
+  b.text = random_host(size_t(batch) * config.transformer.condition, 1.0f, 8);
+  std::mt19937 rng(9);
+  for (int i = 0; i < batch; ++i) b.lengths.push_back(std::uniform_int_distribution<int>(10, L)(rng));
+  uint64_t seed = 0;
+  run_steps(state, [&] {
+    gen.params().zero_grads(c);
+    gen.forward(b, ++seed);
+    gen.backward();
+    opt.step(c, 2e-4f);
+  });
+  state.counters["params"] = double(gen.params().parameter_count());
+}
+
 void add_e2e(const std::string& name, int iterations, std::function<void(benchmark::State&)> body) {
   auto* b = benchmark::RegisterBenchmark(name.c_str(), [body](benchmark::State& state) {
     try {
@@ -162,6 +189,13 @@ const Registrar registrar([] {
   for (const auto& p : blocks)
     add_e2e(std::string("e2e_transformer_block/") + p.preset + "/coamd", p.iterations,
             [p](benchmark::State& state) { block_step(state, p.width, p.heads); });
+  const struct {
+    const char* preset;
+    int batch, iterations;
+  } generators[] = {{"tiny", 32, 0}, {"small", 32, 5}, {"paper", 8, 2}};
+  for (const auto& p : generators)
+    add_e2e(std::string("e2e_generator_train_step/") + p.preset + "/coamd", p.iterations,
+            [p](benchmark::State& state) { generator_step(state, p.preset, p.batch); });
 });
 
 }  // namespace

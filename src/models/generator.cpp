@@ -8,6 +8,7 @@
 #include "models/arena_slots.h"
 #include "ops/dropout.h"
 #include "ops/elementwise.h"
+#include "ops/embedding.h"
 #include "ops/linear.h"
 #include "ops/loss.h"
 #include "ops/philox.h"
@@ -171,21 +172,27 @@ struct Generator::Impl {
   MaskedTransformerParams tp, tg;
   FlowHeadParams hp, hg;
 
-  // Training: the batch's device copies and the flow-matching tensors of its M = B L k rows.
+  // Training: the batch's device copies, and the flow-matching tensors of the R = K n rows the
+  // head runs on (the n loss tokens, K times), carved anew each step from an arena sized for
+  // every token.
   struct TrainBuffers {
-    Tensor tokens, keep, masked, text, x1, loss_mask, x1_rep, z_rep, d_z_rep, d_z, t, x0, u,
-        t_wide, x_t, d_v, loss;
+    Tensor tokens, keep, masked, text, d_z, loss;
+  };
+  struct FlowBuffers {
+    Tensor x1, x1_rep, z_rep, d_z_rep, t, x0, u, t_wide, x_t, d_v, loss_mask;
   };
   int batch = 0, length = 0;
-  std::unique_ptr<Arena> train_arena;
+  std::unique_ptr<Arena> train_arena, flow_arena;
   TrainBuffers tb;
-  Tensor train_lengths;
+  FlowBuffers fb;
+  Tensor train_lengths, rows;  // rows: int32 [R], the token each head row belongs to
+  std::vector<int32_t> host_rows;
   MaskedTransformerActs t_acts;
   MaskedTransformerScratch t_scratch;
   FlowHeadActs h_acts;
   FlowHeadScratch h_scratch;
   StagedUpload<float> up_tokens, up_keep, up_masked, up_text, up_x1, up_loss_mask;
-  StagedUpload<int32_t> up_lengths;
+  StagedUpload<int32_t> up_lengths, up_rows;
   TrainingMask mask;
   uint64_t transformer_seed = 0;
   bool has_forward = false;
@@ -215,17 +222,37 @@ namespace {
 
 using TB = Generator::Impl::TrainBuffers;
 std::vector<ArenaSlot<TB>> train_slots(const GeneratorConfig& c, int B, int L) {
-  const int64_t N = int64_t{B} * L, M = N * c.multiplier, D = c.transformer.channels,
-                W = c.transformer.width;
-  return {{&TB::tokens, "tokens", {B, L, D}},   {&TB::keep, "keep", {N}},
-          {&TB::masked, "masked", {N}},         {&TB::text, "text", {B, c.transformer.condition}},
-          {&TB::x1, "x1", {N, D}},              {&TB::loss_mask, "loss mask", {M}},
-          {&TB::x1_rep, "x1 tiled", {M, D}},    {&TB::z_rep, "z tiled", {M, W}},
-          {&TB::d_z_rep, "d_z tiled", {M, W}},  {&TB::d_z, "d_z", {B, L, W}},
-          {&TB::t, "t", {M}},                   {&TB::x0, "x0", {M, D}},
-          {&TB::u, "u", {M, D}},                {&TB::t_wide, "t wide", {M, D}},
-          {&TB::x_t, "x_t", {M, D}},            {&TB::d_v, "d_v", {M, D}},
+  return {{&TB::tokens, "tokens", {B, L, c.transformer.channels}},
+          {&TB::keep, "keep", {int64_t{B} * L}},
+          {&TB::masked, "masked", {int64_t{B} * L}},
+          {&TB::text, "text", {B, c.transformer.condition}},
+          {&TB::d_z, "d_z", {B, L, c.transformer.width}},
           {&TB::loss, "loss", {1}}};
+}
+
+// The head's row count is rounded up to a multiple of this: the padding rows (masked out of the
+// loss) keep the number of distinct GEMM and kernel shapes, hence of kernel builds, small.
+constexpr int64_t kRowBucket = 64;
+int64_t head_rows(const GeneratorConfig& c, int64_t n) {
+  return (n * c.multiplier + kRowBucket - 1) / kRowBucket * kRowBucket;
+}
+
+// For n loss tokens: K n head rows, padded to head_rows.
+using FB = Generator::Impl::FlowBuffers;
+std::vector<ArenaSlot<FB>> flow_slots(const GeneratorConfig& c, int64_t n) {
+  const int64_t R = head_rows(c, n), D = c.transformer.channels, W = c.transformer.width;
+  return {{&FB::x1, "x1", {n, D}},            {&FB::x1_rep, "x1 tiled", {R, D}},
+          {&FB::z_rep, "z tiled", {R, W}},    {&FB::d_z_rep, "d_z tiled", {R, W}},
+          {&FB::t, "t", {R}},                 {&FB::x0, "x0", {R, D}},
+          {&FB::u, "u", {R, D}},              {&FB::t_wide, "t wide", {R, D}},
+          {&FB::x_t, "x_t", {R, D}},          {&FB::d_v, "d_v", {R, D}},
+          {&FB::loss_mask, "loss mask", {R}}};
+}
+
+size_t flow_arena_size(const GeneratorConfig& c, int64_t n) {
+  const int64_t R = head_rows(c, n);
+  return slots_size(flow_slots(c, n)) + flow_head_acts_size(c.head, R) +
+         flow_head_scratch_size(c.head, R) + (static_cast<size_t>(R) + kArenaSlotAlign);
 }
 
 using IB = Generator::Impl::InferBuffers;
@@ -292,70 +319,80 @@ void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed) {
   Impl& m = *impl_;
   m.mask = training_mask(config_, batch.lengths, L, step_seed);
   if (B != m.batch || L != m.length) {
-    const size_t elements =
-        slots_size(train_slots(config_, B, L)) +
-        masked_transformer_acts_size(config_.transformer, B, L) +
-        masked_transformer_scratch_size(config_.transformer, B, L) +
-        flow_head_acts_size(config_.head, int64_t(N) * K) + flow_head_scratch_size(config_.head, int64_t(N) * K);
+    const size_t elements = slots_size(train_slots(config_, B, L)) +
+                            masked_transformer_acts_size(config_.transformer, B, L) +
+                            masked_transformer_scratch_size(config_.transformer, B, L);
     Arena& arena = arena_for(ctx_, m.train_arena, elements, "generator.train");
     m.tb = slots_alloc(arena, train_slots(config_, B, L), "generator");
     m.t_acts = masked_transformer_acts(ctx_, arena, config_.transformer, B, L);
     m.t_scratch = masked_transformer_scratch(arena, config_.transformer, B, L);
-    m.h_acts = flow_head_acts(arena, config_.head, int64_t(N) * K);
-    m.h_scratch = flow_head_scratch(arena, config_.head, int64_t(N) * K);
     m.train_lengths = make_tensor(ctx_, {B}, "generator.lengths", DType::i32);
     m.batch = B;
     m.length = L;
   }
-  // Host side of the corruption: the noise tokens' inputs, the keep and mask-token indicators.
+  // Host side of the corruption: the noise tokens' inputs, the keep and mask-token indicators,
+  // and the loss tokens' rows and targets.
   const uint64_t noise_seed = philox::derive_seed(step_seed, kStreamCorruptNoise);
-  std::vector<float> x1(N * D, 0.0f), keep(N, 0.0f), masked(N, 0.0f), loss_mask(N * K, 0.0f);
-  std::vector<float> tokens;
+  std::vector<float> tokens(N * D, 0.0f), keep(N, 0.0f), masked(N, 0.0f), x1;
+  std::vector<int32_t> loss_rows;
   for (size_t r = 0; r < N; ++r) {
     const TokenRole role = m.mask.roles[r];
     if (role == TokenRole::padding) continue;
-    std::copy_n(batch.latents.begin() + r * D, D, x1.begin() + r * D);
+    const auto latent = batch.latents.begin() + r * D;
+    std::copy_n(latent, D, tokens.begin() + r * D);
     keep[r] = role == TokenRole::mask_token ? 0.0f : 1.0f;
     masked[r] = role == TokenRole::mask_token ? 1.0f : 0.0f;
-    if (in_loss(role))
-      for (int k = 0; k < K; ++k) loss_mask[k * N + r] = 1.0f;
+    if (role == TokenRole::noise)
+      for (int c = 0; c < D; ++c) tokens[r * D + c] = static_cast<float>(philox::normal(noise_seed, r * D + c));
+    if (in_loss(role)) {
+      loss_rows.push_back(static_cast<int32_t>(r));
+      x1.insert(x1.end(), latent, latent + D);
+    }
   }
-  tokens = x1;
-  for (size_t r = 0; r < N; ++r)
-    if (m.mask.roles[r] == TokenRole::noise)
-      for (int c = 0; c < D; ++c)
-        tokens[r * D + c] = static_cast<float>(philox::normal(noise_seed, r * D + c));
+  const int64_t n = static_cast<int64_t>(loss_rows.size()), R = head_rows(config_, n);
+  m.host_rows.clear();
+  for (int k = 0; k < K; ++k) m.host_rows.insert(m.host_rows.end(), loss_rows.begin(), loss_rows.end());
+  std::vector<float> loss_mask(R, 0.0f);
+  std::fill_n(loss_mask.begin(), n * K, 1.0f);
+  m.host_rows.resize(R, loss_rows[0]);  // padding rows read any valid token
+  Arena& flow = arena_for(ctx_, m.flow_arena, flow_arena_size(config_, int64_t(N)), "generator.flow");
+  m.fb = slots_alloc(flow, flow_slots(config_, n), "generator");
+  m.h_acts = flow_head_acts(flow, config_.head, R);
+  m.h_scratch = flow_head_scratch(flow, config_.head, R);
+  m.rows = flow.alloc({R}, "generator loss rows", DType::i32);
   std::vector<float> text = batch.text;
   for (int b = 0; b < B; ++b)
     if (m.mask.text_dropped[b]) std::fill_n(text.begin() + size_t(b) * C, C, 0.0f);
   const TB& t = m.tb;
+  const FB& f = m.fb;
   m.up_tokens(ctx_, t.tokens, tokens);
   m.up_keep(ctx_, t.keep, keep);
   m.up_masked(ctx_, t.masked, masked);
   m.up_text(ctx_, t.text, text);
-  m.up_x1(ctx_, t.x1, x1);
-  m.up_loss_mask(ctx_, t.loss_mask, loss_mask);
+  m.up_x1(ctx_, f.x1, x1);
+  m.up_rows(ctx_, m.rows, m.host_rows);
+  m.up_loss_mask(ctx_, f.loss_mask, loss_mask);
   m.up_lengths(ctx_, m.train_lengths, std::vector<int32_t>(batch.lengths.begin(), batch.lengths.end()));
 
   m.transformer_seed = philox::derive_seed(step_seed, kStreamTransformer);
   masked_transformer_forward(ctx_, config_.transformer, m.t_acts, m.tp, t.tokens, t.keep, t.masked,
                              t.text, m.train_lengths, true, m.transformer_seed);
-  // The diffusion batch multiplier: K copies of every token's condition and target.
+  // The diffusion batch multiplier: K copies of every loss token's condition and target; head
+  // row k n + i is loss token i's copy k; rows from K n on are padding.
   const Tensor z = m.t_acts.out().reshaped({int64_t(N), config_.transformer.width});
-  for (int k = 0; k < K; ++k) {
-    copy(ctx_, t.z_rep.slice(int64_t(k) * N, N), z);
-    copy(ctx_, t.x1_rep.slice(int64_t(k) * N, N), t.x1);
-  }
-  ops::uniform_noise(ctx_, t.t, philox::derive_seed(step_seed, kStreamFlowTime), 0, 0.0f, 1.0f);
-  ops::gaussian_noise(ctx_, t.x0, philox::derive_seed(step_seed, kStreamFlowNoise), 0, 0.0f, 1.0f);
+  ops::embedding_forward(ctx_, f.z_rep, z, m.rows, m.host_rows);
+  for (int k = 0; k < K; ++k) copy(ctx_, f.x1_rep.slice(k * n, n), f.x1);
+  if (R > n * K) fill(ctx_, f.x1_rep.slice(n * K, R - n * K), 0.0f);
+  ops::uniform_noise(ctx_, f.t, philox::derive_seed(step_seed, kStreamFlowTime), 0, 0.0f, 1.0f);
+  ops::gaussian_noise(ctx_, f.x0, philox::derive_seed(step_seed, kStreamFlowNoise), 0, 0.0f, 1.0f);
   // u = x1 - x0; x_t = x0 + t u (= t x1 + (1 - t) x0).
-  copy(ctx_, t.u, t.x1_rep);
-  ops::axpy(ctx_, t.u, t.x0, -1.0f);
-  ops::linear_forward(ctx_, t.t_wide, column(t.t), m.t_acts.ones, Tensor());
-  ops::mul_forward(ctx_, t.x_t, t.t_wide, t.u);
-  ops::add_forward(ctx_, t.x_t, t.x_t, t.x0);
-  flow_head_forward(ctx_, config_.head, m.h_acts, m.hp, t.x_t, t.t, t.z_rep);
-  ops::regression_loss_forward(ctx_, ops::Regression::mse, t.loss, m.h_acts.v, t.u, t.loss_mask);
+  copy(ctx_, f.u, f.x1_rep);
+  ops::axpy(ctx_, f.u, f.x0, -1.0f);
+  ops::linear_forward(ctx_, f.t_wide, column(f.t), m.t_acts.ones, Tensor());
+  ops::mul_forward(ctx_, f.x_t, f.t_wide, f.u);
+  ops::add_forward(ctx_, f.x_t, f.x_t, f.x0);
+  flow_head_forward(ctx_, config_.head, m.h_acts, m.hp, f.x_t, f.t, f.z_rep);
+  ops::regression_loss_forward(ctx_, ops::Regression::mse, t.loss, m.h_acts.v, f.u, f.loss_mask);
   m.has_forward = true;
 }
 
@@ -375,13 +412,16 @@ void Generator::backward() {
   Impl& m = *impl_;
   require(m.has_forward, "generator: backward() needs a forward() first");
   const TB& t = m.tb;
-  const int64_t N = int64_t{m.batch} * m.length;
-  ops::regression_loss_backward(ctx_, ops::Regression::mse, t.d_v, m.h_acts.v, t.u, t.loss_mask,
+  const FB& f = m.fb;
+  ops::regression_loss_backward(ctx_, ops::Regression::mse, f.d_v, m.h_acts.v, f.u, f.loss_mask,
                                 1.0f, 1.0f);
-  flow_head_backward(ctx_, config_.head, t.d_z_rep, m.hg, m.h_scratch, t.d_v, m.h_acts, m.hp,
-                     t.x_t, t.t, t.z_rep);
-  copy(ctx_, t.d_z, t.d_z_rep.slice(0, N));
-  for (int k = 1; k < config_.multiplier; ++k) ops::axpy(ctx_, t.d_z, t.d_z_rep.slice(k * N, N), 1.0f);
+  flow_head_backward(ctx_, config_.head, f.d_z_rep, m.hg, m.h_scratch, f.d_v, m.h_acts, m.hp,
+                     f.x_t, f.t, f.z_rep);
+  // The gather's backward sums the K copies of each loss token (padding rows carry zero); the
+  // other tokens get zero.
+  const Tensor d_z = t.d_z.reshaped({int64_t{m.batch} * m.length, config_.transformer.width});
+  fill(ctx_, d_z, 0.0f);
+  ops::embedding_backward(ctx_, d_z, f.d_z_rep, m.rows);
   masked_transformer_backward(ctx_, config_.transformer, m.tg, m.t_scratch, t.d_z, m.t_acts, m.tp,
                               t.masked, t.text, m.train_lengths, true, m.transformer_seed);
 }

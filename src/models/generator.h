@@ -9,7 +9,7 @@
 //   loss = mean over the loss tokens of mean_c (v_theta(x_t, t, z) - u)^2      (paper eq. 5)
 // Sampling integrates dx/dt = v from t = 0 (noise) to t = 1 (data), i.e. the paper's eq. 12 from
 // t' = 1 to 0. The loss tokens are the masked ones, each repeated `multiplier` times with its own
-// t and noise (the diffusion batch multiplier).
+// t and noise (the diffusion batch multiplier); the head runs on those rows only.
 #pragma once
 
 #include <cstdint>

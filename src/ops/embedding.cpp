@@ -28,8 +28,16 @@ Sizes check_shapes(const char* op, const Tensor& rows, const Tensor& table, cons
 }  // namespace
 
 void embedding_forward(Context& ctx, const Tensor& out, const Tensor& table, const Tensor& ids) {
+  check_shapes("embedding_forward", out, table, ids);
+  embedding_forward(ctx, out, table, ids, download_i32(ctx, ids));
+}
+
+void embedding_forward(Context& ctx, const Tensor& out, const Tensor& table, const Tensor& ids,
+                       const std::vector<int32_t>& host_ids) {
   const Sizes s = check_shapes("embedding_forward", out, table, ids);
-  const std::vector<int32_t> host_ids = download_i32(ctx, ids);
+  require(host_ids.size() == static_cast<size_t>(s.n),
+          "embedding_forward: " + std::to_string(host_ids.size()) + " host ids for tensor '" +
+              ids.name + "' of " + std::to_string(s.n));
   for (int k = 0; k < s.n; ++k)
     if (host_ids[k] < 0 || host_ids[k] >= s.vocab)
       fail(Status::invalid_argument,

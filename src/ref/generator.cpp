@@ -69,21 +69,20 @@ double generator_loss(const models::GeneratorConfig& config, const ParamMap& par
                       const models::GeneratorBatch& batch, uint64_t seed, ParamMap* grads) {
   const int B = batch.batch, L = batch.length, D = config.transformer.channels,
             C = config.transformer.condition, K = config.multiplier;
-  const int64_t N = int64_t{B} * L, M = N * K;
+  const int64_t N = int64_t{B} * L;
   const models::TrainingMask mask = ref::training_mask(config, batch.lengths, L, seed);
   const uint64_t s_noise = philox::derive_seed(seed, models::kStreamCorruptNoise);
-  Mat x1 = Mat::Zero(N, D), tokens(N, D), text(B, C);
-  Vec keep = Vec::Zero(N), masked = Vec::Zero(N), loss_mask = Vec::Zero(M);
+  Mat tokens = Mat::Zero(N, D), text(B, C);
+  Vec keep = Vec::Zero(N), masked = Vec::Zero(N);
+  std::vector<int64_t> loss_rows;
   for (int64_t r = 0; r < N; ++r) {
     const TokenRole role = mask.roles[r];
-    if (role != TokenRole::padding)
-      for (int c = 0; c < D; ++c) x1(r, c) = batch.latents[r * D + c];
-    tokens.row(r) = x1.row(r);
-    if (role == TokenRole::noise)
-      for (int c = 0; c < D; ++c) tokens(r, c) = philox::normal(s_noise, r * D + c);
-    keep[r] = role != TokenRole::padding && role != TokenRole::mask_token;
+    if (role == TokenRole::padding) continue;
+    for (int c = 0; c < D; ++c)
+      tokens(r, c) = role == TokenRole::noise ? philox::normal(s_noise, r * D + c) : batch.latents[r * D + c];
+    keep[r] = role != TokenRole::mask_token;
     masked[r] = role == TokenRole::mask_token;
-    for (int k = 0; k < K; ++k) loss_mask[k * N + r] = models::in_loss(role);
+    if (models::in_loss(role)) loss_rows.push_back(r);
   }
   for (int b = 0; b < B; ++b)
     for (int c = 0; c < C; ++c) text(b, c) = mask.text_dropped[b] ? 0.0 : batch.text[size_t(b) * C + c];
@@ -91,18 +90,24 @@ double generator_loss(const models::GeneratorConfig& config, const ParamMap& par
   const uint64_t s_transformer = philox::derive_seed(seed, models::kStreamTransformer);
   const auto tf = masked_transformer_forward(config.transformer, params, "transformer.", tokens, keep,
                                              masked, text, batch.lengths, true, s_transformer);
-  Mat z(M, config.transformer.width), x1_rep(M, D);
-  for (int k = 0; k < K; ++k) z.middleRows(k * N, N) = tf.out, x1_rep.middleRows(k * N, N) = x1;
+  // Head row k n + i: copy k of loss token i.
+  const int64_t n = static_cast<int64_t>(loss_rows.size()), M = n * K;
+  Mat z(M, config.transformer.width), x1(M, D);
+  for (int64_t j = 0; j < M; ++j) {
+    const int64_t r = loss_rows[j % n];
+    z.row(j) = tf.out.row(r);
+    for (int c = 0; c < D; ++c) x1(j, c) = batch.latents[r * D + c];
+  }
   const Vec t = uniform_noise(M, philox::derive_seed(seed, models::kStreamFlowTime), 0, 0, 1);
   const Mat x0 = rows_of(gaussian_noise(M * D, philox::derive_seed(seed, models::kStreamFlowNoise), 0, 0, 1), M);
-  const FlowPath path = flow_path(x1_rep, x0, t);
+  const FlowPath path = flow_path(x1, x0, t);
   const auto hf = flow_head_forward(config.head, params, "head.", path.x_t, t, z);
-  const double loss = regression_loss_forward(ops::Regression::mse, hf.v, path.u, loss_mask, 1.0);
+  const double loss = regression_loss_forward(ops::Regression::mse, hf.v, path.u, Vec(), 1.0);
   if (!grads) return loss;
-  const Mat d_v = regression_loss_backward(ops::Regression::mse, hf.v, path.u, loss_mask, 1.0, 1.0);
+  const Mat d_v = regression_loss_backward(ops::Regression::mse, hf.v, path.u, Vec(), 1.0, 1.0);
   auto hb = flow_head_backward(config.head, params, "head.", d_v, hf, path.x_t, z);
   Mat d_z = Mat::Zero(N, config.transformer.width);
-  for (int k = 0; k < K; ++k) d_z += hb.d_z.middleRows(k * N, N);
+  for (int64_t j = 0; j < M; ++j) d_z.row(loss_rows[j % n]) += hb.d_z.row(j);
   *grads = masked_transformer_backward(config.transformer, params, "transformer.", d_z, tf, masked,
                                        text, true);
   grads->insert(hb.grads.begin(), hb.grads.end());

@@ -83,7 +83,9 @@ TEST(Embedding, BadIdsAndShapesAreClearErrors) {
   for (int32_t bad : {5, -1}) {
     ids.set_i32({0, bad, 2});
     expect_error_naming([&] { ops::embedding_forward(ctx(), out, table, ids); }, "ids");
+    expect_error_naming([&] { ops::embedding_forward(ctx(), out, table, ids, {0, bad, 2}); }, "ids");
   }
+  expect_error_naming([&] { ops::embedding_forward(ctx(), out, table, ids, {0, 1}); }, "ids");
   ids.set_i32({0, 1, 2});
   expect_error_naming([&] { ops::embedding_forward(ctx(), wrong, table, ids); }, "out_wide");
   expect_error_naming([&] { ops::embedding_forward(ctx(), out, table, float_ids); }, "float_ids");
