@@ -313,6 +313,24 @@ TEST(Generator, PresetParameterCounts) {
   EXPECT_THROW(models::Generator(ctx(), bad, 0), Error);
 }
 
+// The spec's init, deterministic in the seed: equal seeds give equal bits, and the zero-initialised
+// parts (adaLN, output layer, mask token) are zero.
+TEST(Generator, InitIsDeterministic) {
+  const GeneratorConfig c = test_config(8, 16, 2, 2, 6, 24, 2, 32, 2);
+  const uint64_t seed = fresh_seed();
+  models::Generator a(ctx(), c, seed), b(ctx(), c, seed), other(ctx(), c, seed + 1);
+  const auto pa = download(ctx(), a.params().flat_params());
+  EXPECT_TRUE(pa == download(ctx(), b.params().flat_params()));
+  EXPECT_FALSE(pa == download(ctx(), other.params().flat_params()));
+  for (const char* zero : {"transformer.mask_token", "transformer.block1.adaln.weight",
+                           "head.block0.adaln.weight", "head.final.adaln.weight", "head.out.weight"})
+    for (float v : download(ctx(), a.params().param(zero))) ASSERT_EQ(v, 0.0f) << zero;
+  double sq = 0;
+  const auto w = download(ctx(), a.params().param("transformer.block0.fc1.weight"));
+  for (float v : w) sq += double(v) * v;
+  EXPECT_NEAR(std::sqrt(sq / w.size()), 0.02, 0.004);  // N(0, 0.02)
+}
+
 TEST(Generator, RejectsBadBatches) {
   const GeneratorConfig c = test_config(8, 16, 2, 1, 6, 24, 1, 32, 2);
   models::Generator gen(ctx(), c, 1);
