@@ -20,26 +20,14 @@ ops::AttentionShape attention_shape(const models::EncoderLayerConfig& c, const M
 // Dropout of `in` at a layer's site (the ops' stream layout), or `in` itself when off.
 Mat site_dropout(const Mat& in, float p, uint64_t seed, int site) {
   if (p == 0.0f) return in;
-  return rows_of(dropout_forward(flat_of(in), p, seed, models::encoder_layer_dropout_offset(site)),
+  return cols_of(dropout_forward(flat_of(in), p, seed, models::encoder_layer_dropout_offset(site)),
                  in.cols());
 }
 
 }  // namespace
 
-Mat named_matrix(const NamedParams& params, const std::string& name, int64_t cols) {
-  return rows_of(params.at(name), cols);
-}
-
-void add_grad(NamedParams& grads, const std::string& name, const Vec& g) {
-  auto it = grads.find(name);
-  if (it == grads.end())
-    grads.emplace(name, g);
-  else
-    it->second += g;
-}
-
 EncoderLayerForward encoder_layer_forward(const models::EncoderLayerConfig& c,
-                                          const NamedParams& P, const std::string& prefix,
+                                          const ParamMap& P, const std::string& prefix,
                                           const Mat& x, const std::vector<int>& lengths,
                                           bool train, uint64_t seed, int first_site) {
   const int64_t W = c.width, F = c.ffn;
@@ -57,7 +45,7 @@ EncoderLayerForward encoder_layer_forward(const models::EncoderLayerConfig& c,
   auto n1 = layernorm_forward(f.r1, vec("norm1.weight"), vec("norm1.bias"), c.eps);
   f.x1 = n1.out, f.mean1 = n1.mean, f.rstd1 = n1.rstd;
   f.f1 = linear_forward(f.x1, named_matrix(P, prefix + "linear1.weight", W), vec("linear1.bias"));
-  f.g1 = rows_of(activation_forward(Activation::gelu, flat_of(f.f1)), F);
+  f.g1 = cols_of(activation_forward(Activation::gelu, flat_of(f.f1)), F);
   f.gd = site_dropout(f.g1, p, seed, first_site + 2);
   f.f2 = linear_forward(f.gd, named_matrix(P, prefix + "linear2.weight", F), vec("linear2.bias"));
   f.r2 = f.x1 + site_dropout(f.f2, p, seed, first_site + 3);
@@ -66,11 +54,11 @@ EncoderLayerForward encoder_layer_forward(const models::EncoderLayerConfig& c,
   return f;
 }
 
-Mat encoder_layer_backward(const models::EncoderLayerConfig& c, const NamedParams& P,
+Mat encoder_layer_backward(const models::EncoderLayerConfig& c, const ParamMap& P,
                            const std::string& prefix, const Mat& d_y,
                            const EncoderLayerForward& f, const Mat& x,
                            const std::vector<int>& lengths, bool train, uint64_t seed,
-                           int first_site, NamedParams& G) {
+                           int first_site, ParamMap& G) {
   const int64_t W = c.width, F = c.ffn;
   const float p = train ? c.dropout : 0.0f;
   const auto shape = attention_shape(c, x, lengths);
@@ -88,7 +76,7 @@ Mat encoder_layer_backward(const models::EncoderLayerConfig& c, const NamedParam
                                   named_matrix(P, prefix + "linear2.weight", F));
   linear_grads("linear2", l2);
   const Mat d_g1 = site_dropout(l2.d_in, p, seed, first_site + 2);
-  const Mat d_f1 = rows_of(activation_backward(Activation::gelu, flat_of(d_g1), flat_of(f.f1)), F);
+  const Mat d_f1 = cols_of(activation_backward(Activation::gelu, flat_of(d_g1), flat_of(f.f1)), F);
   const auto l1 = linear_backward(d_f1, f.x1, named_matrix(P, prefix + "linear1.weight", W));
   linear_grads("linear1", l1);
   const auto n1 = layernorm_backward(l1.d_in + n2.d_in, f.r1, f.mean1, f.rstd1,

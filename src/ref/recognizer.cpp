@@ -32,7 +32,7 @@ std::string layer_prefix(const std::string& prefix, int i) {
 
 Mat dropout_rows(const Mat& in, double p, uint64_t seed, int site) {
   if (p == 0.0) return in;
-  return rows_of(dropout_forward(flat_of(in), static_cast<float>(p), seed,
+  return cols_of(dropout_forward(flat_of(in), static_cast<float>(p), seed,
                                  models::encoder_layer_dropout_offset(site)),
                  in.cols());
 }
@@ -40,7 +40,7 @@ Mat dropout_rows(const Mat& in, double p, uint64_t seed, int site) {
 // models::PooledEncoder: input rows [B*L, W] -> [B, E].
 struct Pooled {
   PooledEncoderConfig config;
-  const NamedParams& P;
+  const ParamMap& P;
   std::string prefix;
   std::vector<int> keys;  // lengths + 1
   bool train;
@@ -87,12 +87,12 @@ struct Pooled {
   }
 
   // d_out [B, E] -> d_emb [B*L, W]; gradients into G when G is not null.
-  Mat backward(const Mat& d_out, NamedParams* G) {
+  Mat backward(const Mat& d_out, ParamMap* G) {
     const int64_t W = config.width();
     const auto lp = linear_backward(d_out, normed, named_matrix(P, prefix + "proj.weight", W));
     const auto ln = layernorm_backward(lp.d_in, pooled, mean, rstd, P.at(prefix + "norm.weight"));
-    NamedParams scratch;
-    NamedParams& g = G ? *G : scratch;
+    ParamMap scratch;
+    ParamMap& g = G ? *G : scratch;
     add_grad(g, prefix + "proj.weight", flat_of(lp.d_weight));
     add_grad(g, prefix + "proj.bias", lp.d_bias);
     add_grad(g, prefix + "norm.weight", ln.d_weight);
@@ -121,7 +121,7 @@ int stream_first_site(const MarConfig& c, int s) {
 // The motion tower with its saved state.
 struct MotionTower {
   const MarConfig& c;
-  const NamedParams& P;
+  const ParamMap& P;
   bool train;
   uint64_t seed;
   int B = 0, T = 0;
@@ -137,7 +137,7 @@ struct MotionTower {
     bone_ref.assign(sk.bone_ref.begin(), sk.bone_ref.end());
     const auto st = streams_forward(x, lengths, bone_ref, B, T);
     const int64_t F = c.dims(), E = c.embed;
-    stream_in = {rows_of(x, F), rows_of(st.bone, F), rows_of(st.motion, F)};
+    stream_in = {cols_of(x, F), cols_of(st.bone, F), cols_of(st.motion, F)};
     std::array<Mat, kMarEmbeddings> e;
     cat = Mat(B, 3 * E);
     towers.clear();
@@ -160,10 +160,10 @@ struct MotionTower {
   }
 
   // Returns d_x (flat [B, T, 66]); parameter gradients into G when not null.
-  Vec backward(const std::array<Mat, kMarEmbeddings>& d_e, NamedParams* G) {
+  Vec backward(const std::array<Mat, kMarEmbeddings>& d_e, ParamMap* G) {
     const int64_t F = c.dims(), E = c.embed;
-    NamedParams scratch;
-    NamedParams& g = G ? *G : scratch;
+    ParamMap scratch;
+    ParamMap& g = G ? *G : scratch;
     const auto lf = linear_backward(d_e[0], normed, named_matrix(P, "fusion.proj.weight", 3 * E));
     const auto nf = layernorm_backward(lf.d_in, cat, mean, rstd, P.at("fusion.norm.weight"));
     add_grad(g, "fusion.proj.weight", flat_of(lf.d_weight));
@@ -186,14 +186,14 @@ struct MotionTower {
 // The text tower with its saved state.
 struct TextTower {
   const MarConfig& c;
-  const NamedParams& P;
+  const ParamMap& P;
   bool train;
   uint64_t seed;
   std::vector<int32_t> ids;
   Mat words;
   Pooled tower;
 
-  TextTower(const MarConfig& c, const NamedParams& P, bool train, uint64_t seed,
+  TextTower(const MarConfig& c, const ParamMap& P, bool train, uint64_t seed,
             const PooledEncoderConfig& pc)
       : c(c), P(P), train(train), seed(seed),
         tower{pc, P, "text.", {}, train, seed,
@@ -216,7 +216,7 @@ struct TextTower {
     return tower.forward(emb, lengths);
   }
 
-  void backward(const Mat& d_out, NamedParams& g) {
+  void backward(const Mat& d_out, ParamMap& g) {
     Mat d = tower.backward(d_out, &g);
     if (projected()) {
       const auto li = linear_backward(d, words, named_matrix(P, "text.input.weight", c.words_dim()));
@@ -233,7 +233,7 @@ struct TextTower {
 
 }  // namespace
 
-MarRefResult recognizer_loss(const MarConfig& c, const NamedParams& P, const MarRefBatch& batch,
+MarRefResult recognizer_loss(const MarConfig& c, const ParamMap& P, const MarRefBatch& batch,
                              bool train, uint64_t seed, bool with_grads) {
   const int N = static_cast<int>(batch.lengths.size());
   const bool recognition = !batch.target_class.empty();
@@ -301,13 +301,13 @@ MarRefResult recognizer_loss(const MarConfig& c, const NamedParams& P, const Mar
   return r;
 }
 
-Mat recognizer_text(const MarConfig& c, const NamedParams& P,
+Mat recognizer_text(const MarConfig& c, const ParamMap& P,
                     const std::vector<std::vector<int32_t>>& token_ids) {
   TextTower text(c, P, false, 0, c.text_encoder());
   return text.forward(token_ids);
 }
 
-MarRefGuidance recognizer_guidance(const MarConfig& c, const NamedParams& P, const Vec& x,
+MarRefGuidance recognizer_guidance(const MarConfig& c, const ParamMap& P, const Vec& x,
                                    const std::vector<int>& lengths, int frames, const Mat& cond,
                                    const models::GuidanceWeights& weights, bool with_grad) {
   MotionTower motion{c, P, false, 0};

@@ -30,21 +30,21 @@ struct MarRefResult {
   std::array<double, models::kMarEmbeddings> description{};
   std::array<Mat, models::kMarEmbeddings> e;  // [N, E] each
   Mat t;                                      // caption (then class-text) embeddings
-  NamedParams grads;                          // d total / d parameter (frozen words excluded)
+  ParamMap grads;                          // d total / d parameter (frozen words excluded)
 };
-MarRefResult recognizer_loss(const models::MarConfig& config, const NamedParams& params,
+MarRefResult recognizer_loss(const models::MarConfig& config, const ParamMap& params,
                              const MarRefBatch& batch, bool train, uint64_t seed,
                              bool with_grads);
 
 // Text embeddings [N, E] of token-id lists (inference: dropout off).
-Mat recognizer_text(const models::MarConfig& config, const NamedParams& params,
+Mat recognizer_text(const models::MarConfig& config, const ParamMap& params,
                     const std::vector<std::vector<int32_t>>& token_ids);
 
 // S_b = sum_k w_k cos(e_k(x_b), c_b) and dS/dx (flat [B, T, 66]); dropout off.
 struct MarRefGuidance {
   Vec score, d_x;
 };
-MarRefGuidance recognizer_guidance(const models::MarConfig& config, const NamedParams& params,
+MarRefGuidance recognizer_guidance(const models::MarConfig& config, const ParamMap& params,
                                    const Vec& x, const std::vector<int>& lengths, int frames,
                                    const Mat& c, const models::GuidanceWeights& weights,
                                    bool with_grad = true);

@@ -9,14 +9,14 @@
 #include <vector>
 
 #include "op_test.h"
-#include "ref/encoder_layer.h"
+#include "ref/params.h"
 
 namespace coamd::test {
 
 // Weights U(+-1.5/sqrt(fan_in)), LN weights 1 +- 0.3, other vectors U(+-0.3): activations stay of
 // order one and every path carries gradient.
-inline ref::NamedParams random_named_params(const ParamStore& store, uint64_t seed) {
-  ref::NamedParams P;
+inline ref::ParamMap random_named_params(const ParamStore& store, uint64_t seed) {
+  ref::ParamMap P;
   for (size_t i = 0; i < store.entries().size(); ++i) {
     const auto& e = store.entries()[i];
     const int64_t n = shape_numel(e.shape);
@@ -33,7 +33,7 @@ inline ref::NamedParams random_named_params(const ParamStore& store, uint64_t se
   return P;
 }
 
-inline ref::Vec pack_params(const ParamStore& store, const ref::NamedParams& P) {
+inline ref::Vec pack_params(const ParamStore& store, const ref::ParamMap& P) {
   ref::Vec v = ref::Vec::Zero(int64_t(store.size()));
   for (const auto& e : store.entries()) {
     const auto it = P.find(e.name);
@@ -42,9 +42,14 @@ inline ref::Vec pack_params(const ParamStore& store, const ref::NamedParams& P) 
   return v;
 }
 
+// Random parameters (as random_named_params) in the store's flat layout.
+inline ref::Vec random_params(const ParamStore& store, uint64_t seed) {
+  return pack_params(store, random_named_params(store, seed));
+}
+
 // `base` supplies the entries the store does not hold (e.g. a frozen table).
-inline ref::NamedParams unpack_params(const ParamStore& store, const ref::Vec& v,
-                                      ref::NamedParams base = {}) {
+inline ref::ParamMap unpack_params(const ParamStore& store, const ref::Vec& v,
+                                      ref::ParamMap base = {}) {
   for (const auto& e : store.entries())
     base[e.name] = v.segment(e.offset, shape_numel(e.shape));
   return base;
@@ -101,7 +106,7 @@ inline void expect_gradient_at(const std::function<double(const ref::Vec&)>& f, 
 // mean k), sees only differences of keys, so with few similar keys (short captions) it can be
 // 1e-3 of the value third and hold rounding of that size; the key third must be small.
 inline void expect_grads_match(const ParamStore& store, const ref::Vec& got,
-                               const ref::NamedParams& want, double bound) {
+                               const ref::ParamMap& want, double bound) {
   for (const auto& e : store.entries()) {
     const int64_t n = shape_numel(e.shape);
     const ref::Vec g = got.segment(e.offset, n);

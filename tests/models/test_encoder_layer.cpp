@@ -6,6 +6,7 @@
 #include <tuple>
 
 #include "model_test.h"
+#include "ref/encoder_layer.h"
 #include "models/encoder_layer.h"
 
 namespace coamd::test {
@@ -38,9 +39,9 @@ struct RefStack {
   struct Result {
     double loss;
     ref::Mat y, d_x;
-    ref::NamedParams grads;
+    ref::ParamMap grads;
   };
-  Result run(const ref::NamedParams& P, const ref::Mat& x, const ref::Mat& G, bool backward) const {
+  Result run(const ref::ParamMap& P, const ref::Mat& x, const ref::Mat& G, bool backward) const {
     std::vector<ref::Mat> inputs;
     std::vector<ref::EncoderLayerForward> fwd;
     ref::Mat h = x;
@@ -70,7 +71,7 @@ TEST(EncoderLayer, ReferenceBackwardMatchesFiniteDifferences) {
                    " dropout=" + std::to_string(dropout));
       const ParamStore store = make_store(t);
       const RefStack stack{t, seed, true};
-      const ref::NamedParams P = random_named_params(store, seed);
+      const ref::ParamMap P = random_named_params(store, seed);
       const ref::Mat x = random_mat(t.rows(), t.W(), seed + 100), G = random_mat(t.rows(), t.W(), seed + 101);
       const auto r = stack.run(P, x, G, true);
       expect_gradient(
@@ -94,7 +95,7 @@ TEST(EncoderLayer, DeviceForwardAndBackwardMatchReference) {
                  " layers=" + std::to_string(t.layers));
     ParamStore store = make_store(t);
     store.allocate(ctx());
-    const ref::NamedParams P = random_named_params(store, seed);
+    const ref::ParamMap P = random_named_params(store, seed);
     const ref::Mat x = random_mat(t.rows(), t.W(), seed + 100), G = random_mat(t.rows(), t.W(), seed + 101);
     const ref::Vec grads0 = random_vec(int64_t(store.size()), seed + 102);
     upload(ctx(), store.flat_params(), to_floats(pack_params(store, P)));

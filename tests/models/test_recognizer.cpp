@@ -70,9 +70,9 @@ Batch make_batch(Recognizer& mar, const std::vector<std::string>& captions,
 }
 
 // Random parameters for both stores, uploaded; returned by name for the reference.
-ref::NamedParams set_random_params(Recognizer& mar, uint64_t seed) {
-  ref::NamedParams P = random_named_params(mar.params(), seed);
-  const ref::NamedParams frozen = random_named_params(mar.frozen_params(), seed + 1000);
+ref::ParamMap set_random_params(Recognizer& mar, uint64_t seed) {
+  ref::ParamMap P = random_named_params(mar.params(), seed);
+  const ref::ParamMap frozen = random_named_params(mar.frozen_params(), seed + 1000);
   P.insert(frozen.begin(), frozen.end());
   for (ParamStore* store : {&mar.params(), &mar.frozen_params()})
     if (store->size() > 0) upload(ctx(), store->flat_params(), to_floats(pack_params(*store, P)));
@@ -106,7 +106,7 @@ TEST(Recognizer, ReferenceLossGradientsMatchFiniteDifferences) {
     Recognizer mar(ctx(), variant_config(v), micro_vocabulary(), seed);
     Batch b = make_batch(mar, kCaptions, {5, 3, 2, 4}, 5, seed + 1);
     if (!v.recognition) b.host.target_class.clear();
-    const ref::NamedParams P = set_random_params(mar, seed);
+    const ref::ParamMap P = set_random_params(mar, seed);
     const auto r = ref::recognizer_loss(mar.config(), P, b.host, true, seed, true);
     const ParamStore& store = mar.params();
     expect_gradient_at(
@@ -127,7 +127,7 @@ TEST(Recognizer, DeviceLossEmbeddingsAndGradientsMatchReference) {
     Recognizer mar(ctx(), variant_config(v), micro_vocabulary(), seed);
     Batch b = make_batch(mar, kCaptions, {7, 4, 1, 6}, 7, seed + 1);
     if (!v.recognition) b.device.target_class.clear(), b.host.target_class.clear();
-    const ref::NamedParams P = set_random_params(mar, seed);
+    const ref::ParamMap P = set_random_params(mar, seed);
     const ref::Vec grads0 = random_vec(int64_t(mar.params().size()), seed + 2);
     upload(ctx(), mar.params().flat_grads(), to_floats(grads0));
 
@@ -169,7 +169,7 @@ TEST(Recognizer, GuidanceScoreAndInputGradientMatchReferenceAndFiniteDifferences
   const int frames = 6;
   const std::vector<int> lengths = {6, 3};
   Batch b = make_batch(mar, {kCaptions[0], kCaptions[1]}, lengths, frames, seed + 1);
-  const ref::NamedParams P = set_random_params(mar, seed);
+  const ref::ParamMap P = set_random_params(mar, seed);
   const ref::Mat c = random_mat(2, mar.config().embed, seed + 2);
   Guarded gc({2, mar.config().embed}, "c"), d_x({2, frames, 66}, "d_x");
   gc.set(c);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "models/transformer_block.h"
+#include "model_test.h"
 #include "op_test.h"
 #include "ref/transformer_block.h"
 
@@ -102,21 +103,6 @@ struct RefStack {
   }
 };
 
-// Uniform weights of Xavier-like scale so activations stay of order one through the stack; the
-// adaLN output is not zero (unlike the model's init), so every path carries gradient.
-ref::Vec random_params(const ParamStore& store, uint64_t seed) {
-  ref::Vec P = ref::Vec::Zero(int64_t(store.size()));
-  for (size_t i = 0; i < store.entries().size(); ++i) {
-    const auto& e = store.entries()[i];
-    const double bound = e.shape.size() == 2 ? 1.5 / std::sqrt(double(e.shape[1])) : 0.3;
-    P.segment(e.offset, shape_numel(e.shape)) =
-        random_vec(shape_numel(e.shape), seed + i, -bound, bound);
-  }
-  return P;
-}
-
-std::vector<float> to_float(const ref::Vec& v) { return std::vector<float>(v.data(), v.data() + v.size()); }
-
 // The library stack: activations per layer, one scratch for all (the backward's temporaries).
 struct DeviceStack {
   const Case& t;
@@ -204,8 +190,8 @@ TEST(TransformerBlockModel, DeviceForwardAndBackwardMatchReference) {
     const ref::Mat x = random_mat(t.rows(), t.C(), seed + 100), c = random_mat(t.batch, t.C(), seed + 101);
     const ref::Mat G = random_mat(t.rows(), t.C(), seed + 102);
     const ref::Vec grads0 = random_vec(int64_t(store.size()), seed + 103);
-    upload(ctx(), store.flat_params(), to_float(P));
-    upload(ctx(), store.flat_grads(), to_float(grads0));
+    upload(ctx(), store.flat_params(), to_floats(P));
+    upload(ctx(), store.flat_grads(), to_floats(grads0));
 
     Guarded gx({t.batch, t.length, t.C()}, "x"), gc({t.batch, t.C()}, "c"),
         gG({t.batch, t.length, t.C()}, "d_y"), d_x({t.batch, t.length, t.C()}, "d_x"),
@@ -249,7 +235,7 @@ TEST(TransformerBlockModel, DeviceForwardAndBackwardMatchReference) {
     }
 
     // No atomics anywhere: a second pass from the same state is bit-identical.
-    upload(ctx(), store.flat_grads(), to_float(grads0));
+    upload(ctx(), store.flat_grads(), to_floats(grads0));
     const auto [y2, d_x2, d_c2, g2] = pass();
     EXPECT_TRUE(y2 == y) << "output differs";
     EXPECT_TRUE(d_x2 == got_d_x) << "d_x differs";
