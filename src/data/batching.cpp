@@ -4,16 +4,10 @@
 #include <random>
 
 #include "runtime/error.h"
+#include "runtime/splitmix.h"
 
 namespace coamd::data {
 namespace {
-
-uint64_t splitmix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
 
 // Uniform in [0, n) by rejection: unbiased and the same on every platform (mt19937_64 is).
 uint64_t uniform(std::mt19937_64& rng, uint64_t n) {

@@ -75,15 +75,36 @@ void denormalize(const NormStats& stats, float* x, int64_t rows) {
     for (int d = 0; d < dims; ++d) x[r * dims + d] = x[r * dims + d] * stats.std[d] + stats.mean[d];
 }
 
+std::string stats_to_json(const NormStats& stats, int indent) {
+  const nlohmann::json j = {{"dims", stats.dims()},
+                            {"frames", stats.frames},
+                            {"std_floor", stats.std_floor},
+                            {"mean", stats.mean},
+                            {"std", stats.std}};
+  return j.dump(indent);
+}
+
+NormStats stats_from_json(const std::string& text, const std::string& source) {
+  NormStats stats;
+  try {
+    const auto j = nlohmann::json::parse(text);
+    stats.mean = j.at("mean").get<std::vector<float>>();
+    stats.std = j.at("std").get<std::vector<float>>();
+    stats.frames = j.value("frames", int64_t{0});
+    stats.std_floor = j.value("std_floor", 0.0f);
+    if (j.contains("dims") && j.at("dims").get<int>() != stats.dims())
+      fail(Status::format_error, source + ": 'dims' does not match the length of 'mean'");
+  } catch (const nlohmann::json::exception& e) {
+    fail(Status::format_error, source + " is not a statistics JSON object: " + e.what());
+  }
+  check_stats(stats, source);
+  return stats;
+}
+
 void save_stats(const std::string& path, const NormStats& stats) {
   check_stats(stats, "save_stats('" + path + "')");
   if (is_json(path)) {
-    const nlohmann::json j = {{"dims", stats.dims()},
-                              {"frames", stats.frames},
-                              {"std_floor", stats.std_floor},
-                              {"mean", stats.mean},
-                              {"std", stats.std}};
-    io::write_file_atomic(path, j.dump(1) + "\n");
+    io::write_file_atomic(path, stats_to_json(stats, 1) + "\n");
     return;
   }
   std::vector<float> rows(stats.mean);
@@ -92,26 +113,13 @@ void save_stats(const std::string& path, const NormStats& stats) {
 }
 
 NormStats load_stats(const std::string& path) {
+  if (is_json(path)) return stats_from_json(io::read_file(path), "'" + path + "'");
+  const auto a = read_npy<float>(path);
+  if (a.shape.size() != 2 || a.shape[0] != 2)
+    fail(Status::format_error, "'" + path + "': statistics must have shape (2, dims)");
   NormStats stats;
-  if (is_json(path)) {
-    try {
-      const auto j = nlohmann::json::parse(io::read_file(path));
-      stats.mean = j.at("mean").get<std::vector<float>>();
-      stats.std = j.at("std").get<std::vector<float>>();
-      stats.frames = j.value("frames", int64_t{0});
-      stats.std_floor = j.value("std_floor", 0.0f);
-      if (j.contains("dims") && j.at("dims").get<int>() != stats.dims())
-        fail(Status::format_error, "'" + path + "': 'dims' does not match the length of 'mean'");
-    } catch (const nlohmann::json::exception& e) {
-      fail(Status::format_error, "'" + path + "' is not a statistics JSON file: " + e.what());
-    }
-  } else {
-    const auto a = read_npy<float>(path);
-    if (a.shape.size() != 2 || a.shape[0] != 2)
-      fail(Status::format_error, "'" + path + "': statistics must have shape (2, dims)");
-    stats.mean.assign(a.data.begin(), a.data.begin() + a.shape[1]);
-    stats.std.assign(a.data.begin() + a.shape[1], a.data.end());
-  }
+  stats.mean.assign(a.data.begin(), a.data.begin() + a.shape[1]);
+  stats.std.assign(a.data.begin() + a.shape[1], a.data.end());
   check_stats(stats, "'" + path + "'");
   return stats;
 }

@@ -33,6 +33,13 @@ NormStats dataset_stats(const Dataset& data, float std_floor = kDefaultStdFloor)
 void normalize(const NormStats& stats, float* x, int64_t rows);
 void denormalize(const NormStats& stats, float* x, int64_t rows);
 
+// The statistics as one JSON object {"dims", "frames", "std_floor", "mean": [...], "std": [...]}
+// (the .json files below and checkpoints' "normalization" metadata); indent < 0: one line.
+std::string stats_to_json(const NormStats& stats, int indent = -1);
+// Parses and checks that object; Status::format_error starting with `source` (the file, and what
+// in it) when it is malformed or invalid.
+NormStats stats_from_json(const std::string& json, const std::string& source);
+
 // A path ending in ".json" holds {"dims", "frames", "std_floor", "mean": [...], "std": [...]};
 // any other path is a .npy of shape (2, dims): row 0 mean, row 1 std. Writes are atomic.
 void save_stats(const std::string& path, const NormStats& stats);

@@ -5,7 +5,8 @@
 #include <map>
 #include <sstream>
 
-#include "train/ae_trainer.h"
+#include "data/motion_split.h"
+#include "train/ae_checkpoint.h"
 
 namespace coamd::eval {
 namespace {
@@ -81,7 +82,7 @@ AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
           "eval ae: batch must be positive and pad_to a positive multiple of 4");
   const train::AeCheckpoint ckpt = train::read_ae_checkpoint(o.checkpoint);
   auto ae = train::load_autoencoder(ctx, ckpt, o.ema);
-  const data::Dataset dataset = train::load_motion_split(o.data_dir, o.split, o.limit);
+  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit);
   require(dataset.skeleton && dataset.skeleton->num_joints() == ckpt.config.joints,
           "eval ae: the dataset's skeleton does not match the checkpoint's model");
   const int J = ckpt.config.joints, F = ckpt.config.dims();

@@ -1,5 +1,3 @@
-#include <unistd.h>
-
 #include <cstring>
 #include <algorithm>
 #include <filesystem>
@@ -11,6 +9,7 @@
 #include "eval/ae_eval.h"
 #include "io/safetensors.h"
 #include "op_test.h"
+#include "scratch.h"
 #include "train/ae_trainer.h"
 
 namespace coamd::test {
@@ -18,25 +17,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path scratch() {
-  static const fs::path dir = [] {
-    const fs::path d = fs::path(COAMD_BINARY_DIR) / "test-scratch" / ("ae-training-" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-  }();
-  return dir;
+// The dataset, checkpoints and logs, removed when the test program ends.
+const fs::path& scratch() {
+  static const ScratchDir dir("ae-training");
+  return dir.path();
 }
-
-// Removes the scratch directory (dataset, checkpoints, logs) when the test program ends.
-class ScratchCleanup : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(scratch(), ignored);
-  }
-};
-const auto* const kCleanup = ::testing::AddGlobalTestEnvironment(new ScratchCleanup);
 
 // The procedural HumanML3D-layout dataset (coamd synth), written once per process.
 const std::string& synth_dir() {

@@ -1,0 +1,25 @@
+#include "data/motion_split.h"
+
+#include <filesystem>
+
+#include "data/bandai.h"
+#include "data/humanml3d.h"
+
+namespace coamd::data {
+
+Dataset load_motion_split(const std::string& dir, const std::string& split, int limit) {
+  const std::filesystem::path root(dir);
+  if (std::filesystem::exists(root / "index.tsv") && std::filesystem::exists(root / "joints.npy")) {
+    BandaiOptions options;
+    options.split = split;
+    Dataset d = load_bandai(dir, options).data;
+    if (limit > 0 && d.entries.size() > static_cast<size_t>(limit)) d.entries.resize(limit);
+    return d;
+  }
+  HumanML3DOptions options;
+  options.split = split;
+  options.limit = limit;
+  return load_humanml3d(dir, options);
+}
+
+}  // namespace coamd::data

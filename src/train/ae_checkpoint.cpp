@@ -1,0 +1,27 @@
+#include "train/ae_checkpoint.h"
+
+#include "runtime/error.h"
+#include "train/checkpoint.h"
+
+namespace coamd::train {
+
+bool AeCheckpoint::has_ema() const { return train::has_ema(file); }
+
+AeCheckpoint read_ae_checkpoint(const std::string& path) {
+  AeCheckpoint c;
+  c.file = read_checkpoint(path, kAeFormat, "an autoencoder checkpoint");
+  c.config = models::AeConfig::from_json(c.file.meta("config"));
+  c.stats = read_stats(c.file);
+  if (c.stats.dims() != c.config.dims())
+    fail(Status::format_error, "'" + path + "': normalization has " + std::to_string(c.stats.dims()) +
+                                   " dims, the model " + std::to_string(c.config.dims()));
+  return c;
+}
+
+std::unique_ptr<models::Autoencoder> load_autoencoder(Context& ctx, const AeCheckpoint& c, bool ema) {
+  auto ae = std::make_unique<models::Autoencoder>(ctx, c.config, 0);
+  load_params(ctx, c.file, ae->params(), ae->params().flat_params(), ema && c.has_ema() ? kEmaPrefix : "");
+  return ae;
+}
+
+}  // namespace coamd::train

@@ -1,0 +1,238 @@
+#include "train/loop.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <ostream>
+
+#include "runtime/error.h"
+#include "runtime/splitmix.h"
+#include "train/checkpoint.h"
+
+namespace coamd::train {
+namespace {
+
+// The loss terms of the steps since the last read: each step's [1] terms are copied on the device
+// into one row, and the rows are read back in one transfer at log and checkpoint steps, at the end,
+// and every kCapacity steps. A step thus never waits for its forward pass before the backward is
+// enqueued; the non-finite check runs on each read, naming the first bad step, and happens before
+// any checkpoint is written.
+class PendingLosses {
+ public:
+  static constexpr int kCapacity = 32;
+  PendingLosses(Context& ctx, const std::string& name, int terms)
+      : ctx_(ctx), name_(name), terms_(terms), rows_(make_tensor(ctx, {kCapacity, terms}, name + ".pending losses")) {}
+  // Queues the copy of step `step`'s terms; true when the rows are full and must be read.
+  bool push(const std::vector<Tensor>& terms, int64_t step) {
+    require(static_cast<int>(terms.size()) == terms_,
+            name_ + ": forward returned " + std::to_string(terms.size()) + " loss terms, not " + std::to_string(terms_));
+    if (count_ == 0) first_ = step;
+    for (int k = 0; k < terms_; ++k)
+      copy(ctx_, rows_.view(size_t(count_) * terms_ + k, {1}, name_ + ".pending loss"), terms[k]);
+    return ++count_ == kCapacity;
+  }
+  // The pending rows in step order (one blocking read); throws on the first non-finite loss.
+  std::vector<std::vector<float>> read() {
+    if (count_ == 0) return {};
+    const std::vector<float> v = download(ctx_, rows_.view(0, {count_, terms_}, name_ + ".pending losses"));
+    std::vector<std::vector<float>> out(count_);
+    for (int i = 0; i < count_; ++i) {
+      out[i].assign(v.begin() + int64_t(i) * terms_, v.begin() + int64_t(i + 1) * terms_);
+      const float total = sum(out[i]);
+      if (!std::isfinite(total))
+        fail(Status::numeric_error,
+             name_ + ": the loss is " + std::to_string(total) + " at step " + std::to_string(first_ + i));
+    }
+    count_ = 0;
+    return out;
+  }
+  static float sum(const std::vector<float>& terms) {
+    float total = 0.0f;
+    for (float t : terms) total += t;
+    return total;
+  }
+
+ private:
+  Context& ctx_;
+  std::string name_;
+  int terms_;
+  Tensor rows_;
+  int count_ = 0;
+  int64_t first_ = 0;
+};
+
+std::string format_duration(double seconds) {
+  const int s = static_cast<int>(std::max(0.0, seconds) + 0.5);
+  char buf[32];
+  if (s >= 3600)
+    std::snprintf(buf, sizeof buf, "%dh%02dm", s / 3600, s / 60 % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%dm%02ds", s / 60, s % 60);
+  return buf;
+}
+
+nlohmann::json schedule_json(const LrSchedule& s) {
+  static const char* const kinds[] = {"constant", "multistep", "cosine"};
+  nlohmann::json j = {{"lr", s.base_lr}, {"warmup", s.warmup_steps}, {"schedule", kinds[s.kind]}};
+  if (s.kind == LrSchedule::multistep) {
+    j["milestones"] = s.milestones;
+    j["gamma"] = s.gamma;
+  }
+  if (s.kind == LrSchedule::cosine) {
+    j["total_steps"] = s.total_steps;
+    j["min_lr"] = s.min_lr;
+  }
+  return j;
+}
+
+void check_trainable(const Trainable& n) {
+  require(n.params && n.params->allocated(), n.name + ": the network has no allocated parameters");
+  require(n.batch && n.forward && n.backward && n.describe,
+          n.name + ": the network must supply batch, forward, backward and describe");
+  require(!n.loss_terms.empty(), n.name + ": the network names no loss terms");
+  require(n.options.is_object(), n.name + ": the network's options must be a JSON object");
+  io::Safetensors described;
+  n.describe(described);
+  require(described.metadata.count("format") != 0, n.name + ": the network's checkpoint has no format");
+}
+
+// The CSV log: a header on a fresh file, appended rows when resuming one.
+std::ofstream open_log(const LoopOptions& o, const Trainable& n) {
+  std::ofstream csv;
+  if (o.log_csv.empty()) return csv;
+  const bool fresh = !o.resume || !std::filesystem::exists(o.log_csv) || std::filesystem::file_size(o.log_csv) == 0;
+  const std::filesystem::path parent = std::filesystem::path(o.log_csv).parent_path();
+  std::error_code ignored;  // opening reports a directory that could not be made
+  if (!parent.empty()) std::filesystem::create_directories(parent, ignored);
+  csv.open(o.log_csv, fresh ? std::ios::out | std::ios::trunc : std::ios::app);
+  if (!csv) fail(Status::io_error, "cannot open log file '" + o.log_csv + "'");
+  if (fresh) {
+    csv << "step,loss";
+    for (const std::string& term : n.loss_terms) csv << ',' << term;
+    csv << ",lr,elapsed_s\n";
+  }
+  return csv;
+}
+
+}  // namespace
+
+void check_loop_options(const LoopOptions& o, const std::string& name) {
+  require(!o.out.empty(), name + ": an output checkpoint path is required");
+  require(o.steps >= 0, name + ": the step count must not be negative");
+  require(o.ema_decay >= 0 && o.ema_decay < 1, name + ": the EMA decay must be in [0, 1)");
+  require(o.checkpoint_every >= 0 && o.log_every >= 0, name + ": checkpoint and log intervals must not be negative");
+}
+
+uint64_t step_seed(uint64_t seed, int64_t step) { return splitmix64(seed ^ splitmix64(uint64_t(step))); }
+
+LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::ostream* progress) {
+  check_loop_options(o, n.name);
+  check_trainable(n);
+  ParamStore& params = *n.params;
+  AdamW opt(ctx, params, o.adam);
+  Tensor ema;
+  if (o.ema_decay > 0) {
+    ema = make_tensor(ctx, {static_cast<int64_t>(params.size())}, n.name + ".ema");
+    copy(ctx, ema, params.flat_params());
+  }
+  std::mt19937_64 rng(o.seed);
+  uint64_t seed = o.seed;
+  int64_t step = 0;
+  if (o.resume) {
+    const io::Safetensors& f = *o.resume;
+    seed = checkpoint_seed(f);  // the run's own seed keeps drawing, whatever seed the resume was given
+    load_params(ctx, f, params, params.flat_params());
+    load_optimizer(ctx, f, opt);
+    step = opt.steps();
+    rng = read_rng(f);
+    if (!ema.empty()) {
+      if (has_ema(f))
+        load_params(ctx, f, params, ema, kEmaPrefix);
+      else
+        copy(ctx, ema, params.flat_params());
+    }
+  }
+  std::ofstream csv = open_log(o, n);
+
+  nlohmann::json run_options = n.options;
+  run_options.update(schedule_json(o.schedule));
+  run_options.update({{"seed", seed},
+                      {"beta1", o.adam.beta1},
+                      {"beta2", o.adam.beta2},
+                      {"weight_decay", o.adam.weight_decay},
+                      {"max_grad_norm", o.adam.max_grad_norm},
+                      {"ema_decay", o.ema_decay}});
+  auto checkpoint = [&] {
+    io::Safetensors f;
+    n.describe(f);
+    put_params(ctx, f, params, params.flat_params());
+    if (!ema.empty()) put_params(ctx, f, params, ema, kEmaPrefix);
+    put_optimizer(ctx, f, opt);
+    put_rng(f, rng);
+    f.metadata["train.options"] = run_options.dump();
+    write_checkpoint(o.out, f);
+  };
+
+  LoopReport report;
+  report.first_step = step;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  PendingLosses pending(ctx, n.name, static_cast<int>(n.loss_terms.size()));
+  std::vector<float> loss(n.loss_terms.size(), 0.0f);  // the terms of the last step read
+  while (step < o.steps) {
+    n.batch(rng);
+    params.zero_grads(ctx);
+    const bool full = pending.push(n.forward(step_seed(seed, step)), step);
+    n.backward();
+    const float lr = o.schedule.at(step);
+    opt.step(ctx, lr);
+    if (!ema.empty()) ema_update(ctx, ema, params.flat_params(), o.ema_decay);
+    ++step;
+
+    const bool last = step == o.steps;
+    const bool log = o.log_every > 0 && (step % o.log_every == 0 || last);
+    const bool save = o.checkpoint_every > 0 && step % o.checkpoint_every == 0 && !last;
+    if (full || log || save || last)
+      for (std::vector<float>& terms : pending.read()) {
+        report.losses.push_back(PendingLosses::sum(terms));
+        loss = std::move(terms);
+      }
+    if (log) {
+      const double secs = elapsed();
+      const double rate = double(step - report.first_step) / std::max(secs, 1e-9);
+      const float total = PendingLosses::sum(loss);
+      if (csv.is_open()) {
+        csv << step << ',' << std::setprecision(9) << total;
+        for (float term : loss) csv << ',' << term;
+        csv << ',' << lr << ',' << std::setprecision(6) << secs << '\n';
+        csv.flush();
+      }
+      if (progress) {
+        std::string terms;
+        char part[96];
+        for (size_t k = 0; k < loss.size(); ++k) {
+          std::snprintf(part, sizeof part, "%s%s %.5f", k ? " " : "", n.loss_terms[k].c_str(), loss[k]);
+          terms += part;
+        }
+        char line[512];
+        std::snprintf(line, sizeof line, "step %lld/%lld  loss %.5f (%s)  lr %.2e  %.2f steps/s  ETA %s",
+                      static_cast<long long>(step), static_cast<long long>(o.steps), total, terms.c_str(), lr,
+                      rate, format_duration((o.steps - step) / std::max(rate, 1e-9)).c_str());
+        *progress << line << std::endl;
+      }
+    }
+    if (save) checkpoint();
+  }
+  ctx.finish();
+  report.seconds = elapsed();
+  report.steps = step;
+  report.steps_per_second = double(step - report.first_step) / std::max(report.seconds, 1e-9);
+  checkpoint();
+  return report;
+}
+
+}  // namespace coamd::train

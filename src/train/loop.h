@@ -1,0 +1,93 @@
+// The one training loop of every network (autoencoder, recognizer, generator, length predictor,
+// evaluator). The loop owns everything that is not the network: the host generator that draws
+// batches, AdamW and its learning-rate schedule, the parameter EMA, the per-step seed of the
+// network's device randomness, loss read-back without stalling the queue, the CSV log, progress
+// lines, atomic checkpoints (train/checkpoint.h) and exact resume: a run resumed from any of its
+// checkpoints reproduces the uninterrupted run's losses and final checkpoint bit for bit.
+//
+// A network supplies a Trainable: its parameters, how to draw and upload a batch, and its forward
+// (with the loss) and backward passes, all enqueued on the device without reading back. Step s:
+//   batch(rng); params.zero_grads; terms = forward(step_seed(seed, s)); backward();
+//   AdamW step at schedule.at(s); EMA update.
+// Building a trainer on it (see train/ae_trainer.cpp):
+//   1. Check the options (check_loop_options), load the data; when resuming, read the checkpoint
+//      first (read_checkpoint) and take the network's config (and statistics) from it.
+//   2. Build the network with its ParamStore; keep frozen parts (a pretrained autoencoder or
+//      text encoder under a generator) in stores of their own: only `params` is optimised and
+//      checkpointed.
+//   3. Fill a Trainable whose callbacks capture the network and its device batch tensors.
+//      Randomness on the device (dropout masks, diffusion noise and times) comes from the step
+//      seed only, host-side choices (which clips, crops, captions) from `rng` only: that is what
+//      makes resume exact.
+//   4. run_training(); a fresh run starts from the network's initial parameters.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <iosfwd>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "io/safetensors.h"
+#include "runtime/context.h"
+#include "train/optimizer.h"
+#include "train/schedule.h"
+
+namespace coamd::train {
+
+struct Trainable {
+  std::string name;                     // prefixes errors and names device buffers ("train ae")
+  ParamStore* params = nullptr;         // what AdamW updates and checkpoints store
+  std::vector<std::string> loss_terms;  // names of the loss terms (log columns); the loss is their sum
+  // Draws the coming step's batch from `rng` and hands it to the device (StagedUpload: no wait).
+  std::function<void(std::mt19937_64& rng)> batch;
+  // Enqueues the forward pass in training mode on the last batch, device randomness drawn from
+  // `step_seed`; returns the loss terms on the device, one [1] tensor each in the order of
+  // loss_terms (already weighted: the loss is their sum), alive until backward returns.
+  std::function<std::vector<Tensor>(uint64_t step_seed)> forward;
+  // Enqueues the gradient of the loss, accumulated (+=) into params' gradients.
+  std::function<void()> backward;
+  // Adds what loading the network needs: metadata "format" (required) and "config", statistics
+  // (put_stats), a vocabulary...
+  std::function<void(io::Safetensors&)> describe;
+  // The network's run settings (batch, data...), recorded in train.options beside the loop's.
+  nlohmann::json options = nlohmann::json::object();
+};
+
+struct LoopOptions {
+  int64_t steps = 0;                 // total steps of the run (a resumed run continues up to it)
+  LrSchedule schedule;
+  AdamWConfig adam;
+  float ema_decay = 0.0f;            // 0: no EMA
+  uint64_t seed = 0;                 // of the host generator and the step seeds; ignored on resume
+  std::string out;                   // checkpoint path (required)
+  int checkpoint_every = 0;          // > 0: also every N steps
+  const io::Safetensors* resume = nullptr;  // the checkpoint to continue from (read_checkpoint)
+  std::string log_csv;               // one row per logged step (appended on resume)
+  int log_every = 10;                // steps between log rows and progress lines; 0: none
+};
+
+struct LoopReport {
+  int64_t first_step = 0;     // the step this run started at (> 0 when resumed)
+  int64_t steps = 0;          // the step count at the end
+  std::vector<float> losses;  // the loss of every step this run took
+  double seconds = 0;
+  double steps_per_second = 0;
+};
+
+// Status::invalid_argument (prefixed by `name`) for options no run can use; run_training checks
+// them too, a trainer calls it before loading data.
+void check_loop_options(const LoopOptions& options, const std::string& name);
+
+// The seed of step `step`'s device randomness: a function of (seed, step) only.
+uint64_t step_seed(uint64_t seed, int64_t step);
+
+// Trains up to options.steps and writes the final checkpoint (also every checkpoint_every steps).
+// A non-finite loss throws Status::numeric_error naming its step, before any later checkpoint is
+// written. Progress lines go to `progress` when it is not null.
+LoopReport run_training(Context& ctx, Trainable& network, const LoopOptions& options,
+                        std::ostream* progress = nullptr);
+
+}  // namespace coamd::train
