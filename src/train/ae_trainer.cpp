@@ -68,14 +68,14 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   network.name = name;
   network.params = &ae.params();
   network.loss_terms = {"joint", "bone", "motion"};
-  network.batch = [&](std::mt19937_64& rng) {
+  network.batch = [&](std::mt19937_64& rng, int64_t) {
     sampler.sample(rng, o.batch, host);
     upload_batch(ctx, x, host);
   };
   network.forward = [&](uint64_t seed) {
     ae.forward_enqueue(x, lengths, true, seed);
     const std::array<Tensor, 3> terms = ae.loss_terms();
-    return std::vector<Tensor>(terms.begin(), terms.end());
+    return Losses{{terms.begin(), terms.end()}, Tensor{}};  // the loss is their sum
   };
   network.backward = [&] { ae.backward(); };
   network.describe = [&](io::Safetensors& f) {

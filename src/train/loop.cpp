@@ -16,51 +16,61 @@
 namespace coamd::train {
 namespace {
 
-// The loss terms of the steps since the last read: each step's [1] terms are copied on the device
-// into one row, and the rows are read back in one transfer at log and checkpoint steps, at the end,
-// and every kCapacity steps. A step thus never waits for its forward pass before the backward is
-// enqueued; the non-finite check runs on each read, naming the first bad step, and happens before
-// any checkpoint is written.
+// The losses of the steps since the last read: each step's [1] total (when the network gives one)
+// and terms are copied on the device into one row, and the rows are read back in one transfer at
+// log and checkpoint steps, at the end, and every kCapacity steps. A step thus never waits for its
+// forward pass before the backward is enqueued; the non-finite check runs on each read, naming the
+// first bad step, and happens before any checkpoint is written.
 class PendingLosses {
  public:
   static constexpr int kCapacity = 32;
+  struct Row {
+    float total = 0;
+    std::vector<float> terms;
+  };
   PendingLosses(Context& ctx, const std::string& name, int terms)
-      : ctx_(ctx), name_(name), terms_(terms), rows_(make_tensor(ctx, {kCapacity, terms}, name + ".pending losses")) {}
-  // Queues the copy of step `step`'s terms; true when the rows are full and must be read.
-  bool push(const std::vector<Tensor>& terms, int64_t step) {
-    require(static_cast<int>(terms.size()) == terms_,
-            name_ + ": forward returned " + std::to_string(terms.size()) + " loss terms, not " + std::to_string(terms_));
+      : ctx_(ctx), name_(name), width_(terms + 1),
+        rows_(make_tensor(ctx, {kCapacity, terms + 1}, name + ".pending losses")) {}
+  // Queues the copy of step `step`'s losses; true when the rows are full and must be read.
+  bool push(const Losses& losses, int64_t step) {
+    require(static_cast<int>(losses.terms.size()) == width_ - 1,
+            name_ + ": forward returned " + std::to_string(losses.terms.size()) + " loss terms, not " +
+                std::to_string(width_ - 1));
     if (count_ == 0) first_ = step;
-    for (int k = 0; k < terms_; ++k)
-      copy(ctx_, rows_.view(size_t(count_) * terms_ + k, {1}, name_ + ".pending loss"), terms[k]);
+    summed_ = losses.total.empty();
+    const size_t row = size_t(count_) * width_;
+    if (!summed_) copy(ctx_, rows_.view(row, {1}, name_ + ".pending loss"), losses.total);
+    for (int k = 1; k < width_; ++k)
+      copy(ctx_, rows_.view(row + k, {1}, name_ + ".pending loss term"), losses.terms[k - 1]);
     return ++count_ == kCapacity;
   }
   // The pending rows in step order (one blocking read); throws on the first non-finite loss.
-  std::vector<std::vector<float>> read() {
+  std::vector<Row> read() {
     if (count_ == 0) return {};
-    const std::vector<float> v = download(ctx_, rows_.view(0, {count_, terms_}, name_ + ".pending losses"));
-    std::vector<std::vector<float>> out(count_);
+    const std::vector<float> v = download(ctx_, rows_.view(0, {count_, width_}, name_ + ".pending losses"));
+    std::vector<Row> out(count_);
     for (int i = 0; i < count_; ++i) {
-      out[i].assign(v.begin() + int64_t(i) * terms_, v.begin() + int64_t(i + 1) * terms_);
-      const float total = sum(out[i]);
-      if (!std::isfinite(total))
+      Row& r = out[i];
+      r.terms.assign(v.begin() + int64_t(i) * width_ + 1, v.begin() + int64_t(i + 1) * width_);
+      r.total = v[size_t(i) * width_];
+      if (summed_) {
+        r.total = 0.0f;
+        for (float t : r.terms) r.total += t;
+      }
+      if (!std::isfinite(r.total))
         fail(Status::numeric_error,
-             name_ + ": the loss is " + std::to_string(total) + " at step " + std::to_string(first_ + i));
+             name_ + ": the loss is " + std::to_string(r.total) + " at step " + std::to_string(first_ + i));
     }
     count_ = 0;
     return out;
-  }
-  static float sum(const std::vector<float>& terms) {
-    float total = 0.0f;
-    for (float t : terms) total += t;
-    return total;
   }
 
  private:
   Context& ctx_;
   std::string name_;
-  int terms_;
+  int width_;  // the total, then the terms
   Tensor rows_;
+  bool summed_ = true;  // the network gives no total: it is the sum of the terms
   int count_ = 0;
   int64_t first_ = 0;
 };
@@ -182,9 +192,10 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   PendingLosses pending(ctx, n.name, static_cast<int>(n.loss_terms.size()));
-  std::vector<float> loss(n.loss_terms.size(), 0.0f);  // the terms of the last step read
+  PendingLosses::Row loss;  // of the last step read
+  loss.terms.assign(n.loss_terms.size(), 0.0f);
   while (step < o.steps) {
-    n.batch(rng);
+    n.batch(rng, step);
     params.zero_grads(ctx);
     const bool full = pending.push(n.forward(step_seed(seed, step)), step);
     n.backward();
@@ -197,30 +208,29 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
     const bool log = o.log_every > 0 && (step % o.log_every == 0 || last);
     const bool save = o.checkpoint_every > 0 && step % o.checkpoint_every == 0 && !last;
     if (full || log || save || last)
-      for (std::vector<float>& terms : pending.read()) {
-        report.losses.push_back(PendingLosses::sum(terms));
-        loss = std::move(terms);
+      for (PendingLosses::Row& row : pending.read()) {
+        report.losses.push_back(row.total);
+        loss = std::move(row);
       }
     if (log) {
       const double secs = elapsed();
       const double rate = double(step - report.first_step) / std::max(secs, 1e-9);
-      const float total = PendingLosses::sum(loss);
       if (csv.is_open()) {
-        csv << step << ',' << std::setprecision(9) << total;
-        for (float term : loss) csv << ',' << term;
+        csv << step << ',' << std::setprecision(9) << loss.total;
+        for (float term : loss.terms) csv << ',' << term;
         csv << ',' << lr << ',' << std::setprecision(6) << secs << '\n';
         csv.flush();
       }
       if (progress) {
         std::string terms;
         char part[96];
-        for (size_t k = 0; k < loss.size(); ++k) {
-          std::snprintf(part, sizeof part, "%s%s %.5f", k ? " " : "", n.loss_terms[k].c_str(), loss[k]);
+        for (size_t k = 0; k < loss.terms.size(); ++k) {
+          std::snprintf(part, sizeof part, "%s%s %.5f", k ? " " : "", n.loss_terms[k].c_str(), loss.terms[k]);
           terms += part;
         }
         char line[512];
         std::snprintf(line, sizeof line, "step %lld/%lld  loss %.5f (%s)  lr %.2e  %.2f steps/s  ETA %s",
-                      static_cast<long long>(step), static_cast<long long>(o.steps), total, terms.c_str(), lr,
+                      static_cast<long long>(step), static_cast<long long>(o.steps), loss.total, terms.c_str(), lr,
                       rate, format_duration((o.steps - step) / std::max(rate, 1e-9)).c_str());
         *progress << line << std::endl;
       }

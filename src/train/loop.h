@@ -7,7 +7,7 @@
 //
 // A network supplies a Trainable: its parameters, how to draw and upload a batch, and its forward
 // (with the loss) and backward passes, all enqueued on the device without reading back. Step s:
-//   batch(rng); params.zero_grads; terms = forward(step_seed(seed, s)); backward();
+//   batch(rng, s); params.zero_grads; losses = forward(step_seed(seed, s)); backward();
 //   AdamW step at schedule.at(s); EMA update.
 // Building a trainer on it (see train/ae_trainer.cpp):
 //   1. Check the options (check_loop_options), load the data; when resuming, read the checkpoint
@@ -17,8 +17,8 @@
 //      checkpointed.
 //   3. Fill a Trainable whose callbacks capture the network and its device batch tensors.
 //      Randomness on the device (dropout masks, diffusion noise and times) comes from the step
-//      seed only, host-side choices (which clips, crops, captions) from `rng` only: that is what
-//      makes resume exact.
+//      seed only, host-side choices (which clips, crops, captions) from `rng` or the step only:
+//      that is what makes resume exact.
 //   4. run_training(); a fresh run starts from the network's initial parameters.
 #pragma once
 
@@ -37,16 +37,24 @@
 
 namespace coamd::train {
 
+// What a forward pass leaves on the device: its loss terms, one [1] tensor each in the order of
+// Trainable::loss_terms, and the loss itself ([1]) when it is not their plain sum (weighted terms);
+// empty total: the loop sums the terms. Alive until backward returns.
+struct Losses {
+  std::vector<Tensor> terms;
+  Tensor total;
+};
+
 struct Trainable {
   std::string name;                     // prefixes errors and names device buffers ("train ae")
   ParamStore* params = nullptr;         // what AdamW updates and checkpoints store
-  std::vector<std::string> loss_terms;  // names of the loss terms (log columns); the loss is their sum
-  // Draws the coming step's batch from `rng` and hands it to the device (StagedUpload: no wait).
-  std::function<void(std::mt19937_64& rng)> batch;
+  std::vector<std::string> loss_terms;  // names of the loss terms (log columns)
+  // Draws step `step`'s batch from `rng` (or as a function of the step, data::BatchSampler's
+  // batch_at) and hands it to the device (StagedUpload: no wait).
+  std::function<void(std::mt19937_64& rng, int64_t step)> batch;
   // Enqueues the forward pass in training mode on the last batch, device randomness drawn from
-  // `step_seed`; returns the loss terms on the device, one [1] tensor each in the order of
-  // loss_terms (already weighted: the loss is their sum), alive until backward returns.
-  std::function<std::vector<Tensor>(uint64_t step_seed)> forward;
+  // `step_seed`; returns its losses on the device.
+  std::function<Losses(uint64_t step_seed)> forward;
   // Enqueues the gradient of the loss, accumulated (+=) into params' gradients.
   std::function<void()> backward;
   // Adds what loading the network needs: metadata "format" (required) and "config", statistics

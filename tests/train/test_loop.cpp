@@ -12,6 +12,7 @@
 #include "io/atomic_file.h"
 #include "op_test.h"
 #include "ops/linear.h"
+#include "ops/elementwise.h"
 #include "ops/loss.h"
 #include "scratch.h"
 #include "train/checkpoint.h"
@@ -55,23 +56,26 @@ class LinearRegression {
     for (float& v : init) v = 0.1f * normal(rng);
     upload(ctx(), store_.param("weight"), init);
     upload(ctx(), store_.param("bias"), std::vector<float>{0.0f});
-    for (const char* name : {"x", "y", "pred", "mse", "l1", "d_mse", "d_l1"}) {
+    for (const char* name : {"x", "y", "pred", "mse", "l1", "total", "d_mse", "d_l1"}) {
       const std::string n = name;
-      const Shape shape = n == "x" ? Shape{kBatch, kDims} : n == "mse" || n == "l1" ? Shape{1} : Shape{kBatch, 1};
+      const Shape shape = n == "x" ? Shape{kBatch, kDims} : n == "mse" || n == "l1" || n == "total" ? Shape{1} : Shape{kBatch, 1};
       tensors_[n] = make_tensor(ctx(), shape, "linear." + n);
     }
   }
 
-  // From batch call `nan_from` on (the step, in a run that starts at 0) the inputs are NaN.
+  // From step `nan_from` on the inputs are NaN.
   int64_t nan_from = -1;
-  std::vector<uint64_t> seeds;  // the step seed of every forward pass
+  // > 0: the loss is mse + l1_weight * l1, computed on the device (Losses::total).
+  float l1_weight = 0.0f;
+  std::vector<uint64_t> seeds;        // the step seed of every forward pass
+  std::vector<int64_t> batch_steps;   // the step of every batch
 
   train::Trainable trainable() {
     train::Trainable t;
     t.name = "train linear";
     t.params = &store_;
     t.loss_terms = {"mse", "l1"};
-    t.batch = [this](std::mt19937_64& rng) {
+    t.batch = [this](std::mt19937_64& rng, int64_t step) {
       std::uniform_int_distribution<int> pick(0, kRows - 1);
       std::vector<float> x, y;
       for (int b = 0; b < kBatch; ++b) {
@@ -79,8 +83,8 @@ class LinearRegression {
         x.insert(x.end(), xs_.begin() + r * kDims, xs_.begin() + (r + 1) * kDims);
         y.push_back(ys_[r]);
       }
-      if (nan_from >= 0 && batches_ >= nan_from) x[0] = std::nanf("");
-      ++batches_;
+      if (nan_from >= 0 && step >= nan_from) x[0] = std::nanf("");
+      batch_steps.push_back(step);
       upload_x_(ctx(), t_("x"), x);
       upload_y_(ctx(), t_("y"), y);
     };
@@ -89,11 +93,18 @@ class LinearRegression {
       ops::linear_forward(ctx(), t_("pred"), t_("x"), store_.param("weight"), store_.param("bias"));
       ops::regression_loss_forward(ctx(), ops::Regression::mse, t_("mse"), t_("pred"), t_("y"), Tensor{});
       ops::regression_loss_forward(ctx(), ops::Regression::l1, t_("l1"), t_("pred"), t_("y"), Tensor{});
-      return std::vector<Tensor>{t_("mse"), t_("l1")};
+      train::Losses losses{{t_("mse"), t_("l1")}, Tensor{}};
+      if (l1_weight > 0) {
+        ops::scale_forward(ctx(), t_("total"), t_("l1"), l1_weight);
+        ops::axpy(ctx(), t_("total"), t_("mse"), 1.0f);
+        losses.total = t_("total");
+      }
+      return losses;
     };
     t.backward = [this] {
       for (const auto& [kind, d] : {std::pair{ops::Regression::mse, "d_mse"}, std::pair{ops::Regression::l1, "d_l1"}}) {
-        ops::regression_loss_backward(ctx(), kind, t_(d), t_("pred"), t_("y"), Tensor{}, 1.0f, 1.0f);
+        const float scale = kind == ops::Regression::l1 && l1_weight > 0 ? l1_weight : 1.0f;
+        ops::regression_loss_backward(ctx(), kind, t_(d), t_("pred"), t_("y"), Tensor{}, 1.0f, scale);
         ops::linear_backward(ctx(), Tensor{}, store_.grad("weight"), store_.grad("bias"), t_(d), t_("x"),
                              store_.param("weight"));
       }
@@ -113,7 +124,6 @@ class LinearRegression {
   ParamStore store_;
   std::map<std::string, Tensor> tensors_;
   StagedUpload<float> upload_x_, upload_y_;
-  int64_t batches_ = 0;
 };
 
 train::LoopOptions run(const std::string& name, int64_t steps, uint64_t seed) {
@@ -184,6 +194,7 @@ TEST(TrainLoop, ResumedRunReproducesTheUninterruptedRunBitForBit) {
     const uint64_t got_seed = i < 5 ? first_net.seeds[i] : second_net.seeds[i - 5];
     EXPECT_EQ(got_seed, whole_net.seeds[i]) << "step seed " << i;
     EXPECT_EQ(whole_net.seeds[i], train::step_seed(seed, i));
+    EXPECT_EQ(i < 5 ? first_net.batch_steps[i] : second_net.batch_steps[i - 5], i);
   }
   const io::Safetensors x = io::read_safetensors(run("whole", 12, seed).out);
   const io::Safetensors y = io::read_safetensors(second.out);
@@ -274,14 +285,18 @@ TEST(TrainLoop, EachStepUsesTheScheduleRate) {
   }
 }
 
-// Rows at every log_every-th step and the last; the loss column is the report's loss (the sum of
-// the term columns); one progress line per row.
-TEST(TrainLoop, LogRowsAndProgressLines) {
+// Rows at every log_every-th step and the last; the loss column is the report's loss: the sum of
+// the term columns, or the network's own total (here mse + 0.25 l1); one progress line per row.
+class TrainLoopLog : public ::testing::TestWithParam<float> {};
+
+TEST_P(TrainLoopLog, RowsAndProgressLines) {
   const uint64_t seed = fresh_seed();
-  SCOPED_TRACE("seed " + std::to_string(seed));
+  const float l1_weight = GetParam();
+  SCOPED_TRACE("seed " + std::to_string(seed) + ", l1 weight " + std::to_string(l1_weight));
   LinearRegression net(seed);
+  net.l1_weight = l1_weight;
   train::Trainable t = net.trainable();
-  train::LoopOptions o = run("log", 10, seed);
+  train::LoopOptions o = run("log-" + std::to_string(l1_weight > 0), 10, seed);
   o.log_every = 3;
   std::ostringstream progress;
   const train::LoopReport r = train::run_training(ctx(), t, o, &progress);
@@ -296,7 +311,11 @@ TEST(TrainLoop, LogRowsAndProgressLines) {
     ASSERT_EQ(row.size(), 6u) << log[i + 1];
     EXPECT_EQ(std::stoi(row[0]), steps[i]);
     EXPECT_EQ(std::stof(row[1]), r.losses[steps[i] - 1]) << log[i + 1];
-    EXPECT_EQ(std::stof(row[2]) + std::stof(row[3]), std::stof(row[1])) << log[i + 1];
+    const float mse = std::stof(row[2]), l1 = std::stof(row[3]);
+    if (l1_weight > 0)
+      EXPECT_NEAR(mse + l1_weight * l1, std::stof(row[1]), 1e-6f * std::stof(row[1])) << log[i + 1];
+    else
+      EXPECT_EQ(mse + l1, std::stof(row[1])) << log[i + 1];
     EXPECT_GE(std::stod(row[5]), 0.0);
     std::string line;
     ASSERT_TRUE(std::getline(lines, line));
@@ -307,6 +326,7 @@ TEST(TrainLoop, LogRowsAndProgressLines) {
   std::string extra;
   EXPECT_FALSE(std::getline(lines, extra)) << extra;
 }
+INSTANTIATE_TEST_SUITE_P(SummedAndWeighted, TrainLoopLog, ::testing::Values(0.0f, 0.25f));
 
 // The wiring as a whole: the regression fits (noise 0.01: the MSE falls by orders of magnitude).
 TEST(TrainLoop, TheLinearRegressionFits) {
