@@ -7,9 +7,13 @@
 
 namespace coamd::data {
 
-Dataset load_motion_split(const std::string& dir, const std::string& split, int limit) {
+bool is_bandai_dir(const std::string& dir) {
   const std::filesystem::path root(dir);
-  if (std::filesystem::exists(root / "index.tsv") && std::filesystem::exists(root / "joints.npy")) {
+  return std::filesystem::exists(root / "index.tsv") && std::filesystem::exists(root / "joints.npy");
+}
+
+Dataset load_motion_split(const std::string& dir, const std::string& split, int limit) {
+  if (is_bandai_dir(dir)) {
     BandaiOptions options;
     options.split = split;
     Dataset d = load_bandai(dir, options).data;

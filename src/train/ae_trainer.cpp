@@ -11,24 +11,10 @@ namespace coamd::train {
 
 AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostream* progress) {
   const std::string name = "train ae";
-  LoopOptions loop;
-  loop.steps = o.steps;
-  loop.schedule.base_lr = o.lr;
-  loop.schedule.warmup_steps = o.warmup;
-  loop.schedule.kind = LrSchedule::multistep;
-  loop.schedule.milestones = o.milestones;
-  loop.schedule.gamma = o.gamma;
+  LoopOptions loop = loop_options(o, name);
   loop.adam.beta1 = 0.9f;
   loop.adam.beta2 = 0.99f;
   loop.adam.weight_decay = 0.0f;
-  loop.adam.max_grad_norm = o.max_grad_norm;
-  loop.ema_decay = o.ema_decay;
-  loop.seed = o.seed;
-  loop.out = o.out;
-  loop.checkpoint_every = o.checkpoint_every;
-  loop.log_csv = o.log_csv;
-  loop.log_every = o.log_every;
-  check_loop_options(loop, name);
   require(o.batch > 0 && o.window > 0 && o.window % 4 == 0,
           name + ": batch must be positive and the window a multiple of 4");
 

@@ -15,28 +15,17 @@
 
 namespace coamd::train {
 
-struct AeTrainOptions {
-  std::string data_dir;           // HumanML3D layout, or Bandai-2 (data/motion_split.h)
-  std::string split = "train";
-  int limit = 0;                  // > 0: only the first `limit` ids of the split
-  std::string preset = "tiny";    // models::AeConfig::preset; ignored on resume (the checkpoint's)
-  float dropout = -1.0f;          // < 0: the preset's
+struct AeTrainOptions : TrainOptions {
+  AeTrainOptions() {  // the released recipe (model-spec §2)
+    batch = 64;
+    lr = 2e-4f;
+    warmup = 1000;
+    schedule = "multistep";
+    milestones = {150000, 250000};
+    gamma = 0.05f;
+  }
   std::string loss;               // "l1" | "smooth_l1"; empty: the preset's (l1, the paper's)
-  int steps = 1000;               // total steps of the run (a resumed run continues up to it)
-  int batch = 64;
   int window = 64;                // frames per sample, a multiple of 4
-  float lr = 2e-4f;
-  int warmup = 1000;
-  std::vector<int> milestones = {150000, 250000};
-  float gamma = 0.05f;
-  float max_grad_norm = 0.0f;     // 0: no clipping
-  float ema_decay = 0.0f;         // 0: no EMA
-  uint64_t seed = 0;
-  std::string out;                // checkpoint path (required)
-  int checkpoint_every = 0;       // > 0: also every N steps
-  std::string resume;             // checkpoint to continue from
-  std::string log_csv;            // one row per logged step (appended on resume)
-  int log_every = 10;
 };
 
 struct AeTrainReport : LoopReport {

@@ -137,6 +137,34 @@ void check_loop_options(const LoopOptions& o, const std::string& name) {
   require(o.checkpoint_every >= 0 && o.log_every >= 0, name + ": checkpoint and log intervals must not be negative");
 }
 
+LoopOptions loop_options(const TrainOptions& o, const std::string& name) {
+  LoopOptions loop;
+  loop.steps = o.steps;
+  LrSchedule& s = loop.schedule;
+  s.base_lr = o.lr;
+  s.warmup_steps = o.warmup;
+  s.milestones = o.milestones;
+  s.gamma = o.gamma;
+  s.total_steps = o.steps;
+  if (o.schedule == "constant")
+    s.kind = LrSchedule::constant;
+  else if (o.schedule == "multistep")
+    s.kind = LrSchedule::multistep;
+  else if (o.schedule == "cosine")
+    s.kind = LrSchedule::cosine;
+  else
+    fail(Status::invalid_argument, name + ": unknown schedule '" + o.schedule + "' (constant, multistep or cosine)");
+  loop.adam.max_grad_norm = o.max_grad_norm;
+  loop.ema_decay = o.ema_decay;
+  loop.seed = o.seed;
+  loop.out = o.out;
+  loop.checkpoint_every = o.checkpoint_every;
+  loop.log_csv = o.log_csv;
+  loop.log_every = o.log_every;
+  check_loop_options(loop, name);
+  return loop;
+}
+
 uint64_t step_seed(uint64_t seed, int64_t step) { return splitmix64(seed ^ splitmix64(uint64_t(step))); }
 
 LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::ostream* progress) {

@@ -77,6 +77,37 @@ struct LoopOptions {
   int log_every = 10;                // steps between log rows and progress lines; 0: none
 };
 
+// The settings every trainer takes from its user (one flag each: tools/coamd/main.cpp adds them
+// to every `train` subcommand); a trainer's options derive from it and set their own defaults.
+struct TrainOptions {
+  std::string data_dir;           // HumanML3D layout, or Bandai-2 (data/motion_split.h)
+  std::string split = "train";
+  int limit = 0;                  // > 0: only the first `limit` ids of the split
+  std::string preset = "tiny";    // the model's preset; ignored on resume (the checkpoint's)
+  float dropout = -1.0f;          // < 0: the preset's
+  int steps = 1000;               // total steps of the run (a resumed run continues up to it)
+  int batch = 32;
+  float lr = 1e-4f;
+  int warmup = 0;                 // linear warm-up steps
+  std::string schedule = "constant";  // after the warm-up: constant | multistep | cosine (to 0 at steps)
+  std::vector<int> milestones;    // multistep: absolute steps where the lr is multiplied by gamma
+  float gamma = 0.1f;
+  float max_grad_norm = 0.0f;     // 0: no clipping
+  float ema_decay = 0.0f;         // 0: no EMA
+  uint64_t seed = 0;
+  std::string out;                // checkpoint path (required)
+  int checkpoint_every = 0;       // > 0: also every N steps
+  std::string resume;             // checkpoint to continue from
+  std::string log_csv;            // one row per logged step (appended on resume)
+  int log_every = 10;
+};
+
+// The loop's options from a trainer's: the schedule, clipping, EMA, seed, files and intervals;
+// AdamW's betas and weight decay are the trainer's to set, and `resume` once it has read the
+// checkpoint. Status::invalid_argument (prefixed by `name`) for an unknown schedule or options
+// no run can use.
+LoopOptions loop_options(const TrainOptions& options, const std::string& name);
+
 struct LoopReport {
   int64_t first_step = 0;     // the step this run started at (> 0 when resumed)
   int64_t steps = 0;          // the step count at the end

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <exception>
+#include <memory>
 #include <iostream>
 #include <string>
 
@@ -22,6 +23,10 @@
 #include "data/normalization.h"
 #include "eval/ae_eval.h"
 #include "train/ae_trainer.h"
+#include "data/motion_split.h"
+#include "data/npy.h"
+#include "eval/recognition.h"
+#include "train/mar_trainer.h"
 #include "blas/clblast_tuning.h"
 
 namespace {
@@ -186,32 +191,35 @@ int main(int argc, char** argv) {
     sub->require_subcommand(1);
     return sub;
   };
+  // The flags every `train` subcommand shares (train::TrainOptions), with the trainer's defaults.
+  auto add_train_options = [](CLI::App* sub, coamd::train::TrainOptions& o) {
+    sub->add_option("--data", o.data_dir, "Dataset directory (HumanML3D layout or Bandai-2)")->required();
+    sub->add_option("--preset", o.preset, "tiny | small | paper")->capture_default_str();
+    sub->add_option("--steps", o.steps, "Total steps")->capture_default_str();
+    sub->add_option("--batch", o.batch, "Samples per step")->capture_default_str();
+    sub->add_option("--lr", o.lr, "Base learning rate")->capture_default_str();
+    sub->add_option("--warmup", o.warmup, "Linear warm-up steps")->capture_default_str();
+    sub->add_option("--schedule", o.schedule, "After the warm-up: constant | multistep | cosine")->capture_default_str();
+    sub->add_option("--milestones", o.milestones, "Steps where the lr is multiplied by --gamma")->capture_default_str();
+    sub->add_option("--gamma", o.gamma, "Multistep decay factor")->capture_default_str();
+    sub->add_option("--clip-grad", o.max_grad_norm, "Max global gradient norm (0: off)")->capture_default_str();
+    sub->add_option("--ema", o.ema_decay, "Parameter EMA decay (0: off)")->capture_default_str();
+    sub->add_option("--dropout", o.dropout, "Dropout (default: the preset's)");
+    sub->add_option("--seed", o.seed, "Seed of init, sampling and dropout")->capture_default_str();
+    sub->add_option("--split", o.split, "Training split")->capture_default_str();
+    sub->add_option("--limit", o.limit, "Use only the first N ids of the split (0: all)");
+    sub->add_option("--out", o.out, "Checkpoint to write (.safetensors)")->required();
+    sub->add_option("--checkpoint-every", o.checkpoint_every, "Also checkpoint every N steps");
+    sub->add_option("--resume", o.resume, "Checkpoint to continue from");
+    sub->add_option("--log", o.log_csv, "CSV log of every logged step");
+    sub->add_option("--log-every", o.log_every, "Steps between progress lines")->capture_default_str();
+  };
   coamd::train::AeTrainOptions ae_train;
   auto* train_ae = group("train", "Train a model")->add_subcommand("ae", "Train the three-stream autoencoder");
-  train_ae->add_option("--data", ae_train.data_dir, "Dataset directory (HumanML3D layout)")->required();
-  train_ae->add_option("--preset", ae_train.preset, "tiny | small | paper")->capture_default_str();
-  train_ae->add_option("--steps", ae_train.steps, "Total steps")->capture_default_str();
-  train_ae->add_option("--batch", ae_train.batch, "Windows per step")->capture_default_str();
+  add_train_options(train_ae, ae_train);
   train_ae->add_option("--window", ae_train.window, "Frames per window (multiple of 4)")->capture_default_str();
-  train_ae->add_option("--lr", ae_train.lr, "Base learning rate")->capture_default_str();
-  train_ae->add_option("--warmup", ae_train.warmup, "Linear warm-up steps")->capture_default_str();
-  train_ae->add_option("--milestones", ae_train.milestones, "Steps where the lr is multiplied by --gamma")
-      ->capture_default_str();
-  train_ae->add_option("--gamma", ae_train.gamma, "Multistep decay factor")->capture_default_str();
-  train_ae->add_option("--clip-grad", ae_train.max_grad_norm, "Max global gradient norm (0: off)")
-      ->capture_default_str();
-  train_ae->add_option("--ema", ae_train.ema_decay, "Parameter EMA decay (0: off)")->capture_default_str();
-  train_ae->add_option("--dropout", ae_train.dropout, "Residual dropout (default: the preset's)");
   train_ae->add_option("--loss", ae_train.loss,
                        "Per-stream loss: l1 (the paper's eq. 2, default) or smooth_l1 (the released code's)");
-  train_ae->add_option("--seed", ae_train.seed, "Seed of init, sampling and dropout")->capture_default_str();
-  train_ae->add_option("--split", ae_train.split, "Training split")->capture_default_str();
-  train_ae->add_option("--limit", ae_train.limit, "Use only the first N ids of the split (0: all)");
-  train_ae->add_option("--out", ae_train.out, "Checkpoint to write (.safetensors)")->required();
-  train_ae->add_option("--checkpoint-every", ae_train.checkpoint_every, "Also checkpoint every N steps");
-  train_ae->add_option("--resume", ae_train.resume, "Checkpoint to continue from");
-  train_ae->add_option("--log", ae_train.log_csv, "CSV log of every logged step");
-  train_ae->add_option("--log-every", ae_train.log_every, "Steps between progress lines")->capture_default_str();
   train_ae->callback([&] { with_context([&](coamd::Context& ctx) {
     const auto report = coamd::train::train_autoencoder(ctx, ae_train, &std::cout);
     std::printf("trained steps %lld..%lld on %lld windows of %d clips in %.1f s (%.2f steps/s); wrote %s\n",
@@ -234,6 +242,151 @@ int main(int argc, char** argv) {
     ae_eval.ema = !ae_no_ema;
     const auto report = coamd::eval::evaluate_autoencoder(ctx, ae_eval);
     std::cout << coamd::eval::format_report(report, coamd::data::smpl22().joint_names);
+  }); });
+
+  // --- the recognizer (issue 9): train, eval, recognize, retrieve, embed ---
+  coamd::train::MarTrainOptions mar_train;
+  auto* train_mar = group("train", "Train a model")->add_subcommand("recognizer", "Train the action recognizer and its text encoder");
+  add_train_options(train_mar, mar_train);
+  train_mar->add_option("--labels", mar_train.labels, "Class file (coamd synth's labels.json or coamd labels' output; default: Bandai's contents or <data>/labels.json)");
+  train_mar->add_option("--word-vectors", mar_train.word_vectors, "GloVe text file initialising the word table");
+  train_mar->add_flag("--freeze-words", mar_train.freeze_words, "Keep the GloVe word table fixed");
+  train_mar->add_option("--max-frames", mar_train.max_frames, "Longest clip (longer ones are cropped)")->capture_default_str();
+  train_mar->add_option("--weight-decay", mar_train.weight_decay, "AdamW weight decay")->capture_default_str();
+  train_mar->add_option("--false-negatives", mar_train.false_negative_threshold,
+                        "Caption similarity above which in-batch captions are no negatives (default: 0.8; > 1: off)");
+  train_mar->callback([&] { with_context([&](coamd::Context& ctx) {
+    const auto report = coamd::train::train_recognizer(ctx, mar_train, &std::cout);
+    std::printf("trained steps %lld..%lld on %d clips (%d labelled, %d classes, %d words) in %.1f s (%.2f steps/s); wrote %s\n",
+                static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
+                report.labelled, report.classes, report.vocabulary, report.seconds, report.steps_per_second,
+                mar_train.out.c_str());
+  }); });
+
+  coamd::eval::MarEvalOptions mar_eval;
+  bool mar_no_ema = false;
+  auto* eval_mar = group("eval", "Evaluate a model")->add_subcommand("recognizer", "Recognition top-1 and retrieval R@k of the recognizer");
+  eval_mar->add_option("--data", mar_eval.data_dir, "Dataset directory")->required();
+  eval_mar->add_option("--ckpt", mar_eval.checkpoint, "Recognizer checkpoint")->required();
+  eval_mar->add_option("--split", mar_eval.split, "Split to evaluate")->capture_default_str();
+  eval_mar->add_option("--limit", mar_eval.limit, "Use only the first N ids of the split (0: all)");
+  eval_mar->add_option("--labels", mar_eval.labels, "Class file (default: as for training)");
+  eval_mar->add_option("--batch", mar_eval.batch, "Retrieval batch size")->capture_default_str();
+  eval_mar->add_option("--seed", mar_eval.seed, "Which clips share a retrieval batch")->capture_default_str();
+  eval_mar->add_flag("--no-ema", mar_no_ema, "Use the raw parameters even when the checkpoint has an EMA");
+  eval_mar->callback([&] { with_context([&](coamd::Context& ctx) {
+    mar_eval.ema = !mar_no_ema;
+    std::cout << coamd::eval::format_report(coamd::eval::evaluate_recognizer(ctx, mar_eval), mar_eval.batch);
+  }); });
+
+  // Shared by recognize / retrieve / embed: the checkpoint, and motion files' BVH joint map.
+  std::string mar_ckpt, mar_map, mar_labels, mar_labels_file, mar_data, mar_split = "test", mar_text, mar_motion;
+  int mar_top = 5;
+  auto load_mar = [&](coamd::Context& ctx) {
+    auto checkpoint = std::make_unique<coamd::train::MarCheckpoint>(coamd::train::read_mar_checkpoint(mar_ckpt));
+    auto model = coamd::train::load_recognizer(ctx, *checkpoint);
+    return std::make_pair(std::move(checkpoint), std::move(model));
+  };
+  auto read_motion = [&](const coamd::train::MarCheckpoint& c, const std::string& path) {
+    return coamd::eval::read_motion_file(path, c.config.joints, c.max_frames, mar_map);
+  };
+  auto print_matches = [](const std::vector<coamd::eval::Match>& matches, const std::vector<std::string>& names) {
+    for (const auto& m : matches) std::printf("%8.4f  %s\n", m.score, names[m.index].c_str());
+  };
+
+  auto* recognize_cmd = app.add_subcommand("recognize", "Top-k action classes of a motion (zero-shot against label texts)");
+  recognize_cmd->add_option("motion", mar_motion, "Motion: .npy (T, 22, 3) or .bvh (with --map)")->required();
+  recognize_cmd->add_option("--ckpt", mar_ckpt, "Recognizer checkpoint")->required();
+  recognize_cmd->add_option("--labels", mar_labels, "Comma-separated label texts (default: the training classes)");
+  recognize_cmd->add_option("--labels-file", mar_labels_file, "Label texts, one a line");
+  recognize_cmd->add_option("--map", mar_map, "BVH joint map (data/bandai.map for the Bandai-Namco rig)");
+  recognize_cmd->add_option("--top", mar_top, "How many classes")->capture_default_str();
+  recognize_cmd->callback([&] { with_context([&](coamd::Context& ctx) {
+    auto [checkpoint, mar] = load_mar(ctx);
+    const coamd::data::Motion motion = read_motion(*checkpoint, mar_motion);
+    const std::vector<std::string> labels = !mar_labels.empty() ? coamd::eval::parse_label_list(mar_labels)
+                                            : !mar_labels_file.empty() ? coamd::eval::read_label_file(mar_labels_file)
+                                                                       : checkpoint->classes;
+    coamd::require(!labels.empty(), "recognize: '" + mar_ckpt + "' has no training classes: give --labels or --labels-file");
+    const auto e = coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, {&motion}, coamd::models::kFused);
+    print_matches(coamd::eval::top_matches(e, 0, coamd::eval::embed_texts(ctx, *mar, labels), mar_top), labels);
+  }); });
+
+  auto* retrieve_cmd = app.add_subcommand("retrieve", "Top-k motions of a split for a text, or top-k captions for a motion");
+  retrieve_cmd->add_option("--ckpt", mar_ckpt, "Recognizer checkpoint")->required();
+  retrieve_cmd->add_option("--data", mar_data, "Dataset directory")->required();
+  retrieve_cmd->add_option("--split", mar_split, "Split to search")->capture_default_str();
+  auto* retrieve_text = retrieve_cmd->add_option("--text", mar_text, "Query text: the best motions");
+  retrieve_cmd->add_option("--motion", mar_motion, "Query motion (.npy or .bvh): the best captions")->excludes(retrieve_text);
+  retrieve_cmd->add_option("--map", mar_map, "BVH joint map");
+  retrieve_cmd->add_option("--top", mar_top, "How many results")->capture_default_str();
+  retrieve_cmd->callback([&] { with_context([&](coamd::Context& ctx) {
+    coamd::require(mar_text.empty() != mar_motion.empty(), "retrieve: give --text or --motion");
+    auto [checkpoint, mar] = load_mar(ctx);
+    const coamd::data::Dataset data = coamd::data::load_motion_split(mar_data, mar_split, 0);
+    coamd::require(!data.entries.empty(), "retrieve: no clips in split '" + mar_split + "' of '" + mar_data + "'");
+    if (!mar_text.empty()) {
+      std::vector<coamd::data::Motion> clips;
+      std::vector<std::string> names;
+      for (const auto& e : data.entries) {
+        coamd::data::Motion m;
+        m.joints = data.clips[e.clip].joints;
+        m.frames = std::min(e.frames, checkpoint->max_frames);
+        const float* first = data.clips[e.clip].at(e.start, 0);
+        m.xyz.assign(first, first + size_t(m.frames) * m.joints * 3);
+        clips.push_back(std::move(m));
+        names.push_back(e.name + "  " + (e.captions.empty() ? "" : e.captions.front().text));
+      }
+      std::vector<const coamd::data::Motion*> motions;
+      for (const auto& m : clips) motions.push_back(&m);
+      const auto query = coamd::eval::embed_texts(ctx, *mar, {mar_text});
+      const auto e = coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, motions, coamd::models::kFused);
+      print_matches(coamd::eval::top_matches(query, 0, e, mar_top), names);
+    } else {
+      const coamd::data::Motion motion = read_motion(*checkpoint, mar_motion);
+      std::vector<std::string> captions;
+      for (const auto& e : data.entries)
+        for (const auto& c : e.captions) captions.push_back(c.text);
+      std::sort(captions.begin(), captions.end());
+      captions.erase(std::unique(captions.begin(), captions.end()), captions.end());
+      const auto query = coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, {&motion}, coamd::models::kFused);
+      print_matches(coamd::eval::top_matches(query, 0, coamd::eval::embed_texts(ctx, *mar, captions), mar_top), captions);
+    }
+  }); });
+
+  std::vector<std::string> embed_texts, embed_motions;
+  std::string embed_out, embed_stream = "fused";
+  auto* embed_cmd = app.add_subcommand("embed", "Embeddings of texts or motions as .npy (N, E), unit length");
+  embed_cmd->require_subcommand(1);
+  auto* embed_text_cmd = embed_cmd->add_subcommand("text", "Embed texts");
+  embed_text_cmd->add_option("texts", embed_texts, "Texts (one row each)")->required();
+  auto* embed_motion_cmd = embed_cmd->add_subcommand("motion", "Embed motions");
+  embed_motion_cmd->add_option("motions", embed_motions, "Motion files (.npy or .bvh with --map)")->required();
+  embed_motion_cmd->add_option("--stream", embed_stream, "fused | joint | bone | motion")->capture_default_str();
+  embed_motion_cmd->add_option("--map", mar_map, "BVH joint map");
+  for (CLI::App* sub : {embed_text_cmd, embed_motion_cmd}) {
+    sub->add_option("--ckpt", mar_ckpt, "Recognizer checkpoint")->required();
+    sub->add_option("--out", embed_out, "Output .npy")->required();
+  }
+  auto write_embeddings = [&](const coamd::eval::Embeddings& e) {
+    coamd::data::write_npy(embed_out, e.values.data(), {e.rows, e.dims});
+    std::printf("wrote %s: %d x %d\n", embed_out.c_str(), e.rows, e.dims);
+  };
+  embed_text_cmd->callback([&] { with_context([&](coamd::Context& ctx) {
+    auto [checkpoint, mar] = load_mar(ctx);
+    write_embeddings(coamd::eval::embed_texts(ctx, *mar, embed_texts));
+  }); });
+  embed_motion_cmd->callback([&] { with_context([&](coamd::Context& ctx) {
+    const std::vector<std::string> streams = {"fused", "joint", "bone", "motion"};
+    const auto which = std::find(streams.begin(), streams.end(), embed_stream);
+    coamd::require(which != streams.end(), "embed motion: unknown --stream '" + embed_stream + "' (fused, joint, bone or motion)");
+    auto [checkpoint, mar] = load_mar(ctx);
+    std::vector<coamd::data::Motion> clips;  // every file is checked before anything is written
+    for (const auto& path : embed_motions) clips.push_back(read_motion(*checkpoint, path));
+    std::vector<const coamd::data::Motion*> motions;
+    for (const auto& m : clips) motions.push_back(&m);
+    write_embeddings(coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, motions,
+                                                static_cast<coamd::models::MarEmbedding>(which - streams.begin())));
   }); });
 
   // `tune-gemm`: searches CLBlast's GEMM parameters on the device (COAMD_CLBLAST_TUNING=<out> uses them).

@@ -1,0 +1,86 @@
+// Using a trained recognizer (issue 9): embeddings of motions and texts, zero-shot recognition
+// against any label texts, text <-> motion retrieval, and the evaluation of recognition top-1 and
+// retrieval R@k on a split (paper tables 3 and 5).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "data/dataset.h"
+#include "data/motion.h"
+#include "models/recognizer.h"
+#include "train/mar_checkpoint.h"
+
+namespace coamd::eval {
+
+// Fewest frames a motion must have (the motion stream differences consecutive frames).
+constexpr int kMinFrames = 2;
+
+// A motion file: .npy of (T, J, 3) or (T, J*3) joint positions in metres (the HumanML3D layout,
+// canonical frame), or .bvh with a joint map (data/bvh.h; imported at 20 fps, canonicalised).
+// Status::invalid_argument / format_error naming the file for a non-finite value, another joint
+// count than `joints`, or fewer than kMinFrames or more than max_frames frames.
+data::Motion read_motion_file(const std::string& path, int joints, int max_frames,
+                              const std::string& joint_map = "");
+
+// Row-major [n, E] embeddings of unit length.
+struct Embeddings {
+  int rows = 0, dims = 0;
+  std::vector<float> values;
+  const float* row(int i) const { return values.data() + size_t(i) * dims; }
+};
+
+// The embedding `which` of motions (joint positions, normalised with `stats` here), encoded in
+// batches of `batch` padded to their longest member.
+Embeddings embed_motions(Context& ctx, models::Recognizer& mar, const data::NormStats& stats,
+                         const std::vector<const data::Motion*>& motions, models::MarEmbedding which,
+                         int batch = 32);
+// All four embeddings (fused, joint, bone, motion) at once.
+std::array<Embeddings, models::kMarEmbeddings> embed_motions_all(Context& ctx, models::Recognizer& mar,
+                                                                 const data::NormStats& stats,
+                                                                 const std::vector<const data::Motion*>& motions,
+                                                                 int batch = 32);
+// Texts (captions or label texts); an empty one is Status::invalid_argument naming it.
+Embeddings embed_texts(Context& ctx, models::Recognizer& mar, const std::vector<std::string>& texts,
+                       int batch = 256);
+
+struct Match {
+  int index = 0;
+  float score = 0;  // cosine similarity
+};
+// The `top` rows of `candidates` most similar to row `i` of `queries`, best first.
+std::vector<Match> top_matches(const Embeddings& queries, int i, const Embeddings& candidates, int top);
+
+// Label texts: a comma-separated list, or a file with one label per line (blank lines and '#'
+// comments skipped). Status::io_error naming a missing file; invalid_argument when none is left.
+std::vector<std::string> parse_label_list(const std::string& list);
+std::vector<std::string> read_label_file(const std::string& path);
+
+struct MarEvalOptions {
+  std::string data_dir, checkpoint;
+  std::string split = "test";
+  int limit = 0;
+  std::string labels;  // class file (data/class_labels.h); empty: the directory's default
+  int batch = 32;      // retrieval batches
+  uint64_t seed = 0;   // which clips share a retrieval batch
+  bool ema = true;
+};
+
+inline const std::array<int, 5> kRecallAt = {1, 2, 3, 5, 10};
+
+struct MarEvalReport {
+  int clips = 0, labelled = 0, classes = 0;
+  double top1_fused = 0, top1_joint = 0;  // recognition, J+B+M (fused) and J only
+  double chance_top1 = 0;                 // of a uniform guess: mean over clips of |classes| / C
+  // Retrieval with the fused embedding and each clip's first caption; text->motion, motion->text.
+  std::array<double, 5> t2m_batched{}, m2t_batched{};  // in batches of `batch` (full ones only)
+  std::array<double, 5> t2m_all{}, m2t_all{};          // over the whole split
+  int batches = 0;
+};
+
+MarEvalReport evaluate_recognizer(Context& ctx, const MarEvalOptions& options);
+std::string format_report(const MarEvalReport& report, int batch);
+
+}  // namespace coamd::eval

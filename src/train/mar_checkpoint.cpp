@@ -1,0 +1,48 @@
+#include "train/mar_checkpoint.h"
+
+#include <nlohmann/json.hpp>
+
+#include "runtime/error.h"
+#include "train/checkpoint.h"
+
+namespace coamd::train {
+
+void describe_recognizer(Context& ctx, io::Safetensors& f, models::Recognizer& mar, const data::NormStats& stats,
+                         const std::vector<std::string>& classes) {
+  f.metadata["format"] = kMarFormat;
+  f.metadata["config"] = mar.config().to_json();
+  put_stats(f, stats);
+  f.metadata["vocabulary"] = mar.vocabulary().to_json();
+  f.metadata["classes"] = nlohmann::json(classes).dump();
+  if (!mar.frozen_params().entries().empty())
+    put_params(ctx, f, mar.frozen_params(), mar.frozen_params().flat_params());
+}
+
+MarCheckpoint read_mar_checkpoint(const std::string& path) {
+  MarCheckpoint c;
+  c.file = read_checkpoint(path, kMarFormat, "a recognizer checkpoint");
+  c.config = models::MarConfig::from_json(c.file.meta("config"));
+  c.stats = read_stats(c.file);
+  c.vocabulary = text::Vocabulary::from_json(c.file.meta("vocabulary"));
+  try {
+    c.classes = nlohmann::json::parse(c.file.meta("classes")).get<std::vector<std::string>>();
+    c.max_frames = nlohmann::json::parse(c.file.meta("train.options")).value("max_frames", c.max_frames);
+  } catch (const nlohmann::json::exception& e) {
+    fail(Status::format_error, "'" + path + "': classes or train.options: " + e.what());
+  }
+  if (c.stats.dims() != c.config.dims())
+    fail(Status::format_error, "'" + path + "': normalization has " + std::to_string(c.stats.dims()) +
+                                   " dims, the model " + std::to_string(c.config.dims()));
+  return c;
+}
+
+std::unique_ptr<models::Recognizer> load_recognizer(Context& ctx, const MarCheckpoint& c, bool ema) {
+  auto mar = std::make_unique<models::Recognizer>(ctx, c.config, c.vocabulary, 0);
+  load_params(ctx, c.file, mar->params(), mar->params().flat_params(), ema && has_ema(c.file) ? kEmaPrefix : "");
+  if (!mar->frozen_params().entries().empty())
+    load_params(ctx, c.file, mar->frozen_params(), mar->frozen_params().flat_params());
+  if (!c.classes.empty()) mar->set_class_texts(c.classes);
+  return mar;
+}
+
+}  // namespace coamd::train

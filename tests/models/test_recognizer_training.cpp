@@ -1,0 +1,130 @@
+// `coamd train recognizer` end to end on a small procedural set: the loop trains the recognizer
+// (both towers), and the trained model recognises held-out clips well above chance; bad input to
+// training and to the recognizer's tools is a clear error that writes nothing.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "data/npy.h"
+#include "data/synth.h"
+#include "eval/recognition.h"
+#include "io/safetensors.h"
+#include "op_test.h"
+#include "scratch.h"
+#include "train/mar_trainer.h"
+
+namespace coamd::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path& scratch() {
+  static const ScratchDir dir("recognizer-training");
+  return dir.path();
+}
+
+const std::string& synth_dir() {
+  static const std::string dir = [] {
+    data::SynthDatasetOptions o;
+    o.out = (scratch() / "synth").string();
+    o.clips = 300;
+    o.seed = 5;
+    o.clip.max_frames = 64;  // short clips keep the test fast
+    data::write_synth_dataset(o);
+    return o.out;
+  }();
+  return dir;
+}
+
+train::MarTrainOptions small_run(const std::string& name, int steps) {
+  train::MarTrainOptions o;
+  o.data_dir = synth_dir();
+  o.preset = "tiny";
+  o.steps = steps;
+  o.batch = 16;
+  o.max_frames = 64;
+  o.lr = 5e-4f;
+  o.warmup = 20;
+  o.dropout = 0.0f;
+  o.seed = 2;
+  o.out = (scratch() / (name + ".safetensors")).string();
+  o.log_every = 0;
+  return o;
+}
+
+template <class F>
+void expect_error(F&& call, Status status, const std::string& word) {
+  try {
+    call();
+    ADD_FAILURE() << "expected an error naming '" << word << "'";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.status(), status) << e.what();
+    EXPECT_NE(std::string(e.what()).find(word), std::string::npos) << e.what();
+  }
+}
+
+// The margin: top-1 on the test split at least twice chance (a uniform guess over the 27 label
+// texts of the clips: 0.04; 150 steps reach 0.16), and text-to-motion R@5 among the whole split
+// at least twice its chance (5 / 45).
+TEST(RecognizerTraining, TinyRecognizerBeatsChanceOnHeldOutClips) {
+  const train::MarTrainOptions o = small_run("tiny", 150);
+  const train::MarTrainReport r = train::train_recognizer(ctx(), o);
+  ASSERT_EQ(r.losses.size(), 150u);
+  EXPECT_GT(r.classes, 10);
+  EXPECT_EQ(r.labelled, r.entries);
+  // The loss is no measure of progress here: the description terms start near 0, as every caption
+  // of the untrained text tower is a false negative of every other (similarity > 0.8).
+  std::printf("recognizer tiny: %.2f steps/s; last loss %.3f\n", r.steps_per_second, r.losses.back());
+  EXPECT_TRUE(std::isfinite(r.losses.back()));
+
+  eval::MarEvalOptions e;
+  e.data_dir = synth_dir();
+  e.checkpoint = o.out;
+  const eval::MarEvalReport report = eval::evaluate_recognizer(ctx(), e);
+  std::printf("%s", eval::format_report(report, e.batch).c_str());
+  EXPECT_GT(report.clips, 30);
+  EXPECT_GT(report.chance_top1, 0.0);
+  EXPECT_GT(report.top1_fused, 2 * report.chance_top1);
+  EXPECT_GT(report.t2m_all[3], 2 * 5.0 / report.clips);
+  for (size_t k = 1; k < eval::kRecallAt.size(); ++k) EXPECT_GE(report.t2m_all[k], report.t2m_all[k - 1]);
+}
+
+TEST(RecognizerTraining, BadInputIsAClearErrorAndWritesNothing) {
+  train::MarTrainOptions o = small_run("bad", 2);
+  o.labels = (scratch() / "no-such-labels.json").string();
+  expect_error([&] { train::train_recognizer(ctx(), o); }, Status::io_error, "no-such-labels.json");
+  EXPECT_FALSE(fs::exists(o.out));
+  expect_error([] { eval::read_label_file("/nonexistent/labels.txt"); }, Status::io_error, "/nonexistent/labels.txt");
+
+  // Motion files: NaN, the wrong joint count, too few or too many frames.
+  std::vector<float> poses(10 * 22 * 3, 0.1f);
+  const std::string good = (scratch() / "good.npy").string();
+  data::write_npy(good, poses.data(), {10, 22, 3});
+  EXPECT_EQ(eval::read_motion_file(good, 22, 64).frames, 10);
+  poses[5 * 66 + 7] = std::nanf("");
+  const std::string nan = (scratch() / "nan.npy").string();
+  data::write_npy(nan, poses.data(), {10, 22, 3});
+  expect_error([&] { eval::read_motion_file(nan, 22, 64); }, Status::invalid_argument, "frame 5, joint 2");
+  const std::string joints = (scratch() / "joints.npy").string();
+  data::write_npy(joints, poses.data(), {10, 21, 3});
+  expect_error([&] { eval::read_motion_file(joints, 22, 64); }, Status::invalid_argument, "joints.npy");
+  expect_error([&] { eval::read_motion_file(good, 22, 8); }, Status::invalid_argument, "10 frames");
+  const std::string one = (scratch() / "one.npy").string();
+  data::write_npy(one, poses.data(), {1, 66});
+  expect_error([&] { eval::read_motion_file(one, 22, 64); }, Status::invalid_argument, "1 frames");
+  expect_error([&] { eval::read_motion_file((scratch() / "m.bvh").string(), 22, 64); }, Status::invalid_argument,
+               "joint map");
+
+  // An empty caption, and a recognizer checkpoint that is not one.
+  train::MarTrainOptions tiny = small_run("two-steps", 2);
+  train::train_recognizer(ctx(), tiny);
+  const train::MarCheckpoint c = train::read_mar_checkpoint(tiny.out);
+  auto mar = train::load_recognizer(ctx(), c);
+  expect_error([&] { eval::embed_texts(ctx(), *mar, {"walk", ""}); }, Status::invalid_argument, "text 1");
+  expect_error([&] { train::read_mar_checkpoint(good); }, Status::format_error, "good.npy");
+  EXPECT_EQ(c.max_frames, 64);
+  EXPECT_FALSE(c.classes.empty());
+}
+
+}  // namespace
+}  // namespace coamd::test
