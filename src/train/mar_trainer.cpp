@@ -48,7 +48,9 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
     models::MarConfig config = models::MarConfig::preset(o.preset);
     if (o.dropout >= 0) config.dropout = o.dropout;
     if (o.false_negative_threshold >= 0) config.false_negative_threshold = o.false_negative_threshold;
-    std::vector<std::string> captions;
+    // The class texts' words too: labels are lemmas ("jump") where captions inflect ("jumps"),
+    // and a word outside the vocabulary is UNK, which would make one-word classes identical.
+    std::vector<std::string> captions = classes.names;
     for (const data::Entry& e : dataset.entries)
       for (const data::Caption& c : e.captions) captions.push_back(c.text);
     std::unique_ptr<data::Glove> glove;

@@ -11,6 +11,7 @@
 #include "io/safetensors.h"
 #include "op_test.h"
 #include "scratch.h"
+#include "text/vocabulary.h"
 #include "train/mar_trainer.h"
 
 namespace coamd::test {
@@ -63,9 +64,9 @@ void expect_error(F&& call, Status status, const std::string& word) {
   }
 }
 
-// The margin: top-1 on the test split at least twice chance (a uniform guess over the 27 label
-// texts of the clips: 0.04; 150 steps reach 0.16), and text-to-motion R@5 among the whole split
-// at least twice its chance (5 / 45).
+// The margin: top-1 on the held-out test split above chance + 0.4 (chance, a uniform guess over the
+// 27 label texts: 0.04; 150 steps reach 0.76 on PoCL), and text-to-motion R@5 among the 45 clips
+// of the split above 0.5 (chance 0.11; reached 0.91).
 TEST(RecognizerTraining, TinyRecognizerBeatsChanceOnHeldOutClips) {
   const train::MarTrainOptions o = small_run("tiny", 150);
   const train::MarTrainReport r = train::train_recognizer(ctx(), o);
@@ -84,8 +85,8 @@ TEST(RecognizerTraining, TinyRecognizerBeatsChanceOnHeldOutClips) {
   std::printf("%s", eval::format_report(report, e.batch).c_str());
   EXPECT_GT(report.clips, 30);
   EXPECT_GT(report.chance_top1, 0.0);
-  EXPECT_GT(report.top1_fused, 2 * report.chance_top1);
-  EXPECT_GT(report.t2m_all[3], 2 * 5.0 / report.clips);
+  EXPECT_GT(report.top1_fused, report.chance_top1 + 0.4);
+  EXPECT_GT(report.t2m_all[3], 0.5);
   for (size_t k = 1; k < eval::kRecallAt.size(); ++k) EXPECT_GE(report.t2m_all[k], report.t2m_all[k - 1]);
 }
 
@@ -124,6 +125,8 @@ TEST(RecognizerTraining, BadInputIsAClearErrorAndWritesNothing) {
   expect_error([&] { train::read_mar_checkpoint(good); }, Status::format_error, "good.npy");
   EXPECT_EQ(c.max_frames, 64);
   EXPECT_FALSE(c.classes.empty());
+  for (const std::string& name : c.classes)  // lemmas ("clap") are words, not UNK
+    for (const std::string& word : text::tokenize(name)) EXPECT_NE(c.vocabulary.id(word), text::Vocabulary::kUnk) << word;
 }
 
 }  // namespace
