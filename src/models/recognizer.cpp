@@ -69,6 +69,7 @@ std::string MarConfig::to_json() const {
                         {"dropout", dropout},
                         {"joints", joints},
                         {"skeleton", skeleton},
+                        {"streams", streams},
                         {"text_width", text_width},
                         {"text_heads", text_heads},
                         {"text_ffn", text_ffn},
@@ -96,6 +97,7 @@ MarConfig MarConfig::from_json(const std::string& text) {
     c.dropout = j.value("dropout", c.dropout);
     c.joints = j.value("joints", c.joints);
     c.skeleton = j.value("skeleton", c.skeleton);
+    c.streams = j.value("streams", c.streams);
     c.text_width = j.value("text_width", c.text_width);
     c.text_heads = j.value("text_heads", c.text_heads);
     c.text_ffn = j.value("text_ffn", c.text_ffn);
@@ -117,8 +119,9 @@ MarConfig MarConfig::from_json(const std::string& text) {
 MarParameterCounts mar_parameter_counts(const MarConfig& c, int vocabulary_size) {
   MarParameterCounts n;
   const int64_t W = c.width, E = c.embed, D = c.words_dim(), Wt = c.text_width;
-  n.streams = kStreams * (W * c.dims() + W + pooled_encoder_parameter_count(c.stream_encoder()));
-  n.fusion = 2 * 3 * E + E * 3 * E + E;
+  const int64_t S = c.num_streams();
+  n.streams = S * (W * c.dims() + W + pooled_encoder_parameter_count(c.stream_encoder()));
+  n.fusion = 2 * S * E + E * S * E + E;
   n.text = pooled_encoder_parameter_count(c.text_encoder()) + (D != Wt ? Wt * D + Wt : 0);
   n.words = int64_t{vocabulary_size} * D;
   return n;
@@ -137,9 +140,10 @@ struct Recognizer::Impl {
     // Stream s's feature gradient [B, E].
     Tensor d_stream(int s) const { return d_streams.slice(s * fused.dim(0), fused.dim(0)); }
   };
-  static std::vector<Slot<Motion>> motion_slots(int64_t B, int64_t T, int64_t F, int64_t E) {
+  static std::vector<Slot<Motion>> motion_slots(int64_t B, int64_t T, int64_t F, int64_t E,
+                                                int64_t streams) {
     using S = Motion;
-    const Shape frames{B, T, F}, row{B, E}, cat{B, 3 * E};
+    const Shape frames{B, T, F}, row{B, E}, cat{B, streams * E};
     return {{&S::bone, "bone", frames},      {&S::motion, "motion", frames},
             {&S::lengths, "lengths", {B}, DType::i32},
             {&S::cat, "concat", cat},        {&S::normed, "fusion norm", cat},
@@ -147,7 +151,7 @@ struct Recognizer::Impl {
             {&S::fused, "fused", row},       {&S::d_normed, "d_fusion norm", cat},
             {&S::d_cat, "d_concat", cat},    {&S::d_bone, "d_bone", frames},
             {&S::d_motion, "d_motion", frames},
-            {&S::d_streams, "d_streams", {kStreams * B, E}}};
+            {&S::d_streams, "d_streams", {streams * B, E}}};
   }
   std::unique_ptr<Arena> motion_arena;
   Motion m;
@@ -194,21 +198,24 @@ Recognizer::Recognizer(Context& ctx, const MarConfig& config, text::Vocabulary v
           "recognizer: embed, max_tokens and the temperatures must be positive");
   require(config.false_negatives == "words" || config.false_negatives == "text",
           "recognizer: false_negatives '" + config.false_negatives + "' is not words or text");
+  require(config.streams == "jbm" || config.streams == "j",
+          "recognizer: streams '" + config.streams + "' is not jbm or j");
   const data::Skeleton& skeleton = data::skeleton_by_name(config.skeleton);
   require(skeleton.num_joints() == config.joints,
           "recognizer: skeleton '" + config.skeleton + "' has " +
               std::to_string(skeleton.num_joints()) + " joints, the config " +
               std::to_string(config.joints));
   const int64_t W = config.width, E = config.embed, D = config.words_dim(), Wt = config.text_width;
-  for (int s = 0; s < kStreams; ++s) {
+  const int64_t S = config.num_streams();
+  for (int s = 0; s < S; ++s) {
     const std::string p = kStreamNames[s];
     params_.add(p + "input.weight", {W, config.dims()});
     params_.add(p + "input.bias", {W});
     pooled_encoder_declare(params_, p, config.stream_encoder());
   }
-  params_.add("fusion.norm.weight", {3 * E});
-  params_.add("fusion.norm.bias", {3 * E});
-  params_.add("fusion.proj.weight", {E, 3 * E});
+  params_.add("fusion.norm.weight", {S * E});
+  params_.add("fusion.norm.bias", {S * E});
+  params_.add("fusion.proj.weight", {E, S * E});
   params_.add("fusion.proj.bias", {E});
   (config.freeze_words ? frozen_ : params_).add("text.words", {vocabulary_.size(), D});
   if (D != Wt) {
@@ -259,7 +266,7 @@ Recognizer::Recognizer(Context& ctx, const MarConfig& config, text::Vocabulary v
     store->zero_grads(ctx);
   }
   Impl& m = *impl_;
-  for (int s = 0; s < kStreams; ++s)
+  for (int s = 0; s < S; ++s)
     m.streams[s] = std::make_unique<PooledEncoder>(ctx, config.stream_encoder(), params_,
                                                    kStreamNames[s]);
   m.text = std::make_unique<PooledEncoder>(ctx, config.text_encoder(), params_, "text.");
@@ -303,20 +310,21 @@ std::array<Tensor, kMarEmbeddings> Recognizer::motion_forward(const Tensor& x,
                                       " outside [1, " + std::to_string(T) + "]");
   Impl& m = *impl_;
   if (B != m.batch || T != m.frames) {
-    const auto slots = Impl::motion_slots(B, T, config_.dims(), config_.embed);
+    const auto slots = Impl::motion_slots(B, T, config_.dims(), config_.embed, config_.num_streams());
     m.motion_arena.reset();
     m.motion_arena = std::make_unique<Arena>(ctx_, slots_size(slots), "recognizer motion");
     m.m = slots_alloc(*m.motion_arena, slots, "recognizer");
     m.batch = B, m.frames = T;
   }
-  for (auto& s : m.streams) s->prepare(B, T);
+  const int S = config_.num_streams();
+  for (int s = 0; s < S; ++s) m.streams[s]->prepare(B, T);
   m.x = x;
   m.upload_lengths(ctx_, m.m.lengths, std::vector<int32_t>(lengths.begin(), lengths.end()));
-  ops::streams_forward(ctx_, m.m.bone, m.m.motion, x, m.m.lengths, m.bone_ref);
+  if (S > 1) ops::streams_forward(ctx_, m.m.bone, m.m.motion, x, m.m.lengths, m.bone_ref);
   const Tensor inputs[kStreams] = {x, m.m.bone, m.m.motion};
   std::vector<Tensor> features;
   std::array<Tensor, kMarEmbeddings> e;
-  for (int s = 0; s < kStreams; ++s) {
+  for (int s = 0; s < S; ++s) {
     const std::string p = kStreamNames[s];
     ops::linear_forward(ctx_, m.streams[s]->input(), inputs[s], params_.param(p + "input.weight"),
                         params_.param(p + "input.bias"));
@@ -344,11 +352,14 @@ void Recognizer::motion_backward(const std::array<Tensor, kMarEmbeddings>& d_e, 
   ops::layernorm_backward(ctx_, m.m.d_cat, grad("fusion.norm.weight"), grad("fusion.norm.bias"),
                           m.m.d_normed, m.m.cat, m.m.mean, m.m.rstd,
                           params_.param("fusion.norm.weight"));
-  ops::concat_backward(ctx_, {m.m.d_stream(0), m.m.d_stream(1), m.m.d_stream(2)}, m.m.d_cat);
+  const int S = config_.num_streams();
+  std::vector<Tensor> d_streams;
+  for (int s = 0; s < S; ++s) d_streams.push_back(m.m.d_stream(s));
+  ops::concat_backward(ctx_, d_streams, m.m.d_cat);
   const Tensor inputs[kStreams] = {m.x, m.m.bone, m.m.motion};
   // The joint stream is x itself: its input gradient goes straight into d_x.
   const Tensor d_inputs[kStreams] = {d_x, m.m.d_bone, m.m.d_motion};
-  for (int s = 0; s < kStreams; ++s) {
+  for (int s = 0; s < S; ++s) {
     const std::string p = kStreamNames[s];
     const Tensor d_stream = m.m.d_stream(s);
     ops::axpy(ctx_, d_stream, d_e[1 + s], 1.0f);
@@ -356,7 +367,7 @@ void Recognizer::motion_backward(const std::array<Tensor, kMarEmbeddings>& d_e, 
     ops::linear_backward(ctx_, d_x.empty() ? Tensor() : d_inputs[s], grad(p + "input.weight"),
                          grad(p + "input.bias"), d_emb, inputs[s], params_.param(p + "input.weight"));
   }
-  if (!d_x.empty())
+  if (!d_x.empty() && S > 1)
     ops::streams_backward(ctx_, d_x, m.m.d_bone, m.m.d_motion, m.m.lengths, m.bone_ref);
 }
 
@@ -541,6 +552,10 @@ void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dro
   Tensor& total = m.terms[0];
   fill(ctx_, total, 0.0f);
   for (int k = 0; k < kMarEmbeddings; ++k) {
+    if (!config_.has_embedding(k)) {
+      fill(ctx_, m.terms[2 + k], 0.0f);
+      continue;
+    }
     similarity_forward(ctx_, m.sims[k], m.e[k], captions);
     ops::info_nce_forward(ctx_, m.terms[2 + k], m.sims[k].sim, m.exclude, config_.temperature);
     ops::axpy(ctx_, total, m.terms[2 + k], kDescriptionWeights[k]);
@@ -576,6 +591,7 @@ void Recognizer::backward() {
   const Tensor d_captions = m.d_text.slice(0, N);
   std::array<Tensor, kMarEmbeddings> d_e;
   for (int k = 0; k < kMarEmbeddings; ++k) {
+    if (!config_.has_embedding(k)) continue;
     const Impl::Similarity& s = m.sims[k];
     ops::info_nce_backward(ctx_, s.d_sim, s.sim, m.exclude, config_.temperature,
                            kDescriptionWeights[k]);
@@ -608,6 +624,10 @@ std::vector<float> Recognizer::guidance(const Tensor& x, const std::vector<int>&
   const int B = static_cast<int>(x.dim(0));
   require_shape(c, {B, config_.embed}, "recognizer guidance (text embeddings)");
   require_shape(d_x, x.shape, "recognizer guidance (d_x)");
+  for (int k = 0; k < kMarEmbeddings; ++k)
+    require(config_.has_embedding(k) || weights.w[k] == 0.0f,
+            "recognizer guidance: weight " + std::to_string(weights.w[k]) + " for embedding " +
+                std::to_string(k) + ", which a '" + config_.streams + "' model lacks");
   const auto e = motion_forward(x, lengths, false, 0);
   // Guidance pairs sample b with text b: the diagonal of each B x B similarity, whose gradient
   // is w_k on the diagonal.
@@ -622,6 +642,7 @@ std::vector<float> Recognizer::guidance(const Tensor& x, const std::vector<int>&
   }
   std::array<Tensor, kMarEmbeddings> d_e;
   for (int k = 0; k < kMarEmbeddings; ++k) {
+    if (!config_.has_embedding(k)) continue;
     const Impl::Similarity& s = m.guidance_sims[k];
     similarity_forward(ctx_, s, e[k], c);
     std::vector<float> diagonal(size_t(B) * B, 0.0f);
@@ -633,6 +654,7 @@ std::vector<float> Recognizer::guidance(const Tensor& x, const std::vector<int>&
   motion_backward(d_e, false, d_x);
   std::vector<float> score(B, 0.0f);
   for (int k = 0; k < kMarEmbeddings; ++k) {
+    if (!config_.has_embedding(k)) continue;
     const std::vector<float> sim = download(ctx_, m.guidance_sims[k].sim);
     for (int b = 0; b < B; ++b) score[b] += weights.w[k] * sim[size_t(b) * B + b];
   }

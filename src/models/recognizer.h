@@ -47,6 +47,10 @@ struct MarConfig {
   float dropout = 0.2f;
   int joints = 22;
   std::string skeleton = "smpl22";  // the bone pairs (data::skeleton_by_name)
+  // "jbm": the three streams; "j": the joint stream alone (paper table 3's "J only"), fused by
+  // LN(E) -> Linear(E -> E). The bone and motion embeddings are then absent (empty tensors,
+  // zero loss terms) and guidance must give them weight 0.
+  std::string streams = "jbm";
   // Text tower.
   int text_width = 512, text_heads = 8, text_ffn = 1024, text_layers = 8;
   int word_dim = 0;  // D; 0: = text_width (no input linear). GloVe needs its own dimension here
@@ -60,6 +64,8 @@ struct MarConfig {
   std::string false_negatives = "words";  // "words" or "text", see above
 
   int dims() const { return joints * 3; }
+  int num_streams() const { return streams == "j" ? 1 : 3; }
+  bool has_embedding(int k) const { return k == 0 || k <= num_streams(); }  // MarEmbedding k
   PooledEncoderConfig stream_encoder() const;
   PooledEncoderConfig text_encoder() const;
   int words_dim() const { return word_dim > 0 ? word_dim : text_width; }
@@ -72,8 +78,8 @@ struct MarConfig {
 
 // The two towers' parameter counts by part (embedding table excluded from `text`).
 struct MarParameterCounts {
-  int64_t streams = 0;   // the three stream encoders with their input linears
-  int64_t fusion = 0;    // LN(3E) + Linear(3E -> E)
+  int64_t streams = 0;   // the stream encoders with their input linears
+  int64_t fusion = 0;    // LN(SE) + Linear(SE -> E) for S streams
   int64_t text = 0;      // text encoder after the word table (input linear included)
   int64_t words = 0;     // the word table V x D
 };

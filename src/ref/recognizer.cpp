@@ -131,20 +131,22 @@ struct MotionTower {
   Mat cat, normed;
   Vec mean, rstd;
 
+  int64_t x_size() const { return int64_t{B} * T * c.dims(); }
+
   std::array<Mat, kMarEmbeddings> forward(const Vec& x, const std::vector<int>& len, int frames) {
     lengths = len, B = static_cast<int>(len.size()), T = frames;
     const auto& sk = data::skeleton_by_name(c.skeleton);
     bone_ref.assign(sk.bone_ref.begin(), sk.bone_ref.end());
     const auto st = streams_forward(x, lengths, bone_ref, B, T);
-    const int64_t F = c.dims(), E = c.embed;
+    const int64_t F = c.dims(), E = c.embed, S = c.num_streams();
     stream_in = {rows_of(x, F), rows_of(st.bone, F), rows_of(st.motion, F)};
     std::array<Mat, kMarEmbeddings> e;
-    cat = Mat(B, 3 * E);
+    cat = Mat(B, S * E);
     towers.clear();
     const PooledEncoderConfig pc = c.stream_encoder();
-    for (int s = 0; s < kStreams; ++s)
+    for (int s = 0; s < S; ++s)
       towers.push_back(Pooled{pc, P, kStreamNames[s], {}, train, seed, stream_first_site(c, s)});
-    for (int s = 0; s < kStreams; ++s) {
+    for (int s = 0; s < S; ++s) {
       const std::string p = kStreamNames[s];
       const Mat emb = linear_forward(stream_in[s], named_matrix(P, p + "input.weight", F),
                                      P.at(p + "input.bias"));
@@ -154,24 +156,24 @@ struct MotionTower {
     auto n = layernorm_forward(cat, P.at("fusion.norm.weight"), P.at("fusion.norm.bias"),
                                kLayerNormEps);
     normed = n.out, mean = n.mean, rstd = n.rstd;
-    e[0] = linear_forward(normed, named_matrix(P, "fusion.proj.weight", 3 * E),
+    e[0] = linear_forward(normed, named_matrix(P, "fusion.proj.weight", S * E),
                           P.at("fusion.proj.bias"));
     return e;
   }
 
   // Returns d_x (flat [B, T, 66]); parameter gradients into G when not null.
   Vec backward(const std::array<Mat, kMarEmbeddings>& d_e, NamedParams* G) {
-    const int64_t F = c.dims(), E = c.embed;
+    const int64_t F = c.dims(), E = c.embed, S = c.num_streams();
     NamedParams scratch;
     NamedParams& g = G ? *G : scratch;
-    const auto lf = linear_backward(d_e[0], normed, named_matrix(P, "fusion.proj.weight", 3 * E));
+    const auto lf = linear_backward(d_e[0], normed, named_matrix(P, "fusion.proj.weight", S * E));
     const auto nf = layernorm_backward(lf.d_in, cat, mean, rstd, P.at("fusion.norm.weight"));
     add_grad(g, "fusion.proj.weight", flat_of(lf.d_weight));
     add_grad(g, "fusion.proj.bias", lf.d_bias);
     add_grad(g, "fusion.norm.weight", nf.d_weight);
     add_grad(g, "fusion.norm.bias", nf.d_bias);
-    std::vector<Vec> d_in(kStreams);
-    for (int s = 0; s < kStreams; ++s) {
+    std::vector<Vec> d_in(kStreams, Vec::Zero(x_size()));
+    for (int s = 0; s < S; ++s) {
       const std::string p = kStreamNames[s];
       const Mat d_emb = towers[s].backward(nf.d_in.middleCols(s * E, E) + d_e[1 + s], &g);
       const auto li = linear_backward(d_emb, stream_in[s], named_matrix(P, p + "input.weight", F));
@@ -268,6 +270,7 @@ MarRefResult recognizer_loss(const MarConfig& c, const NamedParams& P, const Mar
   const Mat exclude = (tt.array() > double(c.false_negative_threshold)).cast<double>().matrix();
   std::array<CosineSimilarityForward, kMarEmbeddings> sims;
   for (int k = 0; k < kMarEmbeddings; ++k) {
+    if (!c.has_embedding(k)) continue;
     sims[k] = cosine_similarity_forward(r.e[k], captions, kCosineEps);
     r.description[k] = info_nce_forward(sims[k].out, exclude, c.temperature);
     r.total += kDescriptionWeights[k] * r.description[k];
@@ -282,6 +285,7 @@ MarRefResult recognizer_loss(const MarConfig& c, const NamedParams& P, const Mar
   std::array<Mat, kMarEmbeddings> d_e;
   Mat d_t = Mat::Zero(r.t.rows(), r.t.cols());
   for (int k = 0; k < kMarEmbeddings; ++k) {
+    if (!c.has_embedding(k)) continue;
     const Mat d_sim = info_nce_backward(sims[k].out, exclude, c.temperature, kDescriptionWeights[k]);
     const auto b = cosine_similarity_backward(d_sim, sims[k].a_normalized, sims[k].b_normalized,
                                               sims[k].a_norm, sims[k].b_norm);
@@ -317,6 +321,7 @@ MarRefGuidance recognizer_guidance(const MarConfig& c, const NamedParams& P, con
   g.score = Vec::Zero(B);
   std::array<Mat, kMarEmbeddings> d_e;
   for (int k = 0; k < kMarEmbeddings; ++k) {
+    if (!c.has_embedding(k)) continue;
     const auto s = cosine_similarity_forward(e[k], cond, kCosineEps);
     g.score += weights.w[k] * s.out.diagonal();
     const Mat d_sim = Mat(static_cast<double>(weights.w[k]) * Mat::Identity(B, B));

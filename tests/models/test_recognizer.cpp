@@ -85,17 +85,21 @@ struct Variant {
   float dropout;
   bool recognition;
   const char* false_negatives = "words";
+  const char* streams = "jbm";
 };
 std::string describe(const Variant& v) {
   return "word_dim=" + std::to_string(v.word_dim) + " freeze=" + std::to_string(v.freeze) +
-         " dropout=" + std::to_string(v.dropout) + " recognition=" + std::to_string(v.recognition) + " false_negatives=" + v.false_negatives;
+         " dropout=" + std::to_string(v.dropout) + " recognition=" + std::to_string(v.recognition) + " false_negatives=" + v.false_negatives +
+         " streams=" + v.streams;
 }
 const Variant kVariants[] = {{0, false, 0.0f, true}, {5, false, 0.2f, true, "text"},
-                             {5, true, 0.0f, false}, {0, true, 0.3f, true, "text"}};
+                             {5, true, 0.0f, false}, {0, true, 0.3f, true, "text"},
+                             {5, false, 0.2f, true, "words", "j"}};
 
 MarConfig variant_config(const Variant& v) {
   MarConfig c = micro_config(v.word_dim, v.freeze, v.dropout);
   c.false_negatives = v.false_negatives;
+  c.streams = v.streams;
   return c;
 }
 
@@ -153,9 +157,15 @@ TEST(Recognizer, DeviceLossEmbeddingsAndGradientsMatchReference) {
     // Inference embeddings (dropout off) against the reference.
     const auto e = mar.encode_motion(b.device.motion, b.device.lengths);
     const auto want_eval = ref::recognizer_loss(mar.config(), P, b.host, false, 0, false);
-    for (int k = 0; k < models::kMarEmbeddings; ++k)
+    for (int k = 0; k < models::kMarEmbeddings; ++k) {
+      if (!mar.config().has_embedding(k)) {
+        EXPECT_TRUE(e[k].empty()) << "embedding " << k << " of a joint-only model";
+        EXPECT_EQ(loss.description[k], 0.0f);
+        continue;
+      }
       expect_nmse(to_doubles(download(ctx(), e[k])), flat(want_eval.e[k]), 1e-10,
                   "embedding " + std::to_string(k));
+    }
     const Tensor t = mar.encode_text(b.host.captions);
     expect_nmse(to_doubles(download(ctx(), t)),
                 flat(ref::recognizer_text(mar.config(), P, b.host.captions)), 1e-10, "text embedding");
@@ -192,6 +202,18 @@ TEST(Recognizer, GuidanceScoreAndInputGradientMatchReferenceAndFiniteDifferences
   }
   EXPECT_EQ(to_doubles(download(ctx(), mar.params().flat_grads())).norm(), 0.0)
       << "guidance touched parameter gradients";
+
+  // A joint-only model guides with the joint (or fused) embedding; other weights are an error.
+  MarConfig joint = micro_config(0, false, 0.0f);
+  joint.streams = "j";
+  Recognizer j(ctx(), joint, micro_vocabulary(), seed);
+  const ref::NamedParams PJ = set_random_params(j, seed + 5);
+  const models::GuidanceWeights weights = models::GuidanceWeights::joint_only();
+  const std::vector<float> score = j.guidance(b.device.motion, lengths, gc, weights, d_x);
+  const auto want = ref::recognizer_guidance(joint, PJ, b.host.motion, lengths, frames, c, weights);
+  expect_nmse(to_doubles(score), want.score, 1e-10, "S (joint only)");
+  expect_nmse(d_x.get(), want.d_x, 1e-8, "dS/dx (joint only)");
+  EXPECT_THROW(j.guidance(b.device.motion, lengths, gc, models::GuidanceWeights{}, d_x), Error);
 }
 
 TEST(Recognizer, FalseNegativesAreCaptionsAboveTheThreshold) {
@@ -268,6 +290,11 @@ TEST(Recognizer, PresetParameterCountsMatchModelSpec) {
   // Text tower B: 8 layers + LN + Linear = 17,085,952 (the spec's 17.09 M), plus our query token.
   EXPECT_EQ(n.text, 17085952 + 512);
   EXPECT_EQ(n.words, 1000 * 512);
+  MarConfig joint = paper;
+  joint.streams = "j";
+  const auto nj = models::mar_parameter_counts(joint, 1000);
+  EXPECT_EQ(nj.streams, 51362304 / 3);
+  EXPECT_EQ(nj.fusion, 2 * 512 + 512 * 512 + 512);
   // A built model holds exactly the counted parameters (small preset, GloVe-sized words).
   MarConfig small = MarConfig::preset("small");
   small.word_dim = 100;
@@ -279,13 +306,15 @@ TEST(Recognizer, PresetParameterCountsMatchModelSpec) {
 
 TEST(Recognizer, ConfigRoundTripsThroughJsonAndPresetsAreChecked) {
   MarConfig c = MarConfig::preset("tiny");
-  c.word_dim = 100, c.freeze_words = true, c.recognition_weight = 0.25f;
+  c.word_dim = 100, c.freeze_words = true, c.recognition_weight = 0.25f, c.streams = "j";
   const MarConfig d = MarConfig::from_json(c.to_json());
   EXPECT_EQ(d.to_json(), c.to_json());
   EXPECT_EQ(d.width, 64);
   EXPECT_TRUE(d.freeze_words);
   EXPECT_THROW(MarConfig::preset("huge"), Error);
   EXPECT_THROW(MarConfig::from_json("{not json"), Error);
+  c.streams = "jb";
+  EXPECT_THROW(Recognizer(ctx(), c, micro_vocabulary(), 1), Error);
 }
 
 TEST(Recognizer, DeterministicBySeed) {
