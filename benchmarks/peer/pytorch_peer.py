@@ -3,11 +3,12 @@
 
 Plain PyTorch versions of the same networks at the same shapes, written from the model spec:
 the three-stream autoencoder training step (forward, three-stream loss, backward, AdamW) for the
-tiny / small / paper presets, and one DiT-style adaLN transformer block forward + backward.
+tiny / small / paper presets, one DiT-style adaLN transformer block forward + backward, and one
+generator training step (masked transformer + flow head on the masked tokens x4, AdamW).
 Prints one JSON object per measurement. Run it twice, once with OPENBLAS_NUM_THREADS=1, and
 compare coamd against the faster (see scripts/bench.sh).
 
-Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block] [--presets a,b]
+Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block|generator] [--presets a,b]
        [--torch-threads N]
 """
 import argparse
@@ -160,12 +161,90 @@ def bench_block(name, quick):
                 width=w, heads=cfg["heads"], median_ms=median, min_ms=best)
 
 
+GENERATOR_PRESETS = {  # as models::GeneratorConfig::preset; batch as in opencl-notes.md
+    "tiny": dict(latent=64, width=128, layers=2, heads=4, head_width=128, head_blocks=3, text=64, batch=32),
+    "small": dict(latent=256, width=384, layers=4, heads=6, head_width=512, head_blocks=6, text=256, batch=32),
+    "paper": dict(latent=512, width=1024, layers=6, heads=16, head_width=1792, head_blocks=16, text=512, batch=8),
+}
+
+
+class FlowHead(nn.Module):
+    """SimpleMLPAdaLN as in the spec: time MLP + condition Linear, residual adaLN MLP blocks."""
+
+    def __init__(self, channels, cond, width, blocks):
+        super().__init__()
+        self.inp = nn.Linear(channels, width)
+        self.time = nn.Sequential(nn.Linear(256, width), nn.SiLU(), nn.Linear(width, width))
+        self.cond = nn.Linear(cond, width)
+        self.norms = nn.ModuleList(nn.LayerNorm(width, eps=1e-6) for _ in range(blocks))
+        self.adas = nn.ModuleList(nn.Linear(width, 3 * width) for _ in range(blocks))
+        self.mlps = nn.ModuleList(nn.Sequential(nn.Linear(width, width), nn.SiLU(), nn.Linear(width, width))
+                                  for _ in range(blocks))
+        self.final_ada = nn.Linear(width, 2 * width)
+        self.out = nn.Linear(width, channels)
+
+    def forward(self, x, t, z):
+        freqs = torch.exp(-torch.log(torch.tensor(10000.0)) * torch.arange(128) / 128)
+        angle = t[:, None] * freqs[None]
+        y = self.time(torch.cat([torch.cos(angle), torch.sin(angle)], -1)) + self.cond(z)
+        sy = F.silu(y)
+        x = self.inp(x)
+        for norm, ada, mlp in zip(self.norms, self.adas, self.mlps):
+            shift, scale, gate = ada(sy).chunk(3, dim=-1)
+            x = x + gate * mlp(norm(x) * (1 + scale) + shift)
+        shift, scale = self.final_ada(sy).chunk(2, dim=-1)
+        return self.out(F.layer_norm(x, (x.shape[-1],), eps=1e-6) * (1 + scale) + shift)
+
+
+def bench_generator(name, quick):
+    """One training step: masking, transformer, flow head on the masked tokens x4, AdamW."""
+    cfg = GENERATOR_PRESETS[name]
+    torch.manual_seed(0)
+    D, W, L, B = cfg["latent"], cfg["width"], 49, cfg["batch"]
+    inp, cond = nn.Linear(D, W), nn.Linear(cfg["text"], W)
+    blocks = nn.ModuleList(AdaLNBlock(W, cfg["heads"], 4 * W) for _ in range(cfg["layers"]))
+    head = FlowHead(D, W, cfg["head_width"], cfg["head_blocks"])
+    mask_token = nn.Parameter(torch.zeros(D))
+    modules = nn.ModuleList([inp, cond, blocks, head])
+    params = list(modules.parameters()) + [mask_token]
+    opt = torch.optim.AdamW(params, lr=2e-4, betas=(0.9, 0.99), weight_decay=1e-5)
+    latents, text = torch.randn(B, L, D), torch.randn(B, cfg["text"])
+    lengths = torch.randint(10, 50, (B,))
+    valid = torch.arange(L)[None, :] < lengths[:, None]
+    pe = torch.zeros(L, W)
+    pos = torch.arange(L)[:, None].float()
+    div = torch.exp(torch.arange(0, W, 2).float() * (-torch.log(torch.tensor(10000.0)) / W))
+    pe[:, 0::2], pe[:, 1::2] = torch.sin(pos * div), torch.cos(pos * div)
+
+    def step():
+        opt.zero_grad(set_to_none=False)
+        ratio = torch.cos(torch.rand(B) * torch.pi / 2)
+        n = (lengths * ratio).round().clamp(min=1)
+        order = torch.rand(B, L).masked_fill(~valid, 2.0).argsort(-1).argsort(-1)
+        masked = order < n[:, None]
+        x = torch.where(masked[..., None], mask_token.expand(B, L, D), latents * valid[..., None])
+        h = F.dropout(inp(x) + pe, 0.2)
+        c = cond(text * (torch.rand(B, 1) >= 0.1))
+        for block in blocks:
+            h = block(h, c, ~valid)
+        z, x1 = h[masked].repeat(4, 1), latents[masked].repeat(4, 1)
+        t, x0 = torch.rand(z.shape[0]), torch.randn_like(x1)
+        v = head(t[:, None] * x1 + (1 - t[:, None]) * x0, t, z)
+        F.mse_loss(v, x1 - x0).backward()
+        opt.step()
+
+    median, best = time_steps(step, 2, 3 if quick or name == "paper" else 10)
+    return dict(stage="generator_train_step", preset=name, batch=B, tokens=L,
+                params=sum(p.numel() for p in params), median_ms=median, min_ms=best)
+
+
 # Every network the harness times: kind -> (benchmark function, its presets). A later network
 # (flow head, recognizer, ...) is one more entry; each result names its "stage" and "preset",
 # which scripts/bench_e2e.sh matches with coamd's e2e_<stage>/<preset>/coamd benchmark.
 NETWORKS = {
     "ae": (bench_ae, AE_PRESETS),
     "block": (bench_block, BLOCK_PRESETS),
+    "generator": (bench_generator, GENERATOR_PRESETS),
 }
 
 
