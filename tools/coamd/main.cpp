@@ -21,6 +21,7 @@
 #include "data/humanml3d.h"
 #include "data/normalization.h"
 #include "eval/ae_eval.h"
+#include "eval/synth_report.h"
 #include "train/ae_trainer.h"
 #include "blas/clblast_tuning.h"
 
@@ -93,6 +94,13 @@ int main(int argc, char** argv) {
                 static_cast<long long>(stats.frames), synth_options.out.c_str(), stats.seconds,
                 stats.clips / std::max(stats.seconds, 1e-9));
   });
+
+  coamd::eval::SynthReportOptions synth_report_options;
+  auto* synth_report_cmd = app.add_subcommand(
+      "synth-report", "Kinematic statistics of a `coamd synth` dataset beside motion capture, per action");
+  synth_report_cmd->add_option("--data", synth_report_options.data_dir, "Directory written by `coamd synth`")->required();
+  synth_report_cmd->add_option("--real", synth_report_options.real_dir, "Bandai-2 directory (joints.npy, index.tsv)");
+  synth_report_cmd->callback([&] { std::cout << coamd::eval::synth_report(synth_report_options); });
 
   std::string labels_data, labels_glove, labels_out, labels_truth;
   coamd::data::LabelOptions labels_options;

@@ -1,0 +1,84 @@
+// Kinematic statistics of motion clips: joint positions (T, 22, 3) in metres, Y up, the floor at
+// y = 0, in the HumanML3D SMPL-22 joint order, at `fps` frames per second. Used to compare
+// procedural motion with motion capture (`coamd synth-report`) and to judge generated motion.
+//
+// Definitions (differences along time, magnitudes of 3-D vectors, in SI units):
+//   speed        |p[t+1] - p[t]| * fps                      (T-1 values per joint)
+//   acceleration |p[t+1] - 2 p[t] + p[t-1]| * fps^2         (T-2 values per joint)
+//   jerk         |p[t+2] - 3 p[t+1] + 3 p[t] - p[t-1]| * fps^3   (T-3 values per joint)
+//   foot contact a foot is planted at frame t when its toe (or its ankle) is below
+//                kContactToeHeight (kContactAnkleHeight) and that joint moves slower than
+//                kContactSpeed (speed of the displacement t -> t+1; t-1 -> t at the last frame)
+//   strike       a frame whose foot is planted and was not at the previous frame
+//   step length  horizontal distance between the ankles at two consecutive strikes of opposite feet
+//   cadence      steps per minute of a clip: (strikes - 1) * 60 * fps / (last strike - first strike)
+//   clearance    the ankle's highest point during each swing bounded by contacts on both sides
+//   skating      horizontal speed of a toe or ankle at frames where it is below its contact height
+//                at both ends of the frame step (heights only, so planted feet cannot hide)
+//   penetration  frames with a joint below -kFloorTolerance; floating: frames whose lowest joint
+//                is above kFloatHeight
+//   bone length  |p[j] - p[parent j]| per frame; variation = max - min within the clip
+//   spike        a frame step whose speed exceeds kSpikeMinSpeed and kSpikeRatio times the speed of
+//                both neighbouring steps, for some joint (a joint that jumps for one frame)
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "data/motion.h"
+
+namespace coamd::eval {
+
+constexpr double kContactToeHeight = 0.05;    // m
+constexpr double kContactAnkleHeight = 0.12;  // m
+constexpr double kContactSpeed = 0.5;         // m/s
+constexpr double kSkateSpeed = 0.2;           // m/s: a low foot joint moving faster slides
+constexpr double kFloorTolerance = 0.01;      // m
+constexpr double kFloatHeight = 0.05;         // m
+constexpr double kSpikeRatio = 3.0;
+constexpr double kSpikeMinSpeed = 0.5;        // m/s
+
+constexpr int kFootAnkle[2] = {7, 8}, kFootToe[2] = {10, 11};  // left, right
+
+// Per-frame magnitudes of the n-th time difference (n = 1: speed, 2: acceleration, 3: jerk) of one
+// joint, in m/s^n. Empty when the clip has at most n frames.
+std::vector<double> joint_derivative(const data::Motion& m, int joint, int order, double fps);
+
+// Foot contacts per frame: [frame] -> {left, right}.
+std::vector<std::array<bool, 2>> foot_contacts(const data::Motion& m, double fps);
+
+// Everything measured on one clip; samples are kept so that several clips can be pooled.
+struct ClipKinematics {
+  int frames = 0;
+  std::vector<std::vector<double>> speed, accel, jerk;  // [joint][sample]
+  std::vector<std::array<bool, 2>> contact;             // [frame]
+  std::vector<double> step_lengths;                     // m, one per step
+  double cadence = -1;                                  // steps/min, -1 with fewer than 2 strikes
+  std::vector<double> clearances;                       // m, one per complete swing
+  std::vector<double> skate_speeds;                     // m/s, one per low joint and frame step
+  int penetrating_frames = 0, floating_frames = 0;
+  double max_penetration = 0;                           // m, >= 0
+  double bone_variation = 0;                            // m, largest over the bones
+  int spike_frames = 0;                                 // frame steps with a one-frame spike
+  int spike_candidates = 0;                             // frame steps with two neighbours
+};
+
+// Format error unless the motion is (T >= 1, 22, 3).
+ClipKinematics clip_kinematics(const data::Motion& m, double fps = 20.0);
+
+// Linear-interpolation percentile (q in [0, 100]) of the values; NaN when empty.
+double percentile(std::vector<double> values, double q);
+
+// Several clips pooled: per joint, the samples of every clip together.
+struct KinematicsPool {
+  int clips = 0;
+  int64_t frames = 0;
+  std::vector<std::vector<double>> speed, accel, jerk;  // [joint][sample]
+  std::vector<double> step_lengths, cadences, clearances, skate_speeds, bone_variations;
+  int64_t penetrating_frames = 0, floating_frames = 0, spike_frames = 0, spike_candidates = 0;
+  double max_penetration = 0;
+  void add(const ClipKinematics& k);
+};
+
+}  // namespace coamd::eval
