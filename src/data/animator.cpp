@@ -57,7 +57,6 @@ double smoothstep(double u) {
   return u * u * (3 - 2 * u);
 }
 double lerp(double a, double b, double t) { return a + (b - a) * t; }
-double frac(double x) { return x - std::floor(x); }
 // Cubic Hermite from p0 to p1 with end tangents m0, m1 (per unit of u).
 double hermite(double p0, double p1, double m0, double m1, double u) {
   const double u2 = u * u, u3 = u2 * u;
@@ -76,7 +75,6 @@ Quat euler(const std::array<double, 3>& a) {
 // Everything an action says about one instant.
 struct Pose {
   Angles a{};
-  double heading_rate = 0;             // rad/s, > 0 turns towards the subject's left
   double lift = 0;                     // height of the lowest foot above the floor (flight)
   std::array<bool, 2> contact{true, true};  // feet that should be planted when they reach the floor
   std::array<double, 2> flat{1, 1};    // weight of a level foot (world orientation) over the ankle's
@@ -88,7 +86,6 @@ Pose blend(const Pose& p, const Pose& q, double w) {
   Pose r = w < 0.5 ? p : q;
   for (int j = 0; j < J; ++j)
     for (int k = 0; k < 3; ++k) r.a[j][k] = lerp(p.a[j][k], q.a[j][k], w);
-  r.heading_rate = lerp(p.heading_rate, q.heading_rate, w);
   r.lift = lerp(p.lift, q.lift, w);
   for (int f = 0; f < 2; ++f) r.flat[f] = lerp(p.flat[f], q.flat[f], w);
   return r;
@@ -160,16 +157,71 @@ class Track {
   std::vector<std::pair<double, Angles>> keys_;
 };
 
-struct Gait {
-  double cadence = 1, amp = 0.3, dir = 0, width = 0.03, knee_swing = 1, knee_stance = 0.12;
-  double duty = 0.6, arm = 0.3, elbow = 0.25, lean = 0.04, phase0 = 0;
-  double steps_end = -1;  // > 0: the stepping fades out after this time (side step)
+// A locomotion action's gait (blended field by field between consecutive actions). Lengths in
+// metres, angles in radians, times in seconds.
+struct GaitParams {
+  double speed = 0;        // m/s along `dir`
+  double dir = 0;          // in the body frame: 0 ahead, pi back, +pi/2 to the subject's left
+  double cadence = 1;      // strides (a step of each foot) per second
+  double duty = 0.6;       // share of a stride that a foot is planted
+  double width = 1;        // step width as a share of the standing stance
+  double clearance = 0.1;  // lift of the swing ankle above the line between its footprints
+  double lift_early = 0.4; // 0..1: how early in the swing the lift peaks (u = 0.5 .. 0.29)
+  double heel_pitch = 0.3; // foot pitch at the strike (> 0: toe up, rolling from the heel)
+  double toe_pitch = -0.6; // foot pitch at toe-off (< 0: heel up, pushing off from the toe)
+  double bob = 0.03;       // pelvis rise at mid-stance over double support (< 0: lowest in stance)
+  double sway = 0.02;      // pelvis shift towards the stance foot
+  double pelvis_yaw = 0.05, crouch = 0.02, lean = 0.04, twist = 0.06;
+  double arm = 0.3, elbow = 0.3, elbow_swing = 0.15, arm_out = 0.05;
+  // Longest hip-to-ankle distance as a share of the leg's length: a knee kept off full extension
+  // (about 16 degrees at 0.99), where the IK's knee would swing fast for a small change of reach.
+  double extension = 0.99;
+};
+
+GaitParams blend(const GaitParams& a, const GaitParams& b, double w) {
+  GaitParams r;
+  r.speed = lerp(a.speed, b.speed, w);
+  // Directions blend as the velocity they give, so walk-forward to walk-back passes through zero.
+  r.dir = w < 0.5 ? a.dir : b.dir;
+  if (std::abs(a.dir - b.dir) > 1e-9) {
+    const double x = lerp(a.speed * std::sin(a.dir), b.speed * std::sin(b.dir), w);
+    const double z = lerp(a.speed * std::cos(a.dir), b.speed * std::cos(b.dir), w);
+    r.speed = std::hypot(x, z);
+    if (r.speed > 1e-9) r.dir = std::atan2(x, z);
+  }
+  r.cadence = lerp(a.cadence, b.cadence, w);
+  r.duty = lerp(a.duty, b.duty, w);
+  r.width = lerp(a.width, b.width, w);
+  r.clearance = lerp(a.clearance, b.clearance, w);
+  r.lift_early = lerp(a.lift_early, b.lift_early, w);
+  r.heel_pitch = lerp(a.heel_pitch, b.heel_pitch, w);
+  r.toe_pitch = lerp(a.toe_pitch, b.toe_pitch, w);
+  r.bob = lerp(a.bob, b.bob, w);
+  r.sway = lerp(a.sway, b.sway, w);
+  r.pelvis_yaw = lerp(a.pelvis_yaw, b.pelvis_yaw, w);
+  r.crouch = lerp(a.crouch, b.crouch, w);
+  r.lean = lerp(a.lean, b.lean, w);
+  r.twist = lerp(a.twist, b.twist, w);
+  r.arm = lerp(a.arm, b.arm, w);
+  r.elbow = lerp(a.elbow, b.elbow, w);
+  r.elbow_swing = lerp(a.elbow_swing, b.elbow_swing, w);
+  r.arm_out = lerp(a.arm_out, b.arm_out, w);
+  r.extension = lerp(a.extension, b.extension, w);
+  return r;
+}
+
+// How one subject moves, the same in every action of a clip: scales of the gait's amplitudes.
+struct Style {
+  double arm = 1, elbow = 1, arm_out = 0, bob = 1, lean = 0, clearance = 1, roll = 1, pelvis = 1;
+  double cadence = 1, stride = 1;
 };
 
 struct Flight {
   double t0, t1, vz;  // both feet off the floor in [t0, t1], forward velocity vz
 };
 
+// Heading change of a locomotion action: none, a constant rate, or a smooth sin^2 bump over a
+// window of the action (a turn's slope: short windows turn sharply).
 enum class Heading { none, constant, bump };
 
 // An action instance made concrete: a gait or a keyframe track, plus flights, a lifted foot and a
@@ -177,75 +229,36 @@ enum class Heading { none, constant, bump };
 struct Plan {
   ActionInstance action;
   bool is_gait = false;
-  Gait gait;
+  GaitParams gait;
+  double steps_end = 1e9;  // a gait stops stepping this long after its start (side step)
   Track track;
   std::vector<Flight> flights;
   int lifted = -1;  // foot kept off the floor in [lifted_t0, lifted_t1]
   double lifted_t0 = 0, lifted_t1 = 0;
   Heading heading = Heading::none;
-  double heading_total = 0;
+  double heading_total = 0, heading_t0 = 0, heading_t1 = 0;  // the bump's window
   // A one-shot action longer than it needs plays for `active` seconds from `shift`, standing
   // before and after.
   double shift = 0, active = 0;
 };
 
-Pose eval_gait(const Gait& g, double tau) {
-  Pose p;
-  p.a = stand_pose();
-  const double env =
-      g.steps_end > 0 ? 1 - smoothstep((tau - g.steps_end) / 0.4) : 1.0;
-  const double phase_l = frac(g.cadence * tau + g.phase0);
-  bool any_stance = false;
-  for (int f = 0; f < 2; ++f) {
-    const double s = f == 0 ? phase_l : frac(phase_l + 0.5);
-    double sweep, knee, toe_down = 0;
-    const bool stance = s < g.duty;
-    if (stance) {
-      sweep = g.amp * (1 - 2 * s / g.duty);
-      knee = g.knee_stance * std::sin(kPi * s / g.duty);
-      p.flat[f] = 1;
-    } else {
-      // The swing starts and ends at the stance's speed, so the foot lands without sliding.
-      const double u = (s - g.duty) / (1 - g.duty);
-      const double m = -2 * g.amp * (1 - g.duty) / g.duty;
-      sweep = hermite(-g.amp, g.amp, m, m, u);
-      // The knee bends early in the swing so the foot leaves the floor at once.
-      knee = g.knee_swing * std::sin(kPi * std::pow(u, 0.6));
-      toe_down = 0.3 * std::sin(kPi * std::min(1.0, 2 * u));
-      p.flat[f] = 1 - 0.85 * std::sin(kPi * u);
-    }
-    any_stance = any_stance || stance;
-    p.contact[f] = stance || env < 0.5;
-    sweep *= env;
-    knee = lerp(0.04, knee, env);
-    const double flex = sweep * std::cos(g.dir);
-    const double abduct = side_sign(f) * sweep * std::sin(g.dir) + g.width;
-    set_leg(p.a, f, flex, abduct, knee);
-    p.a[kAnkle[f]] = {flex - knee + toe_down * env, 0, 0};
-    // Arms swing against the leg of the other side.
-    set_arm(p.a, 1 - f, g.arm * sweep * std::cos(g.dir), 0.10, 0, lerp(0.2, g.elbow, env));
-  }
-  set_spine(p.a, g.lean * env, 0.15 * g.arm * std::sin(2 * kPi * phase_l) * env);
-  if (!any_stance) {
-    // Both feet in swing (jog, run): a ballistic hop between the stances.
-    const double flight = (0.5 - g.duty) / g.cadence;
-    const double start = phase_l < 0.5 ? g.duty : 0.5 + g.duty;
-    const double v = std::clamp((phase_l - start) / (0.5 - g.duty), 0.0, 1.0);
-    p.lift = kGravity * flight * flight / 8 * 4 * v * (1 - v) * env;
-  }
-  return p;
+// rad/s at `tau` seconds into the plan, > 0 towards the subject's left.
+double heading_rate(const Plan& plan, double tau) {
+  if (plan.heading == Heading::constant) return plan.heading_total / plan.action.duration;
+  if (plan.heading != Heading::bump || tau <= plan.heading_t0 || tau >= plan.heading_t1) return 0;
+  const double len = plan.heading_t1 - plan.heading_t0, s = std::sin(kPi * (tau - plan.heading_t0) / len);
+  return plan.heading_total * 2 / len * s * s;
 }
 
 Pose eval_plan(const Plan& plan, double tau) {
-  Pose p = plan.is_gait ? eval_gait(plan.gait, tau) : Pose{};
-  tau -= plan.shift;
-  if (!plan.is_gait) p.a = plan.track.eval(tau);
-  const double d = plan.active;
-  if (plan.heading == Heading::constant) {
-    p.heading_rate = plan.heading_total / d;
-  } else if (plan.heading == Heading::bump && tau >= 0 && tau <= d) {
-    p.heading_rate = plan.heading_total * kPi / (2 * d) * std::sin(kPi * tau / d);
+  // A gait stands here: its steps come from the locomotion solver, which hands over standing.
+  Pose p;
+  if (plan.is_gait) {
+    p.a = stand_pose();
+    return p;
   }
+  tau -= plan.shift;
+  p.a = plan.track.eval(tau);
   if (plan.lifted >= 0 && tau > plan.lifted_t0 && tau < plan.lifted_t1) {
     p.contact[plan.lifted] = false;
     p.flat[plan.lifted] = 0.5;
@@ -268,17 +281,27 @@ std::vector<int> limbs_of(Side side) {
   return {limb_of(side)};
 }
 
-// A starting phase with the left foot in its stance, so a clip that starts with this gait starts
-// on the floor and its speed is known before any flight.
-double stance_phase(const Gait& g, double u) { return 0.8 * g.duty * u; }
-
-Gait walk_gait(const std::array<double, 8>& v) {
-  Gait g;
-  g.cadence = 0.8 + 0.25 * v[0];
-  g.amp = 0.30 + 0.12 * v[1];
-  g.knee_swing = 0.85 + 0.3 * v[2];
-  g.arm = 0.25 + 0.25 * v[3];
-  g.phase0 = stance_phase(g, v[7]);
+// A forward walk. Its speed grows with vary[0] (the captions' "slowly" / "quickly") through both
+// cadence and step length; Bandai-2 walks: 99-139 steps/min, steps of 0.38-0.79 m (p5-p95).
+GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
+  GaitParams g;
+  g.cadence = (0.84 + 0.24 * v[0]) * style.cadence;
+  g.speed = 2 * g.cadence * (0.50 + 0.20 * v[0] + 0.06 * (v[1] - 0.5)) * style.stride;
+  g.duty = 0.64 - 0.04 * v[0];
+  g.width = 0.75;
+  g.clearance = (0.07 + 0.03 * v[2]) * style.clearance;
+  g.heel_pitch = 0.3 * style.roll;
+  g.toe_pitch = -0.65 * style.roll;
+  g.bob = 0.025 * style.bob;
+  g.sway = 0.02;
+  g.pelvis_yaw = 0.06 * style.pelvis;
+  g.crouch = 0.015;
+  g.lean = 0.03 + style.lean;
+  g.twist = 0.06 * style.pelvis;
+  g.arm = (0.2 + 0.25 * v[3]) * style.arm;
+  g.elbow = 0.3 * style.elbow;
+  g.elbow_swing = 0.15 * style.elbow;
+  g.arm_out = style.arm_out;
   return g;
 }
 
@@ -337,7 +360,7 @@ double min_duration(SynthAction kind) {
   }
 }
 
-Plan make_plan(const ActionInstance& action) {
+Plan make_plan(const ActionInstance& action, const Style& style) {
   Plan plan;
   plan.action = action;
   const auto& v = action.vary;
@@ -346,9 +369,17 @@ Plan make_plan(const ActionInstance& action) {
   const double d = plan.active;
   const Angles stand = stand_pose();
   const double turn_sign = action.side == Side::right ? -1.0 : 1.0;
-  auto gait = [&](const Gait& g) {
+  auto gait = [&](const GaitParams& g) {
     plan.is_gait = true;
     plan.gait = g;
+  };
+  // A smooth turn of `total` radians over a window of the action (its slope from vary[3]).
+  auto turn_by = [&](double total, double min_share) {
+    plan.heading = Heading::bump;
+    plan.heading_total = total;
+    const double len = action.duration * (min_share + (1 - min_share) * v[3]);
+    plan.heading_t0 = (action.duration - len) * v[2];
+    plan.heading_t1 = plan.heading_t0 + len;
   };
   // A one-shot action: stand, the key poses at the given times, stand again.
   auto keys = [&](std::initializer_list<std::pair<double, Angles>> list) {
@@ -357,71 +388,91 @@ Plan make_plan(const ActionInstance& action) {
     plan.track.key(d, stand);
   };
   switch (action.kind) {
-    case SynthAction::walk_forward: gait(walk_gait(v)); break;
+    case SynthAction::walk_forward: gait(walk_params(v, style)); break;
     case SynthAction::walk_backward: {
-      Gait g = walk_gait(v);
+      GaitParams g = walk_params(v, style);
       g.dir = kPi;
-      g.amp = 0.20 + 0.08 * v[1];
-      g.duty = 0.62;
-      g.arm = 0.12;
+      g.cadence *= 0.95;
+      g.speed = 2 * g.cadence * (0.30 + 0.12 * v[0]) * style.stride;
+      g.heel_pitch = -0.15 * style.roll;  // the toes land first and the heel leaves last
+      g.toe_pitch = 0.25 * style.roll;
+      g.clearance *= 0.7;
+      g.arm *= 0.4;
       g.lean = -0.02;
       gait(g);
       break;
     }
     case SynthAction::walk_sideways:
     case SynthAction::side_step: {
-      Gait g = walk_gait(v);
+      GaitParams g = walk_params(v, style);
       g.dir = turn_sign * kPi / 2;
-      g.amp = 0.10 + 0.05 * v[1];
-      g.width = 0.06 + 0.03 * v[2];
-      g.knee_swing = 0.45 + 0.15 * v[2];
+      g.speed = 2 * g.cadence * (0.18 + 0.1 * v[0]) * style.stride;
+      g.width = 1;
+      g.heel_pitch = 0.05;
+      g.toe_pitch = -0.15;
+      g.clearance *= 0.6;
       g.arm = 0.05;
+      g.pelvis_yaw *= 0.3;
+      g.twist *= 0.3;
       g.lean = 0.02;
-      if (action.kind == SynthAction::side_step) {
-        g.phase0 = 0;
-        g.steps_end = std::min(d - 0.5, (1 + (v[3] > 0.5)) / g.cadence);
-      }
+      if (action.kind == SynthAction::side_step)
+        plan.steps_end = std::max(0.6, std::min(d - 0.9, (1 + (v[3] > 0.5)) / g.cadence + 0.3));
       gait(g);
       break;
     }
-    case SynthAction::walk_circle:
-      gait(walk_gait(v));
+    case SynthAction::walk_circle: {
+      GaitParams g = walk_params(v, style);
+      g.speed *= 0.85;
+      gait(g);
       plan.heading = Heading::constant;
       plan.heading_total = turn_sign * 2 * kPi * (0.6 + 0.5 * v[4]);
       break;
+    }
     case SynthAction::turn: {
-      Gait g = walk_gait(v);
-      if (v[5] < 0.35) g.amp = 0.06;  // turning on the spot
+      GaitParams g = walk_params(v, style);
+      if (v[5] < 0.35) g.speed = 2 * g.cadence * 0.08;  // turning on the spot
       gait(g);
-      plan.heading = Heading::bump;
-      plan.heading_total = turn_sign * (kPi / 2 + kPi / 2 * v[4]);
+      turn_by(turn_sign * (kPi / 2 + kPi / 2 * v[4]), 0.55);
       break;
     }
     case SynthAction::spin: {
-      Gait g = walk_gait(v);
-      g.cadence = 2.0 + 0.5 * v[0];
-      g.amp = 0.04;
-      g.knee_swing = 0.6;
+      GaitParams g = walk_params(v, style);
+      g.cadence = (1.9 + 0.4 * v[0]) * style.cadence;
+      g.speed = 2 * g.cadence * 0.05;
       g.duty = 0.55;
-      g.arm = 0.05;
+      g.clearance = 0.05;
+      g.heel_pitch = 0.05;
+      g.toe_pitch = -0.2;
+      g.arm = 0.1;
       gait(g);
-      plan.heading = Heading::bump;
-      plan.heading_total = turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]);
+      turn_by(turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]), 0.7);
       break;
     }
     case SynthAction::jog:
     case SynthAction::run: {
+      // Bandai-2 runs: 136-162 steps/min, steps of 0.54-1.48 m, the ankle up to 0.21-0.53 m.
       const bool run = action.kind == SynthAction::run;
-      Gait g;
-      g.cadence = run ? 1.4 + 0.2 * v[0] : 1.25 + 0.15 * v[0];
-      g.amp = run ? 0.45 + 0.12 * v[1] : 0.34 + 0.1 * v[1];
-      g.knee_swing = run ? 1.7 + 0.3 * v[2] : 1.3 + 0.3 * v[2];
-      g.knee_stance = 0.3;
-      g.duty = run ? 0.38 : 0.45;
-      g.arm = run ? 0.7 : 0.45;
-      g.elbow = run ? 1.5 : 1.4;
-      g.lean = run ? 0.2 : 0.1;
-      g.phase0 = stance_phase(g, v[7]);
+      GaitParams g;
+      g.cadence = (run ? 1.18 + 0.2 * v[0] : 1.12 + 0.15 * v[0]) * style.cadence;
+      g.speed = 2 * g.cadence * (run ? 0.85 + 0.45 * v[0] : 0.6 + 0.25 * v[0]) * style.stride;
+      g.duty = run ? 0.28 : 0.33;
+      g.width = 0.6;
+      // The heel kicks up behind the body and passes under the hip lower, knee forward.
+      g.clearance = (run ? 0.1 + 0.08 * v[2] : 0.08 + 0.04 * v[2]) * style.clearance;
+      g.lift_early = 0.9;
+      g.heel_pitch = 0.1 * style.roll;
+      g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
+      g.bob = (run ? -0.035 : -0.025) * style.bob;
+      g.extension = 0.99;
+      g.sway = 0.01;
+      g.pelvis_yaw = 0.08 * style.pelvis;
+      g.crouch = run ? 0.05 : 0.04;
+      g.lean = (run ? 0.12 : 0.07) + style.lean;
+      g.twist = 0.1 * style.pelvis;
+      g.arm = (run ? 0.6 : 0.45) * style.arm;
+      g.elbow = (run ? 1.4 : 1.3) * style.elbow;
+      g.elbow_swing = 0.2 * style.elbow;
+      g.arm_out = style.arm_out;
       gait(g);
       break;
     }
@@ -650,19 +701,408 @@ struct Sway {
   std::array<double, 3> amp{}, hz{}, phase{};
 };
 
+// --- locomotion: footsteps, heel-to-toe roll, swing paths and a pelvis that follows the steps ---
+//
+// A run of consecutive gait actions is solved over its whole time span: the pelvis path is the
+// integral of the blended gait's velocity and heading rate; footsteps fall where the pelvis will be
+// at their mid-stance; a planted foot rolls from the heel (pivot under the ankle) to flat to the
+// toe (pivot at the toe joint); a swing is a quintic from the position, velocity and acceleration
+// of the foot at toe-off to those at the next strike, plus a lift with zero slope at both ends, so
+// a foot is continuous in position and velocity through every contact change. The legs reach the
+// feet by IK; where a leg could not reach, the pelvis is lowered by a smoothed envelope. A run that
+// hands over to another action slows down and ends standing, feet side by side.
+
+constexpr double kSubstep = 1.0 / 80;  // integration step of the pelvis path and the gait phase
+constexpr double kGaitBlend = 0.4;     // half-width of the cross-fade between two gaits
+constexpr double kPreRoll = 2.0;       // a clip that starts in a gait has walked this long before
+constexpr double kSettle = 0.35;       // a run that stops stands still this long at its end
+constexpr double kToeOut[2] = {0.08, -0.08};
+constexpr int kDropRadius = 3;         // frames of the pelvis drop's envelope and smoothing
+
+double smootherstep(double u) {
+  u = std::clamp(u, 0.0, 1.0);
+  return u * u * u * (u * (6 * u - 15) + 10);
+}
+// Quintic Hermite from (p0, v0, a0) to (p1, v1, a1), derivatives per unit of u.
+double quintic(double p0, double v0, double a0, double p1, double v1, double a1, double u) {
+  const double u2 = u * u, u3 = u2 * u, u4 = u3 * u, u5 = u4 * u;
+  return (1 - 10 * u3 + 15 * u4 - 6 * u5) * p0 + (u - 6 * u3 + 8 * u4 - 3 * u5) * v0 +
+         0.5 * (u2 - 3 * u3 + 3 * u4 - u5) * a0 + (10 * u3 - 15 * u4 + 6 * u5) * p1 +
+         (-4 * u3 + 7 * u4 - 3 * u5) * v1 + 0.5 * (u3 - 2 * u4 + u5) * a1;
+}
+Quat about(V3 axis, double angle) {
+  const double s = std::sin(angle / 2);
+  return {std::cos(angle / 2), s * axis.x, s * axis.y, s * axis.z};
+}
+V3 ahead(double yaw) { return {std::sin(yaw), 0, std::cos(yaw)}; }
+V3 leftward(double yaw) { return {std::cos(yaw), 0, -std::sin(yaw)}; }
+// A body-frame offset (x to the left, z ahead) turned by `yaw`.
+V3 turned(double yaw, double x, double z) { return x * leftward(yaw) + z * ahead(yaw); }
+
+// The body standing (pose stand_pose(), heading 0): what a run starts and ends with.
+struct Stand {
+  std::array<V3, 2> ankle;      // relative to the pelvis
+  std::array<double, 2> reach;  // hip to ankle: a leg is never stretched further
+  double height = 0;            // pelvis above the floor
+  double ankle_flat = 0;        // ankle above the floor with the foot flat
+};
+
+struct FootPose {
+  V3 ankle;
+  Quat rot;
+  double pitch = 0, yaw = 0;
+};
+
+// One planted interval of a foot: flat ankle position and yaw, the pitch it lands with and the
+// pitch it leaves with; open ends for a stance before the run or after it stops.
+struct Stance {
+  double t_land = -1e30, t_off = 1e30;
+  V3 print;
+  double yaw = 0, heel_pitch = 0, toe_pitch = 0;
+};
+
+struct RunStart {
+  V3 root;
+  double heading = 0;
+  std::array<V3, 2> print;
+  std::array<double, 2> yaw{};
+};
+
+struct RunFrame {
+  V3 root;
+  double heading = 0, pelvis_yaw = 0;
+  Angles pose{};  // spine and arms; the legs follow the feet
+  std::array<FootPose, 2> feet;
+  std::array<bool, 2> contact{};
+  double extension = 1;  // the gait's longest leg, as a share of the standing one's reach
+};
+
+class Stepper {
+ public:
+  // Plans [first, last] are gaits, back to back; the run ends at t_b (and stops there when
+  // `stops`); `start` is the standing state it begins from, or null for a clip that starts in it.
+  Stepper(const std::vector<Plan>& plans, size_t first, size_t last, double t_b, bool stops,
+          const RunStart* start, const std::array<V3, J>& off, const Stand& stand)
+      : plans_(plans), first_(first), last_(last), off_(off), stand_(stand) {
+    t_a_ = plans[first].action.start;
+    t_b_ = t_b;
+    stops_ = stops;
+    ramp_in_ = start != nullptr;
+    t0_ = ramp_in_ ? t_a_ : t_a_ - kPreRoll;
+    ramp_ = std::min(0.6, 0.3 * (t_b_ - t_a_));
+    t_e_ = stops_ ? t_b_ - kSettle : 1e30;
+    integrate(start);
+    place_steps(start);
+  }
+
+  // Frames [begin, end) at kFps, the pelvis lowered where a leg could not reach.
+  std::vector<RunFrame> frames(int begin, int end) const {
+    const int lead = ramp_in_ ? 0 : 2 * kDropRadius;
+    std::vector<RunFrame> out;
+    for (int f = begin - lead; f < end + 2 * kDropRadius; ++f) out.push_back(frame(f / kFps));
+    const int n = static_cast<int>(out.size());
+    std::vector<double> drop(n, 0), wide(n, 0);
+    for (int i = 0; i < n; ++i)
+      for (int f = 0; f < 2; ++f) {
+        const RunFrame& r = out[i];
+        const Quat rot = axis_angle(1, r.heading + r.pelvis_yaw);
+        const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
+        const V3 to = r.feet[f].ankle - hip;
+        const double reach = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
+        const double across2 = to.x * to.x + to.z * to.z, reach2 = reach * reach;
+        const double highest = across2 < reach2 ? r.feet[f].ankle.y + std::sqrt(reach2 - across2) : r.feet[f].ankle.y;
+        drop[i] = std::max(drop[i], hip.y - highest);
+      }
+    // An envelope (running maximum), then a triangular blur of the same radius: never below the
+    // drop a frame needs, and smooth.
+    for (int i = 0; i < n; ++i)
+      for (int k = -kDropRadius; k <= kDropRadius; ++k) wide[i] = std::max(wide[i], drop[std::clamp(i + k, 0, n - 1)]);
+    for (int i = 0; i < n; ++i) {
+      double sum = 0, weight = 0;
+      for (int k = -kDropRadius; k <= kDropRadius; ++k) {
+        const double w = kDropRadius + 1 - std::abs(k);
+        sum += w * wide[std::clamp(i + k, 0, n - 1)];
+        weight += w;
+      }
+      drop[i] = sum / weight;
+    }
+    std::vector<RunFrame> kept(out.begin() + lead, out.begin() + lead + (end - begin));
+    for (int i = 0; i < end - begin; ++i) kept[i].root.y -= drop[i + lead];
+    return kept;
+  }
+
+ private:
+  // The gait at time t: the action's own, cross-faded with its neighbour near a boundary.
+  GaitParams params(double t) const {
+    size_t i = first_;
+    while (i < last_ && plans_[i + 1].action.start <= t) ++i;
+    const Plan& cur = plans_[i];
+    const double start = cur.action.start, end = start + cur.action.duration;
+    if (i < last_ && t > end - kGaitBlend)
+      return blend(cur.gait, plans_[i + 1].gait, smootherstep((t - end + kGaitBlend) / (2 * kGaitBlend)));
+    if (i > first_ && t < start + kGaitBlend)
+      return blend(plans_[i - 1].gait, cur.gait, smootherstep((t - start + kGaitBlend) / (2 * kGaitBlend)));
+    return cur.gait;
+  }
+  double turn_rate(double t) const {
+    size_t i = first_;
+    while (i < last_ && plans_[i + 1].action.start <= t) ++i;
+    const Plan& cur = plans_[i];
+    const double start = cur.action.start, end = start + cur.action.duration;
+    double rate = heading_rate(cur, t - start);
+    if (i < last_ && t > end - kGaitBlend)
+      rate = lerp(rate, heading_rate(plans_[i + 1], t - plans_[i + 1].action.start),
+                  smootherstep((t - end + kGaitBlend) / (2 * kGaitBlend)));
+    else if (i > first_ && t < start + kGaitBlend)
+      rate = lerp(heading_rate(plans_[i - 1], t - plans_[i - 1].action.start), rate,
+                  smootherstep((t - start + kGaitBlend) / (2 * kGaitBlend)));
+    return rate;
+  }
+  // 0 standing, 1 in full stride: ramps in from a standing start and out to a stop.
+  double intensity(double t) const {
+    double e = ramp_in_ ? smootherstep((t - t_a_) / ramp_) : 1.0;
+    if (stops_) e *= 1 - smootherstep((t - (t_e_ - ramp_)) / ramp_);
+    return e;
+  }
+
+  void integrate(const RunStart* start) {
+    const double t_end = stops_ ? t_b_ : t_b_ + 1.5;  // an open run steps on past the clip
+    const int n = static_cast<int>(std::ceil((t_end - t0_) / kSubstep)) + 2;
+    x_.resize(n);
+    z_.resize(n);
+    heading_.resize(n);
+    phase_.resize(n);
+    const GaitParams g0 = params(t0_);
+    const bool right_first = plans_[first_].action.vary[7] >= 0.5;
+    // A standing start lifts its first foot 0.3 s in; a clip's first gait starts anywhere.
+    double phase = ramp_in_ ? g0.duty - 0.3 * g0.cadence + (right_first ? 0.0 : 0.5) : plans_[first_].action.vary[7];
+    double x = start ? start->root.x : 0, z = start ? start->root.z : 0, heading = start ? start->heading : 0;
+    for (int i = 0; i < n; ++i) {
+      x_[i] = x;
+      z_[i] = z;
+      heading_[i] = heading;
+      phase_[i] = phase;
+      const double t = t0_ + (i + 0.5) * kSubstep;
+      const GaitParams g = params(t);
+      const double e = intensity(t), turn = e * turn_rate(t);
+      const double mid = heading + 0.5 * turn * kSubstep;
+      heading += turn * kSubstep;
+      x += e * g.speed * std::sin(mid + g.dir) * kSubstep;
+      z += e * g.speed * std::cos(mid + g.dir) * kSubstep;
+      phase += g.cadence * kSubstep;
+    }
+    if (!start) {
+      // The clip's frame 0 faces +Z at the origin.
+      const double h0 = sample(heading_, 0), x0 = sample(x_, 0), z0 = sample(z_, 0);
+      const double c = std::cos(-h0), s = std::sin(-h0);
+      for (int i = 0; i < n; ++i) {
+        const double dx = x_[i] - x0, dz = z_[i] - z0;
+        x_[i] = c * dx + s * dz;
+        z_[i] = -s * dx + c * dz;
+        heading_[i] -= h0;
+      }
+    }
+  }
+  double sample(const std::vector<double>& a, double t) const {
+    const double u = std::clamp((t - t0_) / kSubstep, 0.0, static_cast<double>(a.size() - 1));
+    const size_t i = std::min(static_cast<size_t>(u), a.size() - 2);
+    return lerp(a[i], a[i + 1], u - i);
+  }
+  V3 path(double t) const { return {sample(x_, t), 0, sample(z_, t)}; }
+  double time_of_phase(double q) const {
+    const auto it = std::lower_bound(phase_.begin(), phase_.end(), q);
+    if (it == phase_.begin()) return t0_;
+    if (it == phase_.end()) return t0_ + (phase_.size() - 1) * kSubstep;
+    const size_t i = it - phase_.begin();
+    return t0_ + (i - 1 + (q - phase_[i - 1]) / (phase_[i] - phase_[i - 1])) * kSubstep;
+  }
+  V3 standing_print(int f, double t, double width) const {
+    const double h = sample(heading_, t);
+    V3 p = path(t) + turned(h, width * stand_.ankle[f].x, stand_.ankle[f].z);
+    p.y = stand_.ankle_flat;
+    return p;
+  }
+
+  void place_steps(const RunStart* start) {
+    for (int f = 0; f < 2; ++f) {
+      Stance s;
+      s.print = start ? start->print[f] : standing_print(f, t0_, 1);
+      s.print.y = stand_.ankle_flat;
+      s.yaw = start ? start->yaw[f] : sample(heading_, t0_) + kToeOut[f];
+      steps_[f] = {s};
+    }
+    // Strikes at every half stride of the phase: the left foot at integers, the right between.
+    const int k_begin = static_cast<int>(std::ceil(2 * phase_.front() + 1e-9));
+    const int k_end = static_cast<int>(std::floor(2 * phase_.back()));
+    for (int k = k_begin; k <= k_end; ++k) {
+      const int f = ((k % 2) + 2) % 2;
+      const double t_land = time_of_phase(0.5 * k);
+      if (t_land > t_e_) break;
+      const GaitParams g = params(t_land);
+      Stance& prev = steps_[f].back();
+      double t_off = std::max(time_of_phase(0.5 * (k - 2) + g.duty), t0_ + (ramp_in_ ? 0.25 : 0.0));
+      if (prev.t_land > -1e29) t_off = std::max(t_off, prev.t_land + 0.1);
+      if (t_land - t_off < 0.6 * (1 - g.duty) / g.cadence) continue;  // too short a swing: wait a stride
+      prev.t_off = t_off;
+      prev.toe_pitch = params(t_off).toe_pitch * intensity(t_off);
+      Stance s;
+      s.t_land = t_land;
+      const double t_mid = std::min(t_land + 0.5 * g.duty / g.cadence, t_b_);
+      const double e = intensity(t_land);
+      s.print = standing_print(f, t_mid, lerp(1.0, g.width, e));
+      s.yaw = sample(heading_, t_mid) + kToeOut[f];
+      s.heel_pitch = g.heel_pitch * e;
+      steps_[f].push_back(s);
+    }
+    if (stops_)
+      for (int f = 0; f < 2; ++f)
+        if (steps_[f].size() > 1) {
+          steps_[f].back().print = standing_print(f, t_b_, 1);
+          steps_[f].back().yaw = sample(heading_, t_b_) + kToeOut[f];
+        }
+  }
+
+  FootPose stance_pose(const Stance& s, int f, double t) const {
+    const double len = s.t_off - s.t_land;
+    // The foot rotates fastest at the strike and at toe-off and comes to flat smoothly, so the
+    // swing starts and ends with the foot's own velocity.
+    const double roll = std::min(0.18, 0.35 * len), push = std::min(0.25, 0.45 * len);
+    double pitch = 0;
+    if (t < s.t_land + roll) pitch = s.heel_pitch * std::pow(1 - std::clamp((t - s.t_land) / roll, 0.0, 1.0), 3);
+    if (t > s.t_off - push) pitch = s.toe_pitch * std::pow(std::clamp((t - (s.t_off - push)) / push, 0.0, 1.0), 3);
+    const Quat yaw = axis_angle(1, s.yaw);
+    const V3 toe = s.print + rotate(yaw, off_[kToe[f]]);
+    const V3 heel = V3{s.print.x, kToeClearance, s.print.z} - 0.03 * ahead(s.yaw);
+    const V3 pivot = pitch >= 0 ? heel : toe;
+    const Quat q = about(leftward(s.yaw), -pitch);
+    return {pivot + rotate(q, s.print - pivot), q * yaw, pitch, s.yaw};
+  }
+
+  FootPose foot(int f, double t, bool& planted) const {
+    const auto& steps = steps_[f];
+    size_t i = 0;
+    while (i + 1 < steps.size() && steps[i + 1].t_land <= t) ++i;
+    const Stance& a = steps[i];
+    planted = t <= a.t_off;
+    if (planted) return stance_pose(a, f, t);
+    const Stance& b = steps[i + 1];
+    const double span = b.t_land - a.t_off, u = (t - a.t_off) / span, h = 1e-3;
+    const FootPose a0 = stance_pose(a, f, a.t_off), a1 = stance_pose(a, f, a.t_off - h),
+                   a2 = stance_pose(a, f, a.t_off - 2 * h);
+    const FootPose b0 = stance_pose(b, f, b.t_land), b1 = stance_pose(b, f, b.t_land + h),
+                   b2 = stance_pose(b, f, b.t_land + 2 * h);
+    auto path = [&](double p0, double p1, double p2, double q0, double q1, double q2) {
+      return quintic(p0, (p0 - p1) / h * span, (p0 - 2 * p1 + p2) / (h * h) * span * span, q0,
+                     (q1 - q0) / h * span, (q2 - 2 * q1 + q0) / (h * h) * span * span, u);
+    };
+    FootPose p;
+    p.ankle = {path(a0.ankle.x, a1.ankle.x, a2.ankle.x, b0.ankle.x, b1.ankle.x, b2.ankle.x),
+               path(a0.ankle.y, a1.ankle.y, a2.ankle.y, b0.ankle.y, b1.ankle.y, b2.ankle.y),
+               path(a0.ankle.z, a1.ankle.z, a2.ankle.z, b0.ankle.z, b1.ankle.z, b2.ankle.z)};
+    p.pitch = path(a0.pitch, a1.pitch, a2.pitch, b0.pitch, b1.pitch, b2.pitch);
+    // The lift peaks early in the swing, with zero slope and curvature at both ends.
+    const GaitParams g = params(a.t_off + 0.5 * span);
+    const double w = u + g.lift_early * u * (1 - u);
+    p.ankle.y += g.clearance * (0.4 + 0.6 * intensity(a.t_off + 0.5 * span)) * 64 * std::pow(w * (1 - w), 3);
+    p.yaw = lerp(a.yaw, b.yaw, smootherstep(u));
+    p.rot = about(leftward(p.yaw), -p.pitch) * axis_angle(1, p.yaw);
+    return p;
+  }
+
+  RunFrame frame(double t) const {
+    RunFrame r;
+    const GaitParams g = params(t);
+    const double e = intensity(t), phase = sample(phase_, t), stance_mid = g.duty / 2;
+    r.heading = sample(heading_, t);
+    r.root = path(t) + turned(r.heading, g.sway * e * std::cos(2 * kPi * (phase - stance_mid)), 0);
+    r.root.y = stand_.height - e * g.crouch + g.bob * e * std::cos(4 * kPi * (phase - stance_mid));
+    // The pelvis turns with the leg that swings forward; the chest and arms counter it.
+    const double stride = std::cos(2 * kPi * phase);
+    r.pelvis_yaw = -g.pelvis_yaw * e * stride;
+    r.pose = stand_pose();
+    r.pose[0] = {0, r.pelvis_yaw, 0};
+    for (int limb = 0; limb < 2; ++limb) {
+      // An arm swings forward with the opposite leg (the right leg leads at phase 0.5).
+      const double swing = limb == 0 ? -stride : stride;
+      set_arm(r.pose, limb, e * g.arm * swing, 0.10 + e * g.arm_out, 0,
+              lerp(0.2, g.elbow, e) + e * g.elbow_swing * std::max(0.0, swing));
+    }
+    set_spine(r.pose, e * g.lean, e * g.twist * stride);
+    for (int f = 0; f < 2; ++f) r.feet[f] = foot(f, t, r.contact[f]);
+    r.extension = lerp(1.0, g.extension, e);
+    return r;
+  }
+
+  const std::vector<Plan>& plans_;
+  size_t first_, last_;
+  const std::array<V3, J>& off_;
+  const Stand& stand_;
+  double t_a_ = 0, t_b_ = 0, t0_ = 0, t_e_ = 0, ramp_ = 0;
+  bool stops_ = false, ramp_in_ = false;
+  std::vector<double> x_, z_, heading_, phase_;  // at t0_ + i * kSubstep
+  std::array<std::vector<Stance>, 2> steps_;
+};
+
 class Animator {
  public:
   Animator(const std::vector<Plan>& plans, const std::array<V3, J>& offsets,
            const std::array<Sway, J>& sway)
-      : plans_(plans), off_(offsets), sway_(sway) {}
+      : plans_(plans), off_(offsets), sway_(sway) {
+    // The standing body at heading 0, feet flat with their toe-out.
+    for (int f = 0; f < 2; ++f) foot_yaw_[f] = kToeOut[f];
+    Pose p;
+    p.a = stand_pose();
+    forward_kinematics(p);
+    const double lowest = std::min({rel_[kAnkle[0]].y, rel_[kToe[0]].y, rel_[kAnkle[1]].y, rel_[kToe[1]].y});
+    stand_.height = kToeClearance - lowest;
+    stand_.ankle_flat = kToeClearance - off_[kToe[0]].y;
+    for (int f = 0; f < 2; ++f) {
+      stand_.ankle[f] = rel_[kAnkle[f]];
+      stand_.reach[f] = norm(rel_[kAnkle[f]] - rel_[kHip[f]]);
+    }
+    foot_yaw_ = {};
+  }
 
   void run(int frames, SynthClip& clip) {
     clip.motion.frames = frames;
     clip.motion.joints = J;
     clip.motion.xyz.assign(static_cast<size_t>(frames) * J * 3, 0.f);
     clip.contact.assign(frames, {false, false});
+    // Runs of consecutive gaits, each solved as a whole; a gait that stops stepping early (side
+    // step) ends its run.
+    struct Run {
+      size_t first, last;
+      int frame_begin, frame_end;
+      double t_b;
+    };
+    std::vector<Run> runs;
+    for (size_t i = 0; i < plans_.size(); ++i) {
+      if (!plans_[i].is_gait) continue;
+      size_t j = i;
+      while (j + 1 < plans_.size() && plans_[j + 1].is_gait && plans_[j].steps_end >= plans_[j].action.duration) ++j;
+      const Plan& last = plans_[j];
+      const double t_b = last.action.start + std::min(last.action.duration, last.steps_end);
+      runs.push_back({i, j, static_cast<int>(std::ceil(plans_[i].action.start * kFps - 1e-9)),
+                      std::min(frames, static_cast<int>(std::ceil(t_b * kFps - 1e-9))), t_b});
+      i = j;
+    }
+    size_t next_run = 0;
+    std::vector<RunFrame> solved;
+    int solved_begin = 0;
     for (int t = 0; t < frames; ++t) {
-      step(t / kFps, t == 0);
+      while (next_run < runs.size() && runs[next_run].frame_end <= t) ++next_run;
+      const Run* run = next_run < runs.size() && runs[next_run].frame_begin <= t ? &runs[next_run] : nullptr;
+      if (run && t == run->frame_begin) {
+        const bool stops = run->t_b < frames / kFps - 1e-9;
+        const RunStart start = standing_state();
+        const Stepper stepper(plans_, run->first, run->last, run->t_b, stops, t == 0 ? nullptr : &start, off_, stand_);
+        solved = stepper.frames(run->frame_begin, run->frame_end);
+        solved_begin = run->frame_begin;
+      }
+      if (run)
+        step_run(solved[t - solved_begin], t / kFps);
+      else
+        step(t / kFps, t == 0);
       for (int j = 0; j < J; ++j) {
         float* out = clip.motion.at(t, j);
         out[0] = static_cast<float>(pos_[j].x);
@@ -671,9 +1111,57 @@ class Animator {
       }
       clip.contact[t] = planted_;
     }
+    // Frame 0's pelvis at the origin (a clip that starts mid-stride sways off its path).
+    const float x0 = clip.motion.at(0, 0)[0], z0 = clip.motion.at(0, 0)[2];
+    for (int t = 0; t < frames; ++t)
+      for (int j = 0; j < J; ++j) {
+        clip.motion.at(t, j)[0] -= x0;
+        clip.motion.at(t, j)[2] -= z0;
+      }
   }
 
  private:
+  // Where a run that starts now stands: the pelvis, the heading and the feet.
+  RunStart standing_state() const {
+    RunStart s;
+    s.root = root_;
+    s.heading = heading_;
+    for (int f = 0; f < 2; ++f) {
+      s.print[f] = planted_[f] ? lock_[f] : pos_[kAnkle[f]];
+      s.yaw[f] = foot_yaw_[f];
+    }
+    return s;
+  }
+
+  // A frame of a run: the upper body by FK from the pelvis, the legs by IK to the solved feet;
+  // leaves the state a following action starts from (feet planted where they stand).
+  void step_run(const RunFrame& r, double t) {
+    Pose p;
+    p.a = r.pose;
+    add_sway(p.a, t);
+    heading_ = r.heading;
+    planted_ = r.contact;
+    for (int f = 0; f < 2; ++f) foot_yaw_[f] = r.feet[f].yaw;
+    forward_kinematics(p);
+    root_ = r.root;
+    for (int f = 0; f < 2; ++f) {
+      foot_rot_[f] = r.feet[f].rot;
+      // Knees bend forward, and down where the foot swings up behind the hip.
+      leg_ik(f, r.feet[f].ankle - root_, turned(r.feet[f].yaw - kToeOut[f], 0, 1) + V3{0, -0.35, 0});
+      lock_[f] = r.feet[f].ankle;
+      releasing_[f] = false;
+    }
+    anchor_ = planted_[0] ? 0 : planted_[1] ? 1 : -1;
+    velocity_ = {};
+    for (int j = 0; j < J; ++j) pos_[j] = root_ + rel_[j];
+  }
+
+  void add_sway(Angles& a, double t) const {
+    for (int j = 0; j < J; ++j)
+      for (int k = 0; k < 3; ++k)
+        a[j][k] += sway_[j].amp[k] * std::sin(2 * kPi * sway_[j].hz[k] * t + sway_[j].phase[k]);
+  }
+
   Pose pose_at(double t) const {
     size_t i = 0;
     while (i + 1 < plans_.size() && plans_[i + 1].action.start <= t) ++i;
@@ -689,9 +1177,7 @@ class Animator {
       p = blend(eval_plan(prev, t - prev.action.start), p,
                 smoothstep((t - start + kBlendHalf) / (2 * kBlendHalf)));
     }
-    for (int j = 0; j < J; ++j)
-      for (int k = 0; k < 3; ++k)
-        p.a[j][k] += sway_[j].amp[k] * std::sin(2 * kPi * sway_[j].hz[k] * t + sway_[j].phase[k]);
+    add_sway(p.a, t);
     return p;
   }
 
@@ -716,15 +1202,14 @@ class Animator {
   }
 
   // Moves the leg's knee and ankle so the ankle reaches `target` (relative to the root), keeping
-  // the bone lengths and the knee's bending plane.
-  void leg_ik(int f, V3 target) {
+  // the bone lengths; the knee bends towards `pole`.
+  void leg_ik(int f, V3 target, V3 pole) {
     const int hip = kHip[f], knee = kKnee[f], ankle = kAnkle[f], toe = kToe[f];
     const double l1 = norm(off_[knee]), l2 = norm(off_[ankle]);
     const V3 to = target - rel_[hip];
     double d = norm(to);
     const V3 u = (1 / std::max(d, 1e-9)) * to;
     d = std::clamp(d, std::abs(l1 - l2) + 1e-6, (l1 + l2) * (1 - 1e-6));
-    V3 pole = rel_[knee] - rel_[hip];
     pole = pole - dot(pole, u) * u;
     if (norm(pole) < 1e-6) pole = {std::sin(heading_), 0, std::cos(heading_)};
     pole = (1 / norm(pole)) * pole;
@@ -737,7 +1222,6 @@ class Animator {
 
   void step(double t, bool first) {
     const Pose p = pose_at(t);
-    if (!first) heading_ += p.heading_rate / kFps;
     for (int f = 0; f < 2; ++f)
       if (!planted_[f]) {
         const double toe_out = side_sign(f) * 0.08;
@@ -809,17 +1293,17 @@ class Animator {
       }
     for (int f = 0; f < 2; ++f) {
       if (planted_[f]) {
-        leg_ik(f, lock_[f] - root_);
+        leg_ik(f, lock_[f] - root_, rel_[kKnee[f]] - rel_[kHip[f]]);
       } else if (releasing_[f]) {
         // A lifted foot eases from where the IK held it back to its own kinematics.
         const V3 own = root_ + rel_[kAnkle[f]];
         release_[f] = release_[f] + 0.3 * (own - release_[f]);
         releasing_[f] = norm(own - release_[f]) > 1e-3;
-        leg_ik(f, release_[f] - root_);
+        leg_ik(f, release_[f] - root_, rel_[kKnee[f]] - rel_[kHip[f]]);
       }
       // A free foot that a lowered pelvis pushed into the floor is lifted onto it.
       const double under = kToeClearance - root_.y - std::min(rel_[kAnkle[f]].y, rel_[kToe[f]].y);
-      if (!planted_[f] && under > 0) leg_ik(f, rel_[kAnkle[f]] + V3{0, under, 0});
+      if (!planted_[f] && under > 0) leg_ik(f, rel_[kAnkle[f]] + V3{0, under, 0}, rel_[kKnee[f]] - rel_[kHip[f]]);
     }
     for (int j = 0; j < J; ++j) pos_[j] = root_ + rel_[j];
   }
@@ -836,6 +1320,7 @@ class Animator {
   std::array<V3, 2> lock_, release_;
   std::array<bool, 2> releasing_{false, false};
   int anchor_ = -1;
+  Stand stand_;
 };
 
 struct LabelEntry {
@@ -964,13 +1449,24 @@ SynthClip animate_actions(const std::vector<ActionInstance>& actions, int frames
   require(!actions.empty() && frames > 0, "synth: animate_actions needs actions and frames");
   std::mt19937_64 rng(body_seed);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
-  // Body: overall scale and per-bone jitter shared by mirrored bones.
+  // Body: overall scale (1.55-1.89 m tall), proportions of the legs, trunk, arms, hips and
+  // shoulders (+-6 %, +-10 % for the widths), and per-bone jitter shared by mirrored bones.
   const auto& mirror = smpl22().mirror;
   const double scale = 0.9 + 0.2 * uni(rng);
   std::array<double, J> jitter;
   for (int j = 0; j < J; ++j) jitter[j] = 0.96 + 0.08 * uni(rng);
+  const double legs = 0.94 + 0.12 * uni(rng), trunk = 0.94 + 0.12 * uni(rng), arms = 0.94 + 0.12 * uni(rng);
+  const double hips = 0.9 + 0.2 * uni(rng), shoulders = 0.9 + 0.2 * uni(rng);
+  std::array<double, J> proportion;
+  proportion.fill(1);
+  for (int j : {4, 5, 7, 8}) proportion[j] = legs;
+  for (int j : {3, 6, 9, 12}) proportion[j] = trunk;
+  for (int j : {18, 19, 20, 21}) proportion[j] = arms;
+  for (int j : {1, 2}) proportion[j] = hips;
+  for (int j : {13, 14, 16, 17}) proportion[j] = shoulders;
   std::array<V3, J> offsets;
-  for (int j = 0; j < J; ++j) offsets[j] = scale * std::min(jitter[j], jitter[mirror[j]]) * kRest[j];
+  for (int j = 0; j < J; ++j)
+    offsets[j] = scale * proportion[j] * std::min(jitter[j], jitter[mirror[j]]) * kRest[j];
   std::array<Sway, J> sway{};
   for (int j : {3, 6, 9, 12, 15, 13, 14, 16, 17, 18, 19})
     for (int k = 0; k < 3; ++k) {
@@ -979,10 +1475,23 @@ SynthClip animate_actions(const std::vector<ActionInstance>& actions, int frames
       sway[j].phase[k] = 2 * kPi * uni(rng);
     }
 
+  // How this subject moves in every gait of the clip.
+  Style style;
+  style.arm = 0.6 + 0.8 * uni(rng);
+  style.elbow = 0.7 + 0.8 * uni(rng);
+  style.arm_out = 0.12 * uni(rng);
+  style.bob = 0.6 + 0.8 * uni(rng);
+  style.lean = 0.06 * (uni(rng) - 0.3);
+  style.clearance = 0.8 + 0.4 * uni(rng);
+  style.roll = 0.7 + 0.6 * uni(rng);
+  style.pelvis = 0.5 + uni(rng);
+  style.cadence = 0.95 + 0.1 * uni(rng);
+  style.stride = 0.93 + 0.14 * uni(rng);
+
   SynthClip clip;
   clip.actions = actions;
   std::vector<Plan> plans;
-  for (const auto& a : actions) plans.push_back(make_plan(a));
+  for (const auto& a : actions) plans.push_back(make_plan(a, style));
   Animator(plans, offsets, sway).run(frames, clip);
   return clip;
 }

@@ -97,11 +97,14 @@ ClipKinematics clip_kinematics(const data::Motion& m, double fps) {
         lift = -1;
       }
     }
-    for (int t = 0; t + 1 < m.frames; ++t)
-      for (const auto& [joint, height] : {std::pair{kFootToe[f], kContactToeHeight},
-                                          std::pair{kFootAnkle[f], kContactAnkleHeight}})
+    for (int joint : {kFootToe[f], kFootAnkle[f]}) {
+      double lowest = std::numeric_limits<double>::infinity();
+      for (int t = 0; t < m.frames; ++t) lowest = std::min<double>(lowest, m.at(t, joint)[1]);
+      const double height = lowest + kSkateHeight;
+      for (int t = 0; t + 1 < m.frames; ++t)
         if (m.at(t, joint)[1] < height && m.at(t + 1, joint)[1] < height)
           k.skate_speeds.push_back(distance(m.at(t + 1, joint), m.at(t, joint), true) * fps);
+    }
   }
 
   const auto& parents = data::smpl22().parents;

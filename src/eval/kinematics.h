@@ -13,8 +13,10 @@
 //   step length  horizontal distance between the ankles at two consecutive strikes of opposite feet
 //   cadence      steps per minute of a clip: (strikes - 1) * 60 * fps / (last strike - first strike)
 //   clearance    the ankle's highest point during each swing bounded by contacts on both sides
-//   skating      horizontal speed of a toe or ankle at frames where it is below its contact height
-//                at both ends of the frame step (heights only, so planted feet cannot hide)
+//   skating      horizontal speed of a toe or ankle over frame steps that start and end within
+//                kSkateHeight of that joint's lowest height in the clip (heights only, so that
+//                no contact rule can hide a sliding foot; relative, so rigs with other ankle
+//                heights compare)
 //   penetration  frames with a joint below -kFloorTolerance; floating: frames whose lowest joint
 //                is above kFloatHeight
 //   bone length  |p[j] - p[parent j]| per frame; variation = max - min within the clip
@@ -33,6 +35,7 @@ namespace coamd::eval {
 constexpr double kContactToeHeight = 0.05;    // m
 constexpr double kContactAnkleHeight = 0.12;  // m
 constexpr double kContactSpeed = 0.5;         // m/s
+constexpr double kSkateHeight = 0.02;         // m
 constexpr double kSkateSpeed = 0.2;           // m/s: a low foot joint moving faster slides
 constexpr double kFloorTolerance = 0.01;      // m
 constexpr double kFloatHeight = 0.05;         // m

@@ -140,12 +140,12 @@ std::string synth_report(const SynthReportOptions& options) {
       both(std::string("cadence ") + label + " (steps/min)", [q = q](const KinematicsPool& p) { return percentile(p.cadences, q); });
       both(std::string("swing ankle peak ") + label + " (m)", [q = q](const KinematicsPool& p) { return percentile(p.clearances, q); });
     }
-    both("low foot joint speed mean (m/s)", [](const KinematicsPool& p) {
+    both("skating: low foot joint speed mean (m/s)", [](const KinematicsPool& p) {
       double sum = 0;
       for (double v : p.skate_speeds) sum += v;
       return p.skate_speeds.empty() ? NAN : sum / p.skate_speeds.size();
     });
-    both("low foot joint speed > 0.2 m/s (share)", [](const KinematicsPool& p) {
+    both("skating: low foot joint steps > 0.2 m/s (share)", [](const KinematicsPool& p) {
       double n = 0;
       for (double v : p.skate_speeds) n += v > kSkateSpeed;
       return p.skate_speeds.empty() ? NAN : n / p.skate_speeds.size();

@@ -1,0 +1,127 @@
+// Gait of the procedural animator: feet continuous in position and velocity through every contact
+// change of every locomotion action, alone and cross-faded with other actions; no one-frame spikes.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <string>
+
+#include "data/animator.h"
+#include "eval/kinematics.h"
+
+namespace coamd::data {
+namespace {
+
+constexpr double kFps = 20.0;
+// Bounds near a contact change (the frame steps into and out of it), from Bandai-2 with the
+// contact rule of eval/kinematics.h: the ankles and toes there move at most 3.2 m/s in walks and
+// 3.9 m/s in runs (p99 2.2 / 2.6), and accelerate at most 61 / 84 m/s^2 (p99 40 / 56).
+constexpr double kMaxContactSpeed = 4.0;   // m/s
+constexpr double kMaxContactAccel = 90.0;  // m/s^2
+
+const SynthAction kLocomotion[] = {SynthAction::walk_forward, SynthAction::walk_backward,
+                                   SynthAction::walk_sideways, SynthAction::walk_circle,
+                                   SynthAction::turn,          SynthAction::jog,
+                                   SynthAction::run,           SynthAction::jump,
+                                   SynthAction::jump_forward,  SynthAction::spin};
+
+double step(const Motion& m, int joint, int t) {  // |p[t+1] - p[t]| in metres
+  const float *a = m.at(t, joint), *b = m.at(t + 1, joint);
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+}
+double second(const Motion& m, int joint, int t) {  // |p[t+1] - 2 p[t] + p[t-1]| in metres
+  double s = 0;
+  for (int x = 0; x < 3; ++x) {
+    const double d = m.at(t + 1, joint)[x] - 2.0 * m.at(t, joint)[x] + m.at(t - 1, joint)[x];
+    s += d * d;
+  }
+  return std::sqrt(s);
+}
+
+// Checks every contact change of the clip and counts them.
+void check_contact_changes(const SynthClip& clip, const std::string& what, int& changes) {
+  const Motion& m = clip.motion;
+  changes = 0;
+  for (int f = 0; f < 2; ++f)
+    for (int t = 1; t < m.frames; ++t) {
+      if (clip.contact[t][f] == clip.contact[t - 1][f]) continue;
+      ++changes;
+      for (int joint : {eval::kFootAnkle[f], eval::kFootToe[f]}) {
+        for (int u = std::max(0, t - 1); u <= std::min(m.frames - 2, t); ++u)
+          ASSERT_LT(step(m, joint, u) * kFps, kMaxContactSpeed)
+              << what << ": joint " << joint << " jumps at frame " << u << " (contact change at " << t << ")";
+        for (int u = std::max(1, t - 1); u <= std::min(m.frames - 2, t + 1); ++u)
+          ASSERT_LT(second(m, joint, u) * kFps * kFps, kMaxContactAccel)
+              << what << ": joint " << joint << " changes velocity at frame " << u << " (contact change at " << t << ")";
+      }
+    }
+}
+
+ActionInstance action(SynthAction kind, Side side, double start, double duration, std::mt19937_64& rng) {
+  ActionInstance a;
+  a.kind = kind;
+  a.side = side;
+  a.start = start;
+  a.duration = duration;
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  for (double& x : a.vary) x = uni(rng);
+  return a;
+}
+
+TEST(SynthGait, FeetContinuousAtEveryContactChangeOfEveryLocomotionAction) {
+  std::mt19937_64 rng(11);
+  for (SynthAction kind : kLocomotion)
+    for (Side side : {Side::left, Side::right})
+      for (int draw = 0; draw < 3; ++draw) {
+        const ActionInstance a = action(kind, side, 0, 6.0, rng);
+        const SynthClip clip = animate_actions({a}, 120, rng());
+        const std::string what = action_labels(clip.actions[0])[0] + " draw " + std::to_string(draw);
+        int changes = 0;
+        check_contact_changes(clip, what, changes);
+        if (::testing::Test::HasFatalFailure()) return;
+        if (kind != SynthAction::jump && kind != SynthAction::jump_forward)
+          EXPECT_GE(changes, 4) << what << ": a gait lifts and plants its feet";
+      }
+}
+
+TEST(SynthGait, FeetContinuousThroughCrossFadesBetweenActions) {
+  std::mt19937_64 rng(12);
+  const SynthAction others[] = {SynthAction::wave, SynthAction::squat, SynthAction::raise, SynthAction::clap};
+  for (SynthAction kind : kLocomotion) {
+    // Locomotion after locomotion, and locomotion between upper-body actions.
+    const SynthAction next = kLocomotion[std::uniform_int_distribution<int>(0, 9)(rng)];
+    const SynthAction other = others[std::uniform_int_distribution<int>(0, 3)(rng)];
+    // One draw per statement: the order of a call's arguments is unspecified.
+    std::vector<ActionInstance> pair, between;
+    pair.push_back(action(kind, Side::left, 0, 3.0, rng));
+    pair.push_back(action(next, Side::right, 3.0, 3.0, rng));
+    between.push_back(action(other, Side::left, 0, 2.5, rng));
+    between.push_back(action(kind, Side::right, 2.5, 3.0, rng));
+    between.push_back(action(other, Side::right, 5.5, 2.5, rng));
+    const std::vector<ActionInstance> mixes[] = {pair, between};
+    for (const auto& actions : mixes) {
+      const int frames = static_cast<int>(std::lround((actions.back().start + actions.back().duration) * kFps));
+      const uint64_t body = rng();
+      const SynthClip clip = animate_actions(actions, frames, body);
+      std::string what;
+      for (const auto& a : clip.actions) what += action_labels(a)[0] + " / ";
+      int changes = 0;
+      check_contact_changes(clip, what, changes);
+      if (::testing::Test::HasFatalFailure()) return;
+    }
+  }
+}
+
+TEST(SynthGait, NoOneFrameSpikesInGeneratedClips) {
+  for (int i = 0; i < 150; ++i) {
+    const SynthClip clip = synthesize_clip(5, i);
+    const auto k = eval::clip_kinematics(clip.motion, kFps);
+    EXPECT_EQ(k.spike_frames, 0) << "clip " << i << " (" << action_labels(clip.actions[0])[0] << ")";
+    int changes = 0;
+    check_contact_changes(clip, "clip " + std::to_string(i), changes);
+    if (::testing::Test::HasFatalFailure()) return;
+  }
+}
+
+}  // namespace
+}  // namespace coamd::data
