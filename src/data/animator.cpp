@@ -218,6 +218,9 @@ struct Style {
 
 struct Flight {
   double t0, t1, vz;  // both feet off the floor in [t0, t1], forward velocity vz
+  double begin, end;  // the whole jump: from the crouch to the end of the recovery
+  double push, land;  // the push-off before t0 and the landing's absorption after t1
+  double distance, height;
 };
 
 // Heading change of a locomotion action: none, a constant rate, or a smooth sin^2 bump over a
@@ -229,6 +232,7 @@ enum class Heading { none, constant, bump };
 struct Plan {
   ActionInstance action;
   bool is_gait = false;
+  bool is_jump = false;  // both feet take off and land together: solved like a gait
   GaitParams gait;
   double steps_end = 1e9;  // a gait stops stepping this long after its start (side step)
   Track track;
@@ -333,7 +337,8 @@ void add_jump(Plan& plan, double slot0, double slot, double height, double dista
   plan.track.key(t0 + crouch + push + tf, legs(0.1, 0.15, 1.0));
   plan.track.key(t0 + crouch + push + tf + land, legs(0.55 * depth, 0.95 * depth, 0.4));
   plan.track.key(t0 + total, base);
-  plan.flights.push_back({t0 + crouch + push, t0 + crouch + push + tf, distance / tf});
+  plan.flights.push_back({t0 + crouch + push, t0 + crouch + push + tf, distance / tf, t0, t0 + total, push, land,
+                          distance, height});
 }
 
 // The longest a one-shot action plays (locomotion goes on for its whole segment).
@@ -430,15 +435,22 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
     }
     case SynthAction::turn: {
       GaitParams g = walk_params(v, style);
-      if (v[5] < 0.35) g.speed = 2 * g.cadence * 0.08;  // turning on the spot
+      if (v[5] < 0.35) {  // turning on the spot
+        g.speed = 2 * g.cadence * 0.08;
+        g.bob *= 0.4;
+      }
       gait(g);
       turn_by(turn_sign * (kPi / 2 + kPi / 2 * v[4]), 0.55);
       break;
     }
     case SynthAction::spin: {
       GaitParams g = walk_params(v, style);
-      g.cadence = (1.9 + 0.4 * v[0]) * style.cadence;
+      // Small quick steps around: little bob and pelvis rotation of their own.
+      g.cadence = (1.6 + 0.4 * v[0]) * style.cadence;
       g.speed = 2 * g.cadence * 0.05;
+      g.bob *= 0.25;
+      g.pelvis_yaw *= 0.3;
+      g.twist *= 0.3;
       g.duty = 0.55;
       g.clearance = 0.05;
       g.heel_pitch = 0.05;
@@ -487,6 +499,7 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       const double h = std::min(height, kGravity * std::pow(std::max(0.2, slot - 1.05), 2) / 8);
       for (int i = 0; i < n; ++i) add_jump(plan, i * slot, slot, h, distance, -1);
       plan.track.key(d, stand);
+      plan.is_jump = true;
       break;
     }
     case SynthAction::hop: {
@@ -709,7 +722,8 @@ struct Sway {
 // toe (pivot at the toe joint); a swing is a quintic from the position, velocity and acceleration
 // of the foot at toe-off to those at the next strike, plus a lift with zero slope at both ends, so
 // a foot is continuous in position and velocity through every contact change. The legs reach the
-// feet by IK; where a leg could not reach, the pelvis is lowered by a smoothed envelope. A run that
+// feet by IK; where a planted foot's leg could not reach, the pelvis is lowered by a smoothed
+// envelope (a swing foot out of reach is pulled along by its leg). A run that
 // hands over to another action slows down and ends standing, feet side by side.
 
 constexpr double kSubstep = 1.0 / 80;  // integration step of the pelvis path and the gait phase
@@ -718,6 +732,8 @@ constexpr double kPreRoll = 2.0;       // a clip that starts in a gait has walke
 constexpr double kSettle = 0.35;       // a run that stops stands still this long at its end
 constexpr double kToeOut[2] = {0.08, -0.08};
 constexpr int kDropRadius = 3;         // frames of the pelvis drop's envelope and smoothing
+constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike or a toe-off
+constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further for a leg's reach
 
 double smootherstep(double u) {
   u = std::clamp(u, 0.0, 1.0);
@@ -759,6 +775,7 @@ struct Stance {
   double t_land = -1e30, t_off = 1e30;
   V3 print;
   double yaw = 0, heel_pitch = 0, toe_pitch = 0;
+  double lift = 0, lift_early = 0;  // of the swing that ends in this stance
 };
 
 struct RunStart {
@@ -789,10 +806,59 @@ class Stepper {
     stops_ = stops;
     ramp_in_ = start != nullptr;
     t0_ = ramp_in_ ? t_a_ : t_a_ - kPreRoll;
-    ramp_ = std::min(0.6, 0.3 * (t_b_ - t_a_));
+    // Speeding up and slowing down take about two steps at walking speed and more when running.
+    const double span = t_b_ - t_a_;
+    const double ramp = std::clamp(0.45 * plans[first].gait.speed, 0.6, 1.4);
+    ramp_in_len_ = std::min(ramp, (stops_ ? 0.45 : 0.7) * span);
+    ramp_ = std::min(std::clamp(0.45 * plans[last].gait.speed, 0.6, 1.4), (ramp_in_ ? 0.45 : 0.7) * span);
     t_e_ = stops_ ? t_b_ - kSettle : 1e30;
     integrate(start);
     place_steps(start);
+  }
+
+  // A jump plan (plans[index], both feet together) from standing at `start`: the pelvis height
+  // through crouch, push, ballistic flight, landing and recovery is a C1 cubic Hermite through
+  // those key heights; the feet push off from the toes and land toes first.
+  Stepper(const std::vector<Plan>& plans, size_t index, const RunStart& start, const std::array<V3, J>& off,
+          const Stand& stand)
+      : plans_(plans), first_(index), last_(index), off_(off), stand_(stand), jump_(true), start_(start) {
+    const Plan& plan = plans[index];
+    t_a_ = t0_ = plan.action.start;
+    t_b_ = t_a_ + plan.action.duration;
+    jump_base_ = t_a_ + plan.shift;
+    const double h = stand.height;
+    knots_.push_back({t_a_, h, 0});
+    for (int f = 0; f < 2; ++f) {
+      Stance s;
+      s.print = start.print[f];
+      s.print.y = stand.ankle_flat;
+      s.yaw = start.yaw[f];
+      steps_[f] = {s};
+    }
+    for (const Flight& fl : plan.flights) {
+      const double depth = 0.08 + 0.4 * fl.height, v = kGravity * (fl.t1 - fl.t0) / 2;
+      const double t_to = jump_base_ + fl.t0, t_land = jump_base_ + fl.t1;
+      knots_.push_back({jump_base_ + fl.begin, h, 0});
+      knots_.push_back({t_to - fl.push, h - depth, 0});
+      knots_.push_back({t_to, h + 0.02, v});
+      knots_.push_back({t_land, h + 0.02, -v});  // a cubic between these two is the parabola
+      knots_.push_back({t_land + fl.land, h - 0.8 * depth, 0});
+      knots_.push_back({jump_base_ + fl.end, h, 0});
+      moves_.push_back({t_to - fl.push, t_land + fl.land, fl.distance});
+      for (int f = 0; f < 2; ++f) {
+        Stance& prev = steps_[f].back();
+        prev.t_off = t_to;
+        prev.toe_pitch = -0.6;
+        Stance s;
+        s.t_land = t_land;
+        s.print = prev.print + fl.distance * ahead(start.heading);
+        s.yaw = prev.yaw;
+        s.heel_pitch = -0.3;
+        s.lift = fl.height + 0.03;
+        steps_[f].push_back(s);
+      }
+    }
+    knots_.push_back({t_b_, h, 0});
   }
 
   // Frames [begin, end) at kFps, the pelvis lowered where a leg could not reach.
@@ -802,9 +868,11 @@ class Stepper {
     for (int f = begin - lead; f < end + 2 * kDropRadius; ++f) out.push_back(frame(f / kFps));
     const int n = static_cast<int>(out.size());
     std::vector<double> drop(n, 0), wide(n, 0);
+    // Planted feet only: a swing foot out of reach is pulled along by its leg (the IK clamps).
     for (int i = 0; i < n; ++i)
       for (int f = 0; f < 2; ++f) {
         const RunFrame& r = out[i];
+        if (!r.contact[f]) continue;
         const Quat rot = axis_angle(1, r.heading + r.pelvis_yaw);
         const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
         const V3 to = r.feet[f].ankle - hip;
@@ -824,7 +892,7 @@ class Stepper {
         sum += w * wide[std::clamp(i + k, 0, n - 1)];
         weight += w;
       }
-      drop[i] = sum / weight;
+      drop[i] = std::min(kMaxDrop, sum / weight);
     }
     std::vector<RunFrame> kept(out.begin() + lead, out.begin() + lead + (end - begin));
     for (int i = 0; i < end - begin; ++i) kept[i].root.y -= drop[i + lead];
@@ -860,7 +928,7 @@ class Stepper {
   }
   // 0 standing, 1 in full stride: ramps in from a standing start and out to a stop.
   double intensity(double t) const {
-    double e = ramp_in_ ? smootherstep((t - t_a_) / ramp_) : 1.0;
+    double e = ramp_in_ ? smootherstep((t - t_a_) / ramp_in_len_) : 1.0;
     if (stops_) e *= 1 - smootherstep((t - (t_e_ - ramp_)) / ramp_);
     return e;
   }
@@ -940,9 +1008,11 @@ class Stepper {
       if (t_land > t_e_) break;
       const GaitParams g = params(t_land);
       Stance& prev = steps_[f].back();
-      double t_off = std::max(time_of_phase(0.5 * (k - 2) + g.duty), t0_ + (ramp_in_ ? 0.25 : 0.0));
+      // The stance ends at the duty of the gait it began in.
+      const double duty = prev.t_land > -1e29 ? params(prev.t_land).duty : g.duty;
+      double t_off = std::max(time_of_phase(0.5 * (k - 2) + duty), t0_ + (ramp_in_ ? 0.25 : 0.0));
       if (prev.t_land > -1e29) t_off = std::max(t_off, prev.t_land + 0.1);
-      if (t_land - t_off < 0.6 * (1 - g.duty) / g.cadence) continue;  // too short a swing: wait a stride
+      if (t_land - t_off < 0.6 * (1 - duty) / g.cadence) continue;  // too short a swing: wait a stride
       prev.t_off = t_off;
       prev.toe_pitch = params(t_off).toe_pitch * intensity(t_off);
       Stance s;
@@ -952,14 +1022,34 @@ class Stepper {
       s.print = standing_print(f, t_mid, lerp(1.0, g.width, e));
       s.yaw = sample(heading_, t_mid) + kToeOut[f];
       s.heel_pitch = g.heel_pitch * e;
+      const double t_swing = 0.5 * (t_off + t_land);
+      const GaitParams swing = params(t_swing);
+      s.lift = swing.clearance * (0.4 + 0.6 * intensity(t_swing));
+      s.lift_early = swing.lift_early;
       steps_[f].push_back(s);
     }
-    if (stops_)
-      for (int f = 0; f < 2; ++f)
-        if (steps_[f].size() > 1) {
-          steps_[f].back().print = standing_print(f, t_b_, 1);
-          steps_[f].back().yaw = sample(heading_, t_b_) + kToeOut[f];
-        }
+    if (stops_) stop_over_last_steps();
+  }
+
+  // A run that stops ends with the pelvis over its last footprints (a foot that had no time to
+  // step counts with the print it stood on): the path is eased onto them over the slow-down, and
+  // the feet that stepped stand where the standing pose puts them.
+  void stop_over_last_steps() {
+    const double heading = sample(heading_, t_b_);
+    V3 target;
+    for (int f = 0; f < 2; ++f)
+      target = target + 0.5 * (steps_[f].back().print - turned(heading, stand_.ankle[f].x, stand_.ankle[f].z));
+    const V3 shift = target - path(t_b_);
+    for (size_t i = 0; i < x_.size(); ++i) {
+      const double w = smootherstep((t0_ + i * kSubstep - (t_e_ - ramp_)) / ramp_);
+      x_[i] += w * shift.x;
+      z_[i] += w * shift.z;
+    }
+    for (int f = 0; f < 2; ++f)
+      if (steps_[f].size() > 1) {
+        steps_[f].back().print = standing_print(f, t_b_, 1);
+        steps_[f].back().yaw = heading + kToeOut[f];
+      }
   }
 
   FootPose stance_pose(const Stance& s, int f, double t) const {
@@ -967,9 +1057,12 @@ class Stepper {
     // The foot rotates fastest at the strike and at toe-off and comes to flat smoothly, so the
     // swing starts and ends with the foot's own velocity.
     const double roll = std::min(0.18, 0.35 * len), push = std::min(0.25, 0.45 * len);
+    // Short stances roll less: the foot turns at most kMaxRollRate at the strike and at toe-off.
+    const double strike = std::clamp(s.heel_pitch, -kMaxRollRate * roll / 3, kMaxRollRate * roll / 3);
+    const double leave = std::clamp(s.toe_pitch, -kMaxRollRate * push / 3, kMaxRollRate * push / 3);
     double pitch = 0;
-    if (t < s.t_land + roll) pitch = s.heel_pitch * std::pow(1 - std::clamp((t - s.t_land) / roll, 0.0, 1.0), 3);
-    if (t > s.t_off - push) pitch = s.toe_pitch * std::pow(std::clamp((t - (s.t_off - push)) / push, 0.0, 1.0), 3);
+    if (t < s.t_land + roll) pitch = strike * std::pow(1 - std::clamp((t - s.t_land) / roll, 0.0, 1.0), 3);
+    if (t > s.t_off - push) pitch = leave * std::pow(std::clamp((t - (s.t_off - push)) / push, 0.0, 1.0), 3);
     const Quat yaw = axis_angle(1, s.yaw);
     const V3 toe = s.print + rotate(yaw, off_[kToe[f]]);
     const V3 heel = V3{s.print.x, kToeClearance, s.print.z} - 0.03 * ahead(s.yaw);
@@ -999,17 +1092,35 @@ class Stepper {
     p.ankle = {path(a0.ankle.x, a1.ankle.x, a2.ankle.x, b0.ankle.x, b1.ankle.x, b2.ankle.x),
                path(a0.ankle.y, a1.ankle.y, a2.ankle.y, b0.ankle.y, b1.ankle.y, b2.ankle.y),
                path(a0.ankle.z, a1.ankle.z, a2.ankle.z, b0.ankle.z, b1.ankle.z, b2.ankle.z)};
-    p.pitch = path(a0.pitch, a1.pitch, a2.pitch, b0.pitch, b1.pitch, b2.pitch);
+    // The pitch matches the rates only (a quintic would swing far to meet the roll's curvature).
+    p.pitch = hermite(a0.pitch, b0.pitch, (a0.pitch - a1.pitch) / h * span, (b1.pitch - b0.pitch) / h * span, u);
     // The lift peaks early in the swing, with zero slope and curvature at both ends.
-    const GaitParams g = params(a.t_off + 0.5 * span);
-    const double w = u + g.lift_early * u * (1 - u);
-    p.ankle.y += g.clearance * (0.4 + 0.6 * intensity(a.t_off + 0.5 * span)) * 64 * std::pow(w * (1 - w), 3);
+    const double w = u + b.lift_early * u * (1 - u);
+    p.ankle.y += b.lift * 64 * std::pow(w * (1 - w), 3);
     p.yaw = lerp(a.yaw, b.yaw, smootherstep(u));
     p.rot = about(leftward(p.yaw), -p.pitch) * axis_angle(1, p.yaw);
     return p;
   }
 
+  RunFrame jump_frame(double t) const {
+    RunFrame r;
+    r.heading = start_.heading;
+    double travelled = 0;
+    for (const auto& m : moves_) travelled += m.distance * smootherstep((t - m.t0) / (m.t1 - m.t0));
+    r.root = start_.root + travelled * ahead(r.heading);
+    size_t k = 0;
+    while (k + 2 < knots_.size() && knots_[k + 1].t <= t) ++k;
+    const Knot &a = knots_[k], &b = knots_[k + 1];
+    const double span = std::max(b.t - a.t, 1e-9), u = std::clamp((t - a.t) / span, 0.0, 1.0);
+    r.root.y = hermite(a.y, b.y, a.v * span, b.v * span, u);
+    r.pose = plans_[first_].track.eval(t - jump_base_);
+    r.pose[0] = {};
+    for (int f = 0; f < 2; ++f) r.feet[f] = foot(f, t, r.contact[f]);
+    return r;
+  }
+
   RunFrame frame(double t) const {
+    if (jump_) return jump_frame(t);
     RunFrame r;
     const GaitParams g = params(t);
     const double e = intensity(t), phase = sample(phase_, t), stance_mid = g.duty / 2;
@@ -1037,10 +1148,22 @@ class Stepper {
   size_t first_, last_;
   const std::array<V3, J>& off_;
   const Stand& stand_;
-  double t_a_ = 0, t_b_ = 0, t0_ = 0, t_e_ = 0, ramp_ = 0;
+  double t_a_ = 0, t_b_ = 0, t0_ = 0, t_e_ = 0, ramp_ = 0, ramp_in_len_ = 0;
   bool stops_ = false, ramp_in_ = false;
   std::vector<double> x_, z_, heading_, phase_;  // at t0_ + i * kSubstep
   std::array<std::vector<Stance>, 2> steps_;
+  // A jump: pelvis heights (time, height, vertical velocity) and forward moves.
+  bool jump_ = false;
+  RunStart start_;
+  double jump_base_ = 0;
+  struct Knot {
+    double t, y, v;
+  };
+  struct Move {
+    double t0, t1, distance;
+  };
+  std::vector<Knot> knots_;
+  std::vector<Move> moves_;
 };
 
 class Animator {
@@ -1077,6 +1200,12 @@ class Animator {
     };
     std::vector<Run> runs;
     for (size_t i = 0; i < plans_.size(); ++i) {
+      if (plans_[i].is_jump) {
+        const double t_b = plans_[i].action.start + plans_[i].action.duration;
+        runs.push_back({i, i, static_cast<int>(std::ceil(plans_[i].action.start * kFps - 1e-9)),
+                        std::min(frames, static_cast<int>(std::ceil(t_b * kFps - 1e-9))), t_b});
+        continue;
+      }
       if (!plans_[i].is_gait) continue;
       size_t j = i;
       while (j + 1 < plans_.size() && plans_[j + 1].is_gait && plans_[j].steps_end >= plans_[j].action.duration) ++j;
@@ -1094,9 +1223,12 @@ class Animator {
       const Run* run = next_run < runs.size() && runs[next_run].frame_begin <= t ? &runs[next_run] : nullptr;
       if (run && t == run->frame_begin) {
         const bool stops = run->t_b < frames / kFps - 1e-9;
-        const RunStart start = standing_state();
-        const Stepper stepper(plans_, run->first, run->last, run->t_b, stops, t == 0 ? nullptr : &start, off_, stand_);
-        solved = stepper.frames(run->frame_begin, run->frame_end);
+        const RunStart start = t == 0 ? standing_at_origin() : standing_state();
+        if (plans_[run->first].is_jump)
+          solved = Stepper(plans_, run->first, start, off_, stand_).frames(run->frame_begin, run->frame_end);
+        else
+          solved = Stepper(plans_, run->first, run->last, run->t_b, stops, t == 0 ? nullptr : &start, off_, stand_)
+                       .frames(run->frame_begin, run->frame_end);
         solved_begin = run->frame_begin;
       }
       if (run)
@@ -1121,6 +1253,16 @@ class Animator {
   }
 
  private:
+  RunStart standing_at_origin() const {
+    RunStart s;
+    s.root = {0, stand_.height, 0};
+    for (int f = 0; f < 2; ++f) {
+      s.print[f] = stand_.ankle[f];
+      s.yaw[f] = kToeOut[f];
+    }
+    return s;
+  }
+
   // Where a run that starts now stands: the pelvis, the heading and the feet.
   RunStart standing_state() const {
     RunStart s;
@@ -1146,15 +1288,23 @@ class Animator {
     root_ = r.root;
     for (int f = 0; f < 2; ++f) {
       foot_rot_[f] = r.feet[f].rot;
-      // Knees bend forward, and down where the foot swings up behind the hip.
-      leg_ik(f, r.feet[f].ankle - root_, turned(r.feet[f].yaw - kToeOut[f], 0, 1) + V3{0, -0.35, 0});
+      leg_ik(f, r.feet[f].ankle - root_, knee_pole(f));
       lock_[f] = r.feet[f].ankle;
       releasing_[f] = false;
     }
+    // The action that follows solves the pelvis from its anchor foot: one standing where the
+    // standing pose puts it (a run that stops brings its last-stepping feet there).
     anchor_ = planted_[0] ? 0 : planted_[1] ? 1 : -1;
+    for (int f = 0; f < 2; ++f) {
+      const V3 off = lock_[f] - root_ - turned(heading_, stand_.ankle[f].x, stand_.ankle[f].z);
+      if (planted_[f] && std::hypot(off.x, off.z) < 1e-3) anchor_ = f;
+    }
     velocity_ = {};
     for (int j = 0; j < J; ++j) pos_[j] = root_ + rel_[j];
   }
+
+  // A knee bends forward over its foot, and down where the foot swings up behind the hip.
+  V3 knee_pole(int f) const { return turned(foot_yaw_[f] - kToeOut[f], 0, 1) + V3{0, -0.35, 0}; }
 
   void add_sway(Angles& a, double t) const {
     for (int j = 0; j < J; ++j)
@@ -1293,7 +1443,7 @@ class Animator {
       }
     for (int f = 0; f < 2; ++f) {
       if (planted_[f]) {
-        leg_ik(f, lock_[f] - root_, rel_[kKnee[f]] - rel_[kHip[f]]);
+        leg_ik(f, lock_[f] - root_, knee_pole(f));
       } else if (releasing_[f]) {
         // A lifted foot eases from where the IK held it back to its own kinematics.
         const V3 own = root_ + rel_[kAnkle[f]];

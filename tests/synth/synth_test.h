@@ -22,7 +22,11 @@ struct FootStats {
   int64_t planted_frames = 0;
   double lowest_joint = 1e9;                     // over every joint and frame
   double planted_min_lo = 1e9, planted_min_hi = -1e9;  // range of the lowest foot joint while planted
-  double max_drift = 0;   // largest move of a planted ankle or toe from where its contact began
+  // A planted foot rolls from the heel (the ankle turns about a point under it) to the toe (the
+  // toe stays): its drift at a frame is the smaller of the ankle's and the toe's horizontal move
+  // from where the contact began.
+  double max_drift = 0;   // largest over the planted frames
+  int64_t contacts = 0, drifting = 0;  // contacts, and those whose drift passes 3 cm
   double max_slide = 0;   // largest per-frame move of a toe flat on the floor (toe < 2 cm, ankle < 8.5 cm)
   double mean_slide = 0;
   double sliding = 0;     // fraction of those frames that move more than 1 cm (0.2 m/s)
@@ -50,14 +54,22 @@ inline FootStats foot_stats(uint64_t seed, int clips) {
     }
     for (int f = 0; f < 2; ++f) {
       int begin = -1;
+      bool drifted = false;
       for (int t = 0; t < m.frames; ++t) {
         if (!clip.contact[t][f]) {
           begin = -1;
           continue;
         }
-        if (begin < 0) begin = t;
-        s.max_drift = std::max({s.max_drift, horizontal(m.at(t, ankle[f]), m.at(begin, ankle[f])),
-                                horizontal(m.at(t, toe[f]), m.at(begin, toe[f]))});
+        if (begin < 0) {
+          begin = t;
+          drifted = false;
+          ++s.contacts;
+        }
+        const double drift = std::min(horizontal(m.at(t, ankle[f]), m.at(begin, ankle[f])),
+                                      horizontal(m.at(t, toe[f]), m.at(begin, toe[f])));
+        s.max_drift = std::max(s.max_drift, drift);
+        if (drift > 0.03 && !drifted) ++s.drifting;
+        drifted = drifted || drift > 0.03;
       }
       for (int t = 1; t < m.frames; ++t) {
         auto flat = [&](int u) { return m.at(u, toe[f])[1] < 0.02f && m.at(u, ankle[f])[1] < 0.085f; };

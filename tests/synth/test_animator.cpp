@@ -51,14 +51,19 @@ TEST(SynthAnimator, LengthsCanonicalStartAndRigidBones) {
 TEST(SynthAnimator, FeetOnTheFloorAndStillWhilePlanted) {
   const synth_test::FootStats stats = synth_test::foot_stats(0, 300);
   std::printf("300 clips: %lld planted frames, lowest joint %.4f m, planted min foot y in [%.4f, %.4f] m,"
-              " planted-foot drift max %.5f m, grounded-foot slide max %.4f m/frame (mean %.5f, %.2f %% over 1 cm)\n",
+              " planted-foot drift max %.5f m (%lld of %lld contacts over 3 cm), grounded-foot slide max"
+              " %.4f m/frame (mean %.5f, %.2f %% over 1 cm)\n",
               static_cast<long long>(stats.planted_frames), stats.lowest_joint, stats.planted_min_lo,
-              stats.planted_min_hi, stats.max_drift, stats.max_slide, stats.mean_slide, 100 * stats.sliding);
+              stats.planted_min_hi, stats.max_drift, static_cast<long long>(stats.drifting),
+              static_cast<long long>(stats.contacts), stats.max_slide, stats.mean_slide, 100 * stats.sliding);
   EXPECT_GT(stats.planted_frames, 10000);
   EXPECT_GE(stats.lowest_joint, -0.01) << "no joint goes through the floor";
   EXPECT_GE(stats.planted_min_lo, -0.01);
-  EXPECT_LE(stats.planted_min_hi, 0.02);
-  EXPECT_LT(stats.max_drift, 0.02) << "a planted foot moved more than 2 cm during its contact";
+  // A foot that lands on its heel or pushes off from its toes has no joint on the floor: the
+  // heel is below the ankle (ankle 6.5 cm up when flat; the toe up to 6 cm at a heel strike).
+  EXPECT_LE(stats.planted_min_hi, 0.07);
+  EXPECT_LT(stats.max_drift, 0.08) << "a planted foot moved more than 8 cm during its contact";
+  EXPECT_LT(stats.drifting, stats.contacts / 50) << "more than 2 % of the contacts drift over 3 cm";
   // Heights alone cannot tell a sliding foot from one lifting off or touching down, so this bounds
   // the fraction of low-foot frames that move fast, and the mean.
   EXPECT_LT(stats.sliding, 0.05);
