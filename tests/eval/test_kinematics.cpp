@@ -1,0 +1,174 @@
+// Kinematic statistics (eval/kinematics.h) against values computed by hand on constructed clips.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "data/motion.h"
+#include "eval/kinematics.h"
+#include "runtime/error.h"
+
+namespace coamd::eval {
+namespace {
+
+constexpr double kFps = 20.0;
+
+// A standing body: joint j at (0.05 j, 0.3 + 0.05 j, 0), ankles 7 cm up and toes on the floor.
+data::Motion standing(int frames) {
+  data::Motion m{frames, 22, std::vector<float>(static_cast<size_t>(frames) * 22 * 3)};
+  for (int t = 0; t < frames; ++t)
+    for (int j = 0; j < 22; ++j) {
+      float* p = m.at(t, j);
+      p[0] = 0.05f * j;
+      p[1] = 0.3f + 0.05f * j;
+      p[2] = 0;
+    }
+  for (int t = 0; t < frames; ++t)
+    for (int f = 0; f < 2; ++f) {
+      m.at(t, kFootAnkle[f])[1] = 0.07f;
+      m.at(t, kFootToe[f])[1] = 0.0f;
+    }
+  return m;
+}
+
+void place_foot(data::Motion& m, int t, int f, double x, double ankle_y, double z) {
+  float* a = m.at(t, kFootAnkle[f]);
+  float* toe = m.at(t, kFootToe[f]);
+  a[0] = toe[0] = static_cast<float>(x);
+  a[1] = static_cast<float>(ankle_y);
+  toe[1] = static_cast<float>(ankle_y - 0.07);
+  a[2] = static_cast<float>(z);
+  toe[2] = static_cast<float>(z + 0.12);
+}
+
+TEST(Kinematics, DerivativesOfACubicPath) {
+  // x = c t^3 for every joint: third differences are 6 c h^3 (jerk 6 c), second differences
+  // 6 c t h^2 at the middle frame (acceleration 6 c t).
+  const double c = 0.5;
+  data::Motion m = standing(12);
+  for (int t = 0; t < m.frames; ++t)
+    for (int j = 0; j < 22; ++j) m.at(t, j)[0] += static_cast<float>(c * std::pow(t / kFps, 3));
+  const auto speed = joint_derivative(m, 3, 1, kFps), accel = joint_derivative(m, 3, 2, kFps),
+             jerk = joint_derivative(m, 3, 3, kFps);
+  ASSERT_EQ(speed.size(), 11u);
+  ASSERT_EQ(accel.size(), 10u);
+  ASSERT_EQ(jerk.size(), 9u);
+  for (int t = 0; t < 11; ++t)
+    EXPECT_NEAR(speed[t], c * (std::pow((t + 1) / kFps, 3) - std::pow(t / kFps, 3)) * kFps, 1e-4);
+  for (int t = 0; t < 10; ++t) EXPECT_NEAR(accel[t], 6 * c * (t + 1) / kFps, 2e-3) << t;
+  for (double v : jerk) EXPECT_NEAR(v, 6 * c, 0.05);
+  const ClipKinematics k = clip_kinematics(m, kFps);
+  EXPECT_NEAR(percentile(k.jerk[0], 95), 3.0, 0.05);
+  EXPECT_NEAR(percentile(k.accel[0], 50), 6 * c * 5.5 / kFps, 2e-3);
+  EXPECT_EQ(k.spike_frames, 0);
+  EXPECT_EQ(k.spike_candidates, 12 - 3);
+  EXPECT_EQ(joint_derivative(m, 0, 3, kFps).size(), 9u);
+  EXPECT_TRUE(joint_derivative(standing(3), 0, 3, kFps).empty());
+}
+
+// Two feet, 40 frames: the left foot plants at z = 0, 0.8, 1.6 (swings over frames 10-14 and
+// 30-34, ankle peaks 0.25 and 0.20 m), the right one at z = 0.4 and 1.2 (swing 20-24, peak 0.30 m)
+// and then slides 2 cm a frame over frames 31-35.
+data::Motion two_feet() {
+  data::Motion m = standing(40);
+  const double peaks[3] = {0.25, 0.30, 0.20};
+  auto swing = [&](int f, int first, double z0, double z1, double peak) {
+    const double lift[5] = {0.15, 0.2, peak, 0.2, 0.15};
+    for (int i = 0; i < 5; ++i) place_foot(m, first + i, f, f == 0 ? 0.1 : -0.1, lift[i], z0 + (z1 - z0) * (i + 1) / 6);
+  };
+  for (int t = 0; t < 40; ++t) {
+    place_foot(m, t, 0, 0.1, 0.07, t < 10 ? 0.0 : t < 30 ? 0.8 : 1.6);
+    place_foot(m, t, 1, -0.1, 0.07, t < 20 ? 0.4 : 1.2 + 0.02 * std::clamp(t - 30, 0, 5));
+  }
+  swing(0, 10, 0.0, 0.8, peaks[0]);
+  swing(1, 20, 0.4, 1.2, peaks[1]);
+  swing(0, 30, 0.8, 1.6, peaks[2]);
+  return m;
+}
+
+TEST(Kinematics, ContactsStepsCadenceClearanceAndSkating) {
+  const data::Motion m = two_feet();
+  const ClipKinematics k = clip_kinematics(m, kFps);
+  // The last planted frame before a swing moves on the next step, so it is not a contact.
+  for (int t = 0; t < 40; ++t) {
+    const bool left = t < 9 || (t >= 15 && t < 29) || t >= 35;
+    const bool right = t < 19 || t >= 25;
+    EXPECT_EQ(k.contact[t][0], left) << t;
+    EXPECT_EQ(k.contact[t][1], right) << t;
+  }
+  // Strikes: left 15, right 25, left 35; steps between the ankles at those frames.
+  ASSERT_EQ(k.step_lengths.size(), 2u);
+  EXPECT_NEAR(k.step_lengths[0], std::hypot(0.2, 0.4), 1e-6);
+  EXPECT_NEAR(k.step_lengths[1], std::hypot(0.2, 0.4), 1e-6);  // right at frame 25, left at 35
+  EXPECT_NEAR(k.cadence, 2 * 60.0 * kFps / (35 - 15), 1e-9);
+  ASSERT_EQ(k.clearances.size(), 3u);  // left, left, right (per foot, in time order)
+  EXPECT_NEAR(k.clearances[0], 0.25, 1e-6);
+  EXPECT_NEAR(k.clearances[1], 0.20, 1e-6);
+  EXPECT_NEAR(k.clearances[2], 0.30, 1e-6);
+  // Skating: the right foot's toe and ankle each slide 0.4 m/s over 5 steps; nothing else moves
+  // while low.
+  int sliding = 0;
+  for (double v : k.skate_speeds) {
+    if (v > kSkateSpeed) {
+      ++sliding;
+      EXPECT_NEAR(v, 0.4, 1e-5);
+    } else {
+      EXPECT_NEAR(v, 0.0, 1e-6);
+    }
+  }
+  EXPECT_EQ(sliding, 10);
+  EXPECT_EQ(k.penetrating_frames, 0);
+  EXPECT_EQ(k.floating_frames, 0);
+}
+
+TEST(Kinematics, SpikesBonesFloorAndFloating) {
+  data::Motion m = standing(20);
+  // The left wrist (20) leaves its elbow (18) by 4 cm along the bone from frame 8 on: one
+  // one-frame jump and a bone length that varies by 4 cm.
+  for (int t = 8; t < 20; ++t) {
+    const float* e = m.at(t, 18);
+    float* w = m.at(t, 20);
+    const double dx = w[0] - e[0], dy = w[1] - e[1], dz = w[2] - e[2], len = std::sqrt(dx * dx + dy * dy + dz * dz);
+    for (int x = 0; x < 3; ++x) w[x] += static_cast<float>(0.04 * (x == 0 ? dx : x == 1 ? dy : dz) / len);
+  }
+  m.at(12, 10)[1] = -0.03f;  // a toe 3 cm through the floor
+  ClipKinematics k = clip_kinematics(m, kFps);
+  EXPECT_EQ(k.spike_frames, 1);
+  EXPECT_EQ(k.spike_candidates, 17);
+  EXPECT_NEAR(k.bone_variation, 0.04, 1e-5);
+  EXPECT_EQ(k.penetrating_frames, 1);
+  EXPECT_NEAR(k.max_penetration, 0.03, 1e-6);
+  data::Motion high = standing(10);
+  for (int t = 3; t < 10; ++t)
+    for (int j = 0; j < 22; ++j) high.at(t, j)[1] += 0.1f;
+  k = clip_kinematics(high, kFps);
+  EXPECT_EQ(k.floating_frames, 7);
+  EXPECT_EQ(k.spike_frames, 1) << "the whole body jumps 10 cm between frames 2 and 3";
+}
+
+TEST(Kinematics, PercentileAndPooling) {
+  EXPECT_DOUBLE_EQ(percentile({4, 1, 3, 2}, 50), 2.5);
+  EXPECT_DOUBLE_EQ(percentile({4, 1, 3, 2}, 25), 1.75);
+  EXPECT_DOUBLE_EQ(percentile({4, 1, 3, 2}, 0), 1);
+  EXPECT_DOUBLE_EQ(percentile({4, 1, 3, 2}, 100), 4);
+  EXPECT_TRUE(std::isnan(percentile({}, 50)));
+  KinematicsPool pool;
+  pool.add(clip_kinematics(two_feet(), kFps));
+  pool.add(clip_kinematics(standing(5), kFps));
+  EXPECT_EQ(pool.clips, 2);
+  EXPECT_EQ(pool.frames, 45);
+  EXPECT_EQ(pool.speed[7].size(), 39u + 4u);
+  EXPECT_EQ(pool.step_lengths.size(), 2u);
+  EXPECT_EQ(pool.cadences.size(), 1u) << "a clip without strikes has no cadence";
+}
+
+TEST(Kinematics, BadShapesAreErrors) {
+  data::Motion m{4, 21, std::vector<float>(4 * 21 * 3)};
+  EXPECT_THROW(clip_kinematics(m, kFps), Error);
+  data::Motion empty{0, 22, {}};
+  EXPECT_THROW(clip_kinematics(empty, kFps), Error);
+  EXPECT_THROW(clip_kinematics(standing(4), 0.0), Error);
+  EXPECT_THROW(joint_derivative(standing(4), 0, 4, kFps), Error);
+}
+
+}  // namespace
+}  // namespace coamd::eval
