@@ -291,12 +291,12 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   GaitParams g;
   g.cadence = (0.84 + 0.24 * v[0]) * style.cadence;
   g.speed = 2 * g.cadence * (0.50 + 0.20 * v[0] + 0.06 * (v[1] - 0.5)) * style.stride;
-  g.duty = 0.64 - 0.04 * v[0];
+  g.duty = 0.6 - 0.04 * v[0];
   g.width = 0.75;
   g.clearance = (0.07 + 0.03 * v[2]) * style.clearance;
   g.heel_pitch = 0.3 * style.roll;
   g.toe_pitch = -0.65 * style.roll;
-  g.bob = 0.025 * style.bob;
+  g.bob = 0.04 * style.bob;  // Bandai-2 walks rise and fall 8-10 cm
   g.sway = 0.02;
   g.pelvis_yaw = 0.06 * style.pelvis;
   g.crouch = 0.015;
@@ -474,7 +474,7 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.lift_early = 0.9;
       g.heel_pitch = 0.1 * style.roll;
       g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
-      g.bob = (run ? -0.035 : -0.025) * style.bob;
+      g.bob = (run ? -0.055 : -0.04) * style.bob;
       g.extension = 0.99;
       g.sway = 0.01;
       g.pelvis_yaw = 0.08 * style.pelvis;
@@ -722,8 +722,8 @@ struct Sway {
 // toe (pivot at the toe joint); a swing is a quintic from the position, velocity and acceleration
 // of the foot at toe-off to those at the next strike, plus a lift with zero slope at both ends, so
 // a foot is continuous in position and velocity through every contact change. The legs reach the
-// feet by IK; where a planted foot's leg could not reach, the pelvis is lowered by a smoothed
-// envelope (a swing foot out of reach is pulled along by its leg). A run that
+// feet by IK; where a leg could not reach a planted foot or a swing foot ahead of it, the pelvis is
+// lowered by a smoothed envelope (a swing foot behind is pulled along by its leg). A run that
 // hands over to another action slows down and ends standing, feet side by side.
 
 constexpr double kSubstep = 1.0 / 80;  // integration step of the pelvis path and the gait phase
@@ -868,14 +868,15 @@ class Stepper {
     for (int f = begin - lead; f < end + 2 * kDropRadius; ++f) out.push_back(frame(f / kFps));
     const int n = static_cast<int>(out.size());
     std::vector<double> drop(n, 0), wide(n, 0);
-    // Planted feet only: a swing foot out of reach is pulled along by its leg (the IK clamps).
+    // Planted feet, and swing feet reaching ahead for their strike; a swing foot out of reach
+    // behind the hip is pulled along by its leg (the IK clamps) rather than pulling the pelvis down.
     for (int i = 0; i < n; ++i)
       for (int f = 0; f < 2; ++f) {
         const RunFrame& r = out[i];
-        if (!r.contact[f]) continue;
         const Quat rot = axis_angle(1, r.heading + r.pelvis_yaw);
         const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
         const V3 to = r.feet[f].ankle - hip;
+        if (!r.contact[f] && dot(to, ahead(r.heading)) < 0) continue;
         const double reach = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
         const double across2 = to.x * to.x + to.z * to.z, reach2 = reach * reach;
         const double highest = across2 < reach2 ? r.feet[f].ankle.y + std::sqrt(reach2 - across2) : r.feet[f].ankle.y;
@@ -1056,7 +1057,7 @@ class Stepper {
     const double len = s.t_off - s.t_land;
     // The foot rotates fastest at the strike and at toe-off and comes to flat smoothly, so the
     // swing starts and ends with the foot's own velocity.
-    const double roll = std::min(0.18, 0.35 * len), push = std::min(0.25, 0.45 * len);
+    const double roll = std::min(0.18, 0.35 * len), push = std::min(0.32, 0.5 * len);
     // Short stances roll less: the foot turns at most kMaxRollRate at the strike and at toe-off.
     const double strike = std::clamp(s.heel_pitch, -kMaxRollRate * roll / 3, kMaxRollRate * roll / 3);
     const double leave = std::clamp(s.toe_pitch, -kMaxRollRate * push / 3, kMaxRollRate * push / 3);
