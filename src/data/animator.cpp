@@ -722,8 +722,8 @@ struct Sway {
 // toe (pivot at the toe joint); a swing is a quintic from the position, velocity and acceleration
 // of the foot at toe-off to those at the next strike, plus a lift with zero slope at both ends, so
 // a foot is continuous in position and velocity through every contact change. The legs reach the
-// feet by IK; where a leg could not reach a planted foot or a swing foot ahead of it, the pelvis is
-// lowered by a smoothed envelope (a swing foot behind is pulled along by its leg). A run that
+// feet by IK; where a leg could not reach a planted foot (or a walk's swing foot ahead of it), the
+// pelvis is lowered by a smoothed envelope (other swing feet are pulled along by their legs). A run that
 // hands over to another action slows down and ends standing, feet side by side.
 
 constexpr double kSubstep = 1.0 / 80;  // integration step of the pelvis path and the gait phase
@@ -792,6 +792,7 @@ struct RunFrame {
   std::array<FootPose, 2> feet;
   std::array<bool, 2> contact{};
   double extension = 1;  // the gait's longest leg, as a share of the standing one's reach
+  bool walking = true;   // a gait with double support (duty >= 0.5)
 };
 
 class Stepper {
@@ -868,15 +869,16 @@ class Stepper {
     for (int f = begin - lead; f < end + 2 * kDropRadius; ++f) out.push_back(frame(f / kFps));
     const int n = static_cast<int>(out.size());
     std::vector<double> drop(n, 0), wide(n, 0);
-    // Planted feet, and swing feet reaching ahead for their strike; a swing foot out of reach
-    // behind the hip is pulled along by its leg (the IK clamps) rather than pulling the pelvis down.
+    // Planted feet, and in a walk swing feet reaching ahead for their strike; other swing feet out
+    // of reach are pulled along by their legs (the IK clamps) rather than pulling the pelvis down
+    // (a runner's would keep it low through the flight).
     for (int i = 0; i < n; ++i)
       for (int f = 0; f < 2; ++f) {
         const RunFrame& r = out[i];
         const Quat rot = axis_angle(1, r.heading + r.pelvis_yaw);
         const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
         const V3 to = r.feet[f].ankle - hip;
-        if (!r.contact[f] && dot(to, ahead(r.heading)) < 0) continue;
+        if (!r.contact[f] && (!r.walking || dot(to, ahead(r.heading)) < 0)) continue;
         const double reach = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
         const double across2 = to.x * to.x + to.z * to.z, reach2 = reach * reach;
         const double highest = across2 < reach2 ? r.feet[f].ankle.y + std::sqrt(reach2 - across2) : r.feet[f].ankle.y;
@@ -1142,6 +1144,7 @@ class Stepper {
     set_spine(r.pose, e * g.lean, e * g.twist * stride);
     for (int f = 0; f < 2; ++f) r.feet[f] = foot(f, t, r.contact[f]);
     r.extension = lerp(1.0, g.extension, e);
+    r.walking = g.duty >= 0.5;
     return r;
   }
 
