@@ -293,7 +293,7 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   g.speed = 2 * g.cadence * (0.50 + 0.20 * v[0] + 0.06 * (v[1] - 0.5)) * style.stride;
   g.duty = 0.6 - 0.04 * v[0];
   g.width = 0.75;
-  g.clearance = (0.07 + 0.03 * v[2]) * style.clearance;
+  g.clearance = (0.055 + 0.03 * v[2]) * style.clearance;
   g.heel_pitch = 0.3 * style.roll;
   g.toe_pitch = -0.65 * style.roll;
   g.bob = 0.04 * style.bob;  // Bandai-2 walks rise and fall 8-10 cm
@@ -465,7 +465,7 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       // Bandai-2 runs: 136-162 steps/min, steps of 0.54-1.48 m, the ankle up to 0.21-0.53 m.
       const bool run = action.kind == SynthAction::run;
       GaitParams g;
-      g.cadence = (run ? 1.18 + 0.2 * v[0] : 1.12 + 0.15 * v[0]) * style.cadence;
+      g.cadence = (run ? 1.16 + 0.18 * v[0] : 1.12 + 0.15 * v[0]) * style.cadence;
       g.speed = 2 * g.cadence * (run ? 0.85 + 0.45 * v[0] : 0.6 + 0.25 * v[0]) * style.stride;
       g.duty = run ? 0.28 : 0.33;
       g.width = 0.6;
