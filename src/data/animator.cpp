@@ -446,13 +446,13 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
     case SynthAction::spin: {
       GaitParams g = walk_params(v, style);
       // Small quick steps around: little bob and pelvis rotation of their own.
-      g.cadence = (1.6 + 0.4 * v[0]) * style.cadence;
+      g.cadence = (1.3 + 0.3 * v[0]) * style.cadence;
       g.speed = 2 * g.cadence * 0.05;
       g.bob *= 0.25;
       g.pelvis_yaw *= 0.3;
       g.twist *= 0.3;
-      g.duty = 0.55;
-      g.clearance = 0.05;
+      g.duty = 0.6;
+      g.clearance = 0.04;
       g.heel_pitch = 0.05;
       g.toe_pitch = -0.2;
       g.arm = 0.1;
@@ -583,8 +583,10 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       Angles guard = stand;
       for (int f = 0; f < 2; ++f) set_arm(guard, f, 0.9, 0.25, 0, 2.1);
       set_spine(guard, 0.1);
-      const int n = 2 + static_cast<int>(3 * v[3]);
-      const double t0 = 0.35, each = std::max(0.25, (d - 0.7) / n);
+      // As many punches as fit at 0.35 s or more each (a key past the end would snap to it, and
+      // shorter ones would jump at 20 fps).
+      const int n = std::max(1, std::min(2 + static_cast<int>(3 * v[3]), static_cast<int>((d - 0.7) / 0.35)));
+      const double t0 = 0.35, each = std::max(0.35, (d - 0.7) / n);
       plan.track.key(0, stand);
       plan.track.key(t0, guard);
       for (int i = 0; i < n; ++i) {
@@ -732,8 +734,10 @@ constexpr double kPreRoll = 2.0;       // a clip that starts in a gait has walke
 constexpr double kSettle = 0.35;       // a run that stops stands still this long at its end
 constexpr double kToeOut[2] = {0.08, -0.08};
 constexpr int kDropRadius = 3;         // frames of the pelvis drop's envelope and smoothing
-constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike or a toe-off
+constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike
+constexpr double kMaxPushRate = 6.0;   // rad/s at a toe-off
 constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further for a leg's reach
+constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 
 double smootherstep(double u) {
   u = std::clamp(u, 0.0, 1.0);
@@ -870,19 +874,19 @@ class Stepper {
     const int n = static_cast<int>(out.size());
     std::vector<double> drop(n, 0), wide(n, 0);
     // Planted feet, and in a walk swing feet reaching ahead for their strike; other swing feet out
-    // of reach are pulled along by their legs (the IK clamps) rather than pulling the pelvis down
-    // (a runner's would keep it low through the flight).
+    // of reach lower the pelvis by at most kMaxSwingDrop and are pulled along by their legs beyond
+    // (the IK clamps): a runner's trailing foot would keep the pelvis low through the flight.
     for (int i = 0; i < n; ++i)
       for (int f = 0; f < 2; ++f) {
         const RunFrame& r = out[i];
         const Quat rot = axis_angle(1, r.heading + r.pelvis_yaw);
         const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
         const V3 to = r.feet[f].ankle - hip;
-        if (!r.contact[f] && (!r.walking || dot(to, ahead(r.heading)) < 0)) continue;
+        const bool pulled = !r.contact[f] && (!r.walking || dot(to, ahead(r.heading)) < 0);
         const double reach = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
         const double across2 = to.x * to.x + to.z * to.z, reach2 = reach * reach;
         const double highest = across2 < reach2 ? r.feet[f].ankle.y + std::sqrt(reach2 - across2) : r.feet[f].ankle.y;
-        drop[i] = std::max(drop[i], hip.y - highest);
+        drop[i] = std::max(drop[i], pulled ? std::min(kMaxSwingDrop, hip.y - highest) : hip.y - highest);
       }
     // An envelope (running maximum), then a triangular blur of the same radius: never below the
     // drop a frame needs, and smooth.
@@ -1060,9 +1064,10 @@ class Stepper {
     // The foot rotates fastest at the strike and at toe-off and comes to flat smoothly, so the
     // swing starts and ends with the foot's own velocity.
     const double roll = std::min(0.18, 0.35 * len), push = std::min(0.32, 0.5 * len);
-    // Short stances roll less: the foot turns at most kMaxRollRate at the strike and at toe-off.
+    // Short stances roll less: the foot turns at most kMaxRollRate at the strike, kMaxPushRate at
+    // toe-off.
     const double strike = std::clamp(s.heel_pitch, -kMaxRollRate * roll / 3, kMaxRollRate * roll / 3);
-    const double leave = std::clamp(s.toe_pitch, -kMaxRollRate * push / 3, kMaxRollRate * push / 3);
+    const double leave = std::clamp(s.toe_pitch, -kMaxPushRate * push / 3, kMaxPushRate * push / 3);
     double pitch = 0;
     if (t < s.t_land + roll) pitch = strike * std::pow(1 - std::clamp((t - s.t_land) / roll, 0.0, 1.0), 3);
     if (t > s.t_off - push) pitch = leave * std::pow(std::clamp((t - (s.t_off - push)) / push, 0.0, 1.0), 3);
@@ -1292,23 +1297,26 @@ class Animator {
     root_ = r.root;
     for (int f = 0; f < 2; ++f) {
       foot_rot_[f] = r.feet[f].rot;
-      leg_ik(f, r.feet[f].ankle - root_, knee_pole(f));
+      // Knees point where the pelvis faces (a spin's feet turn faster than its hips).
+      leg_ik(f, r.feet[f].ankle - root_, turned(heading_ + r.pelvis_yaw, 0, 1) + V3{0, -0.35, 0});
       lock_[f] = r.feet[f].ankle;
       releasing_[f] = false;
     }
-    // The action that follows solves the pelvis from its anchor foot: one standing where the
-    // standing pose puts it (a run that stops brings its last-stepping feet there).
+    // The action that follows solves the pelvis from its anchor foot, as if it stood where the
+    // standing pose puts it: the difference is kept, so the pelvis does not move at the handover
+    // (a run that stops brings its last-stepping feet there; a foot that did not step is apart).
     anchor_ = planted_[0] ? 0 : planted_[1] ? 1 : -1;
     for (int f = 0; f < 2; ++f) {
-      const V3 off = lock_[f] - root_ - turned(heading_, stand_.ankle[f].x, stand_.ankle[f].z);
-      if (planted_[f] && std::hypot(off.x, off.z) < 1e-3) anchor_ = f;
+      lock_shift_[f] = turned(heading_, stand_.ankle[f].x, stand_.ankle[f].z) - (lock_[f] - root_);
+      lock_shift_[f].y = 0;
+      if (planted_[f] && std::hypot(lock_shift_[f].x, lock_shift_[f].z) < 1e-3) anchor_ = f;
     }
     velocity_ = {};
     for (int j = 0; j < J; ++j) pos_[j] = root_ + rel_[j];
   }
 
-  // A knee bends forward over its foot, and down where the foot swings up behind the hip.
-  V3 knee_pole(int f) const { return turned(foot_yaw_[f] - kToeOut[f], 0, 1) + V3{0, -0.35, 0}; }
+  // A knee bends the way the pelvis faces, and down where the foot swings up behind the hip.
+  V3 knee_pole() const { return turned(heading_, 0, 1) + V3{0, -0.35, 0}; }
 
   void add_sway(Angles& a, double t) const {
     for (int j = 0; j < J; ++j)
@@ -1414,8 +1422,8 @@ class Animator {
     if (anchor_ < 0 || !planted_[anchor_]) anchor_ = planted_[0] ? 0 : planted_[1] ? 1 : -1;
     V3 root = root_;
     if (anchor_ >= 0) {
-      root.x = lock_[anchor_].x - rel_[kAnkle[anchor_]].x;
-      root.z = lock_[anchor_].z - rel_[kAnkle[anchor_]].z;
+      root.x = lock_[anchor_].x - rel_[kAnkle[anchor_]].x + lock_shift_[anchor_].x;
+      root.z = lock_[anchor_].z - rel_[kAnkle[anchor_]].z + lock_shift_[anchor_].z;
     } else if (!first) {
       if (p.flight_velocity_set) {
         velocity_ = {std::sin(heading_) * p.flight_vz / kFps, 0, std::cos(heading_) * p.flight_vz / kFps};
@@ -1430,6 +1438,7 @@ class Animator {
         planted_[f] = true;
         releasing_[f] = false;
         lock_[f] = root_ + rel_[kAnkle[f]];
+        lock_shift_[f] = {};
         lock_[f].y = ankle_flat;
         foot_yaw_[f] = std::atan2(2 * (foot_rot_[f].w * foot_rot_[f].y + foot_rot_[f].x * foot_rot_[f].z),
                                   1 - 2 * (foot_rot_[f].x * foot_rot_[f].x + foot_rot_[f].y * foot_rot_[f].y));
@@ -1447,7 +1456,7 @@ class Animator {
       }
     for (int f = 0; f < 2; ++f) {
       if (planted_[f]) {
-        leg_ik(f, lock_[f] - root_, knee_pole(f));
+        leg_ik(f, lock_[f] - root_, knee_pole());
       } else if (releasing_[f]) {
         // A lifted foot eases from where the IK held it back to its own kinematics.
         const V3 own = root_ + rel_[kAnkle[f]];
@@ -1472,6 +1481,7 @@ class Animator {
   std::array<double, 2> foot_yaw_{};
   std::array<bool, 2> planted_{false, false};
   std::array<V3, 2> lock_, release_;
+  std::array<V3, 2> lock_shift_{};  // pelvis offset from a lock that a run left apart from standing
   std::array<bool, 2> releasing_{false, false};
   int anchor_ = -1;
   Stand stand_;
