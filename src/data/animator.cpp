@@ -1015,8 +1015,9 @@ class Stepper {
       if (t_land > t_e_) break;
       const GaitParams g = params(t_land);
       Stance& prev = steps_[f].back();
-      // The stance ends at the duty of the gait it began in.
-      const double duty = prev.t_land > -1e29 ? params(prev.t_land).duty : g.duty;
+      // The stance ends at the shorter duty of the gaits it began and ends in (a walk that
+      // speeds up into a run lifts its feet sooner, a run that slows down keeps its short stance).
+      const double duty = prev.t_land > -1e29 ? std::min(params(prev.t_land).duty, g.duty) : g.duty;
       double t_off = std::max(time_of_phase(0.5 * (k - 2) + duty), t0_ + (ramp_in_ ? 0.25 : 0.0));
       if (prev.t_land > -1e29) t_off = std::max(t_off, prev.t_land + 0.1);
       if (t_land - t_off < 0.6 * (1 - duty) / g.cadence) continue;  // too short a swing: wait a stride
