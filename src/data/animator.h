@@ -1,8 +1,11 @@
 // Procedural motion on the SMPL-22 skeleton (HumanML3D joint order, Y up, metres, 20 fps, the
-// subject's left = +X, facing +Z at frame 0): per-joint rotations from an action library, forward
-// kinematics with per-clip bone lengths, feet planted by solving the root translation from the
-// stance foot, and 1..3 actions per clip cross-faded over 0.4 s. Deterministic: a clip depends only
-// on (seed, clip index).
+// subject's left = +X, facing +Z at frame 0), 1..3 actions per clip on a body with per-clip
+// proportions and gait style. Locomotion (every run of consecutive gaits) and jumps are solved as a
+// whole: footsteps, heel-to-toe roll, swings continuous in position and velocity through every
+// contact change, a pelvis that follows the steps, legs by IK. Other actions are per-joint
+// rotations from an action library by forward kinematics, their feet planted by solving the root
+// translation from the stance foot, cross-faded over 0.4 s. Deterministic: a clip depends only on
+// (seed, clip index).
 #pragma once
 
 #include <array>
