@@ -296,7 +296,7 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   g.clearance = (0.055 + 0.03 * v[2]) * style.clearance;
   g.heel_pitch = 0.3 * style.roll;
   g.toe_pitch = -0.65 * style.roll;
-  g.bob = 0.04 * style.bob;  // Bandai-2 walks rise and fall 8-10 cm
+  g.bob = 0.05 * style.bob;  // Bandai-2 walks rise and fall 8-10 cm
   g.sway = 0.02;
   g.pelvis_yaw = 0.06 * style.pelvis;
   g.crouch = 0.015;
