@@ -61,6 +61,8 @@ double top1(const Embeddings& motions, const Embeddings& classes, const data::En
 
 }  // namespace
 
+int recognizer_max_frames(const train::MarCheckpoint& checkpoint) { return std::max(kMaxFrames, checkpoint.max_frames); }
+
 data::Motion read_motion_file(const std::string& path, int joints, int max_frames, const std::string& joint_map) {
   data::Motion m;
   if (ends_with(path, ".npy")) {
@@ -193,7 +195,7 @@ MarEvalReport evaluate_recognizer(Context& ctx, const MarEvalOptions& o) {
   require(o.batch >= 2, "eval recognizer: retrieval batches need at least 2 clips");
   const train::MarCheckpoint ckpt = train::read_mar_checkpoint(o.checkpoint);
   auto mar = train::load_recognizer(ctx, ckpt, o.ema);
-  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit);
+  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
   require(!dataset.entries.empty(), "eval recognizer: no clips in split '" + o.split + "' of '" + o.data_dir + "'");
   require(dataset.skeleton && dataset.skeleton->num_joints() == ckpt.config.joints,
           "eval recognizer: the dataset's skeleton does not match the checkpoint's model");

@@ -15,8 +15,12 @@
 
 namespace coamd::eval {
 
-// Fewest frames a motion must have (the motion stream differences consecutive frames).
+// Fewest frames a motion must have (the motion stream differences consecutive frames), and the
+// most a user's motion may have: HumanML3D's and the generator's longest (10 s at 20 fps), or the
+// training crop when that was longer (recognizer_max_frames).
 constexpr int kMinFrames = 2;
+constexpr int kMaxFrames = 196;
+int recognizer_max_frames(const train::MarCheckpoint& checkpoint);
 
 // A motion file: .npy of (T, J, 3) or (T, J*3) joint positions in metres (the HumanML3D layout,
 // canonical frame), or .bvh with a joint map (data/bvh.h; imported at 20 fps, canonicalised).
@@ -62,6 +66,7 @@ struct MarEvalOptions {
   std::string data_dir, checkpoint;
   std::string split = "test";
   int limit = 0;
+  std::vector<std::string> held_out_styles;  // Bandai-2: the leave-styles-out split
   std::string labels;  // class file (data/class_labels.h); empty: the directory's default
   int batch = 32;      // retrieval batches
   uint64_t seed = 0;   // which clips share a retrieval batch

@@ -18,7 +18,7 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   require(o.batch > 0 && o.window > 0 && o.window % 4 == 0,
           name + ": batch must be positive and the window a multiple of 4");
 
-  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit);
+  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
   require(!dataset.entries.empty(), name + ": no clips in split '" + o.split + "' of '" + o.data_dir + "'");
 
   std::unique_ptr<AeCheckpoint> resumed;

@@ -83,6 +83,7 @@ struct TrainOptions {
   std::string data_dir;           // HumanML3D layout, or Bandai-2 (data/motion_split.h)
   std::string split = "train";
   int limit = 0;                  // > 0: only the first `limit` ids of the split
+  std::vector<std::string> held_out_styles;  // Bandai-2: the leave-styles-out split
   std::string preset = "tiny";    // the model's preset; ignored on resume (the checkpoint's)
   float dropout = -1.0f;          // < 0: the preset's
   int steps = 1000;               // total steps of the run (a resumed run continues up to it)

@@ -21,7 +21,7 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
   require(o.batch >= 2, name + ": the contrastive loss needs batches of at least 2 clips");
   require(o.max_frames >= 1, name + ": max_frames must be positive");
 
-  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit);
+  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
   require(!dataset.entries.empty(), name + ": no clips in split '" + o.split + "' of '" + o.data_dir + "'");
   for (const data::Entry& e : dataset.entries)
     require(!e.captions.empty(), name + ": entry '" + e.name + "' of '" + o.data_dir + "' has no caption");

@@ -96,6 +96,10 @@ TEST(RecognizerTraining, BadInputIsAClearErrorAndWritesNothing) {
   expect_error([&] { train::train_recognizer(ctx(), o); }, Status::io_error, "no-such-labels.json");
   EXPECT_FALSE(fs::exists(o.out));
   expect_error([] { eval::read_label_file("/nonexistent/labels.txt"); }, Status::io_error, "/nonexistent/labels.txt");
+  train::MarTrainOptions styles = small_run("styles", 2);
+  styles.held_out_styles = {"elderly"};  // a HumanML3D-layout set has no styles
+  expect_error([&] { train::train_recognizer(ctx(), styles); }, Status::invalid_argument, "no Bandai-2 directory");
+  EXPECT_FALSE(fs::exists(styles.out));
 
   // Motion files: NaN, the wrong joint count, too few or too many frames.
   std::vector<float> poses(10 * 22 * 3, 0.1f);

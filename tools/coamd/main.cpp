@@ -208,6 +208,8 @@ int main(int argc, char** argv) {
     sub->add_option("--seed", o.seed, "Seed of init, sampling and dropout")->capture_default_str();
     sub->add_option("--split", o.split, "Training split")->capture_default_str();
     sub->add_option("--limit", o.limit, "Use only the first N ids of the split (0: all)");
+    sub->add_option("--held-out-styles", o.held_out_styles, "Bandai-2: styles left out of train and val (the test split is theirs)")
+        ->delimiter(',');
     sub->add_option("--out", o.out, "Checkpoint to write (.safetensors)")->required();
     sub->add_option("--checkpoint-every", o.checkpoint_every, "Also checkpoint every N steps");
     sub->add_option("--resume", o.resume, "Checkpoint to continue from");
@@ -271,6 +273,7 @@ int main(int argc, char** argv) {
   eval_mar->add_option("--split", mar_eval.split, "Split to evaluate")->capture_default_str();
   eval_mar->add_option("--limit", mar_eval.limit, "Use only the first N ids of the split (0: all)");
   eval_mar->add_option("--labels", mar_eval.labels, "Class file (default: as for training)");
+  eval_mar->add_option("--held-out-styles", mar_eval.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
   eval_mar->add_option("--batch", mar_eval.batch, "Retrieval batch size")->capture_default_str();
   eval_mar->add_option("--seed", mar_eval.seed, "Which clips share a retrieval batch")->capture_default_str();
   eval_mar->add_flag("--no-ema", mar_no_ema, "Use the raw parameters even when the checkpoint has an EMA");
@@ -288,7 +291,7 @@ int main(int argc, char** argv) {
     return std::make_pair(std::move(checkpoint), std::move(model));
   };
   auto read_motion = [&](const coamd::train::MarCheckpoint& c, const std::string& path) {
-    return coamd::eval::read_motion_file(path, c.config.joints, c.max_frames, mar_map);
+    return coamd::eval::read_motion_file(path, c.config.joints, coamd::eval::recognizer_max_frames(c), mar_map);
   };
   auto print_matches = [](const std::vector<coamd::eval::Match>& matches, const std::vector<std::string>& names) {
     for (const auto& m : matches) std::printf("%8.4f  %s\n", m.score, names[m.index].c_str());
