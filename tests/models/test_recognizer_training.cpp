@@ -3,6 +3,8 @@
 // training and to the recognizer's tools is a clear error that writes nothing.
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <fstream>
 #include <filesystem>
 
 #include "data/npy.h"
@@ -88,6 +90,55 @@ TEST(RecognizerTraining, TinyRecognizerBeatsChanceOnHeldOutClips) {
   EXPECT_GT(report.top1_fused, report.chance_top1 + 0.4);
   EXPECT_GT(report.t2m_all[3], 0.5);
   for (size_t k = 1; k < eval::kRecallAt.size(); ++k) EXPECT_GE(report.t2m_all[k], report.t2m_all[k - 1]);
+}
+
+// Resuming reproduces the uninterrupted run bit for bit, here with frozen GloVe-initialised word
+// vectors (saved beside the trained parameters, never optimised) and an EMA.
+TEST(RecognizerTraining, ResumeIsExactWithFrozenWordVectors) {
+  const std::string glove = (scratch() / "glove.txt").string();
+  {
+    std::ofstream g(glove);
+    const char* words[] = {"a", "person", "man", "jumps", "walks", "forward", "kicks", "waves", "hand"};
+    for (int w = 0; w < 9; ++w) {
+      g << words[w];
+      for (int d = 0; d < 8; ++d) g << ' ' << std::sin(1.0 + w * 8 + d);
+      g << '\n';
+    }
+  }
+  auto run = [&](const std::string& name, int steps) {
+    train::MarTrainOptions o = small_run(name, steps);
+    o.word_vectors = glove;
+    o.freeze_words = true;
+    o.ema_decay = 0.9f;
+    o.max_grad_norm = 1.0f;
+    o.dropout = 0.1f;  // dropout masks come from the step seed
+    return o;
+  };
+  const train::MarTrainReport whole = train::train_recognizer(ctx(), run("resume-whole", 6));
+  const train::MarTrainOptions first = run("resume-split", 3);
+  const train::MarTrainReport a = train::train_recognizer(ctx(), first);
+  train::MarTrainOptions second = run("resume-split", 6);
+  second.resume = first.out;
+  second.seed = 99;  // the checkpoint's seed is kept
+  const train::MarTrainReport b = train::train_recognizer(ctx(), second);
+  ASSERT_EQ(whole.losses.size(), 6u);
+  ASSERT_EQ(a.losses.size() + b.losses.size(), 6u);
+  for (size_t i = 0; i < 6; ++i) {
+    const float got = i < 3 ? a.losses[i] : b.losses[i - 3];
+    EXPECT_EQ(0, std::memcmp(&got, &whole.losses[i], 4)) << "step " << i << ": " << got << " vs " << whole.losses[i];
+  }
+  const io::Safetensors x = io::read_safetensors(run("resume-whole", 6).out), y = io::read_safetensors(second.out);
+  ASSERT_EQ(x.tensors().size(), y.tensors().size());
+  for (const auto& [name, t] : x.tensors()) EXPECT_EQ(t.f32, y.tensor(name).f32) << name;
+  ASSERT_TRUE(x.has("text.words"));
+  EXPECT_FALSE(x.has("ema.text.words")) << "the frozen table is not optimised";
+  const train::MarCheckpoint c = train::read_mar_checkpoint(second.out);
+  EXPECT_TRUE(c.config.freeze_words);
+  EXPECT_EQ(c.config.word_dim, 8);
+  const std::vector<float>& table = x.f32("text.words");  // a GloVe word keeps its vector
+  const int32_t jumps = c.vocabulary.id("jumps");
+  ASSERT_NE(jumps, text::Vocabulary::kUnk);
+  for (int d = 0; d < 8; ++d) EXPECT_NEAR(table[size_t(jumps) * 8 + d], std::sin(1.0 + 3 * 8 + d), 1e-5);  // 6 digits
 }
 
 TEST(RecognizerTraining, BadInputIsAClearErrorAndWritesNothing) {
