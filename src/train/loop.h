@@ -9,12 +9,13 @@
 // (with the loss) and backward passes, all enqueued on the device without reading back. Step s:
 //   batch(rng, s); params.zero_grads; losses = forward(step_seed(seed, s)); backward();
 //   AdamW step at schedule.at(s); EMA update.
-// Building a trainer on it (see train/ae_trainer.cpp):
-//   1. Check the options (check_loop_options), load the data; when resuming, read the checkpoint
-//      first (read_checkpoint) and take the network's config (and statistics) from it.
+// Building a trainer on it (see train/ae_trainer.cpp and train/mar_trainer.cpp):
+//   1. Derive the trainer's options from TrainOptions and turn them into LoopOptions
+//      (loop_options, which checks them), load the data; when resuming, read the checkpoint first
+//      (read_checkpoint) and take the network's config (and statistics) from it.
 //   2. Build the network with its ParamStore; keep frozen parts (a pretrained autoencoder or
-//      text encoder under a generator) in stores of their own: only `params` is optimised and
-//      checkpointed.
+//      text encoder under a generator, a frozen word table) in stores of their own: only `params`
+//      is optimised and checkpointed by the loop; `describe` saves what else loading needs.
 //   3. Fill a Trainable whose callbacks capture the network and its device batch tensors.
 //      Randomness on the device (dropout masks, diffusion noise and times) comes from the step
 //      seed only, host-side choices (which clips, crops, captions) from `rng` or the step only:
