@@ -300,7 +300,7 @@ int64_t Generator::transformer_parameters() const {
 
 int64_t Generator::head_parameters() const { return params_.parameter_count() - transformer_parameters(); }
 
-void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed) {
+void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool train) {
   const int B = batch.batch, L = batch.length, D = config_.transformer.channels,
             C = config_.transformer.condition, K = config_.multiplier;
   require(B > 0 && L > 0, "generator forward: batch and length must be positive (got " +
@@ -376,7 +376,7 @@ void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed) {
 
   m.transformer_seed = philox::derive_seed(step_seed, kStreamTransformer);
   masked_transformer_forward(ctx_, config_.transformer, m.t_acts, m.tp, t.tokens, t.keep, t.masked,
-                             t.text, m.train_lengths, true, m.transformer_seed);
+                             t.text, m.train_lengths, train, m.transformer_seed);
   // The diffusion batch multiplier: K copies of every loss token's condition and target; head
   // row k n + i is loss token i's copy k; rows from K n on are padding.
   const Tensor z = m.t_acts.out().reshaped({int64_t(N), config_.transformer.width});

@@ -106,8 +106,9 @@ class Generator {
   int64_t head_parameters() const;
 
   // Training: masks, corrupts and runs transformer + head on the batch, leaving the flow loss on
-  // the device (loss(), one element); nothing is read back. Deterministic in step_seed.
-  void forward(const GeneratorBatch& batch, uint64_t step_seed);
+  // the device (loss(), one element); nothing is read back. Deterministic in step_seed. With
+  // train = false the transformer's dropout is off (a held-out loss), all else the same.
+  void forward(const GeneratorBatch& batch, uint64_t step_seed, bool train = true);
   Tensor loss() const;
   float read_loss() const;  // synchronises
   // Gradients of the last forward's loss, accumulated (+=) into params().grads.

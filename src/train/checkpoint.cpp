@@ -48,15 +48,15 @@ bool has_ema(const io::Safetensors& file) {
   return next != file.tensors().end() && next->first.rfind(kEmaPrefix, 0) == 0;
 }
 
-void put_optimizer(Context& ctx, io::Safetensors& file, const AdamW& optimizer) {
-  file.put("optim.m", {flat_size(optimizer)}, download(ctx, optimizer.m()));
-  file.put("optim.v", {flat_size(optimizer)}, download(ctx, optimizer.v()));
+void put_optimizer(Context& ctx, io::Safetensors& file, const AdamW& optimizer, const std::string& prefix) {
+  file.put(prefix + "optim.m", {flat_size(optimizer)}, download(ctx, optimizer.m()));
+  file.put(prefix + "optim.v", {flat_size(optimizer)}, download(ctx, optimizer.v()));
   file.metadata["train.step"] = std::to_string(optimizer.steps());
 }
 
-void load_optimizer(Context& ctx, const io::Safetensors& file, AdamW& optimizer) {
-  upload(ctx, optimizer.m(), file.f32("optim.m", {flat_size(optimizer)}));
-  upload(ctx, optimizer.v(), file.f32("optim.v", {flat_size(optimizer)}));
+void load_optimizer(Context& ctx, const io::Safetensors& file, AdamW& optimizer, const std::string& prefix) {
+  upload(ctx, optimizer.m(), file.f32(prefix + "optim.m", {flat_size(optimizer)}));
+  upload(ctx, optimizer.v(), file.f32(prefix + "optim.v", {flat_size(optimizer)}));
   optimizer.set_state(checkpoint_step(file));
 }
 

@@ -3,6 +3,8 @@
 //   tensors   <name>            the parameters of the network's ParamStore, one per entry
 //             ema.<name>        their exponential moving average, when the run keeps one
 //             optim.m, optim.v  AdamW's moments over the store's flat buffer (padding included)
+//             <part>.<name>, ema.<part>.<name>, <part>.optim.m / .v   the same for each further
+//                               part trained beside the network (train/loop.h's Trainable::parts)
 //   metadata  format            the network and version ("coamd-ae-1"), checked on reading
 //             config            the network's config JSON
 //             normalization     data::stats_to_json of its input statistics, when it has them
@@ -43,9 +45,11 @@ void load_params(Context& ctx, const io::Safetensors& file, const ParamStore& st
                  const Tensor& flat, const std::string& prefix = "");
 bool has_ema(const io::Safetensors& file);
 
-// AdamW's moments and step count (train.step).
-void put_optimizer(Context& ctx, io::Safetensors& file, const AdamW& optimizer);
-void load_optimizer(Context& ctx, const io::Safetensors& file, AdamW& optimizer);
+// AdamW's moments (prefix + "optim.m" / "optim.v") and step count (train.step).
+void put_optimizer(Context& ctx, io::Safetensors& file, const AdamW& optimizer,
+                   const std::string& prefix = "");
+void load_optimizer(Context& ctx, const io::Safetensors& file, AdamW& optimizer,
+                    const std::string& prefix = "");
 int64_t checkpoint_step(const io::Safetensors& file);
 
 void put_rng(io::Safetensors& file, const std::mt19937_64& rng);

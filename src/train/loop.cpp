@@ -104,6 +104,10 @@ void check_trainable(const Trainable& n) {
   require(n.batch && n.forward && n.backward && n.describe,
           n.name + ": the network must supply batch, forward, backward and describe");
   require(!n.loss_terms.empty(), n.name + ": the network names no loss terms");
+  for (const Trainable::Part& part : n.parts)
+    require(part.params && part.params->allocated() && !part.prefix.empty(),
+            n.name + ": every further part needs a prefix and allocated parameters");
+  require(n.eval_terms.empty() == !n.evaluate, n.name + ": an evaluation needs names for its values, and the reverse");
   require(n.options.is_object(), n.name + ": the network's options must be a JSON object");
   io::Safetensors described;
   n.describe(described);
@@ -123,6 +127,7 @@ std::ofstream open_log(const LoopOptions& o, const Trainable& n) {
   if (fresh) {
     csv << "step,loss";
     for (const std::string& term : n.loss_terms) csv << ',' << term;
+    for (const std::string& term : n.eval_terms) csv << ',' << term;
     csv << ",lr,elapsed_s\n";
   }
   return csv;
@@ -134,7 +139,8 @@ void check_loop_options(const LoopOptions& o, const std::string& name) {
   require(!o.out.empty(), name + ": an output checkpoint path is required");
   require(o.steps >= 0, name + ": the step count must not be negative");
   require(o.ema_decay >= 0 && o.ema_decay < 1, name + ": the EMA decay must be in [0, 1)");
-  require(o.checkpoint_every >= 0 && o.log_every >= 0, name + ": checkpoint and log intervals must not be negative");
+  require(o.checkpoint_every >= 0 && o.log_every >= 0 && o.eval_every >= 0,
+          name + ": checkpoint, log and evaluation intervals must not be negative");
 }
 
 LoopOptions loop_options(const TrainOptions& o, const std::string& name) {
@@ -161,6 +167,7 @@ LoopOptions loop_options(const TrainOptions& o, const std::string& name) {
   loop.checkpoint_every = o.checkpoint_every;
   loop.log_csv = o.log_csv;
   loop.log_every = o.log_every;
+  loop.eval_every = o.eval_every;
   check_loop_options(loop, name);
   return loop;
 }
@@ -170,29 +177,40 @@ uint64_t step_seed(uint64_t seed, int64_t step) { return splitmix64(seed ^ split
 LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::ostream* progress) {
   check_loop_options(o, n.name);
   check_trainable(n);
-  ParamStore& params = *n.params;
-  AdamW opt(ctx, params, o.adam);
-  Tensor ema;
-  if (o.ema_decay > 0) {
-    ema = make_tensor(ctx, {static_cast<int64_t>(params.size())}, n.name + ".ema");
-    copy(ctx, ema, params.flat_params());
-  }
+  // The network's parameters, then its further parts: each optimised and kept on its own.
+  struct Trained {
+    std::string prefix;
+    ParamStore& params;
+    AdamW opt;
+    Tensor ema;
+  };
+  std::vector<Trained> stores;
+  stores.reserve(1 + n.parts.size());
+  stores.push_back({"", *n.params, AdamW(ctx, *n.params, o.adam), Tensor{}});
+  for (const Trainable::Part& part : n.parts)
+    stores.push_back({part.prefix, *part.params, AdamW(ctx, *part.params, o.adam), Tensor{}});
+  for (Trained& t : stores)
+    if (o.ema_decay > 0) {
+      t.ema = make_tensor(ctx, {static_cast<int64_t>(t.params.size())}, n.name + "." + t.prefix + "ema");
+      copy(ctx, t.ema, t.params.flat_params());
+    }
   std::mt19937_64 rng(o.seed);
   uint64_t seed = o.seed;
   int64_t step = 0;
   if (o.resume) {
     const io::Safetensors& f = *o.resume;
     seed = checkpoint_seed(f);  // the run's own seed keeps drawing, whatever seed the resume was given
-    load_params(ctx, f, params, params.flat_params());
-    load_optimizer(ctx, f, opt);
-    step = opt.steps();
-    rng = read_rng(f);
-    if (!ema.empty()) {
+    for (Trained& t : stores) {
+      load_params(ctx, f, t.params, t.params.flat_params(), t.prefix);
+      load_optimizer(ctx, f, t.opt, t.prefix);
+      if (t.ema.empty()) continue;
       if (has_ema(f))
-        load_params(ctx, f, params, ema, kEmaPrefix);
+        load_params(ctx, f, t.params, t.ema, kEmaPrefix + t.prefix);
       else
-        copy(ctx, ema, params.flat_params());
+        copy(ctx, t.ema, t.params.flat_params());
     }
+    step = stores.front().opt.steps();
+    rng = read_rng(f);
   }
   std::ofstream csv = open_log(o, n);
 
@@ -207,9 +225,11 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
   auto checkpoint = [&] {
     io::Safetensors f;
     n.describe(f);
-    put_params(ctx, f, params, params.flat_params());
-    if (!ema.empty()) put_params(ctx, f, params, ema, kEmaPrefix);
-    put_optimizer(ctx, f, opt);
+    for (const Trained& t : stores) {
+      put_params(ctx, f, t.params, t.params.flat_params(), t.prefix);
+      if (!t.ema.empty()) put_params(ctx, f, t.params, t.ema, kEmaPrefix + t.prefix);
+      put_optimizer(ctx, f, t.opt, t.prefix);
+    }
     put_rng(f, rng);
     f.metadata["train.options"] = run_options.dump();
     write_checkpoint(o.out, f);
@@ -224,28 +244,43 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
   loss.terms.assign(n.loss_terms.size(), 0.0f);
   while (step < o.steps) {
     n.batch(rng, step);
-    params.zero_grads(ctx);
+    for (Trained& t : stores) t.params.zero_grads(ctx);
     const bool full = pending.push(n.forward(step_seed(seed, step)), step);
     n.backward();
     const float lr = o.schedule.at(step);
-    opt.step(ctx, lr);
-    if (!ema.empty()) ema_update(ctx, ema, params.flat_params(), o.ema_decay);
+    for (Trained& t : stores) {
+      t.opt.step(ctx, lr);
+      if (!t.ema.empty()) ema_update(ctx, t.ema, t.params.flat_params(), o.ema_decay);
+    }
     ++step;
 
     const bool last = step == o.steps;
-    const bool log = o.log_every > 0 && (step % o.log_every == 0 || last);
+    const bool evaluate = n.evaluate && o.eval_every > 0 && (step % o.eval_every == 0 || last);
+    const bool log = (o.log_every > 0 && (step % o.log_every == 0 || last)) || evaluate;
     const bool save = o.checkpoint_every > 0 && step % o.checkpoint_every == 0 && !last;
     if (full || log || save || last)
       for (PendingLosses::Row& row : pending.read()) {
         report.losses.push_back(row.total);
         loss = std::move(row);
       }
+    if (evaluate) {
+      std::vector<float> values = n.evaluate();
+      require(values.size() == n.eval_terms.size(), n.name + ": the evaluation returned " +
+                                                        std::to_string(values.size()) + " values, not " +
+                                                        std::to_string(n.eval_terms.size()));
+      report.eval_steps.push_back(step);
+      report.evals.push_back(std::move(values));
+    }
     if (log) {
       const double secs = elapsed();
       const double rate = double(step - report.first_step) / std::max(secs, 1e-9);
       if (csv.is_open()) {
         csv << step << ',' << std::setprecision(9) << loss.total;
         for (float term : loss.terms) csv << ',' << term;
+        for (size_t k = 0; k < n.eval_terms.size(); ++k) {  // blank on steps without an evaluation
+          csv << ',';
+          if (evaluate) csv << report.evals.back()[k];
+        }
         csv << ',' << lr << ',' << std::setprecision(6) << secs << '\n';
         csv.flush();
       }
@@ -256,7 +291,11 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
           std::snprintf(part, sizeof part, "%s%s %.5f", k ? " " : "", n.loss_terms[k].c_str(), loss.terms[k]);
           terms += part;
         }
-        char line[512];
+        for (size_t k = 0; evaluate && k < n.eval_terms.size(); ++k) {
+          std::snprintf(part, sizeof part, "  %s %.5f", n.eval_terms[k].c_str(), report.evals.back()[k]);
+          terms += part;
+        }
+        char line[768];
         std::snprintf(line, sizeof line, "step %lld/%lld  loss %.5f (%s)  lr %.2e  %.2f steps/s  ETA %s",
                       static_cast<long long>(step), static_cast<long long>(o.steps), loss.total, terms.c_str(), lr,
                       rate, format_duration((o.steps - step) / std::max(rate, 1e-9)).c_str());

@@ -62,6 +62,19 @@ struct Trainable {
   std::function<void(io::Safetensors&)> describe;
   // The network's run settings (batch, data...), recorded in train.options beside the loop's.
   nlohmann::json options = nlohmann::json::object();
+  // Further networks trained on the same steps beside `params` (a length predictor under a
+  // generator): forward and backward cover them too; each has its own AdamW (its own gradient
+  // clipping), EMA and checkpoint tensors, named with its prefix.
+  struct Part {
+    std::string prefix;  // "length." -> tensors "length.<entry>", "ema.length.<entry>", "length.optim.m"
+    ParamStore* params = nullptr;
+  };
+  std::vector<Part> parts;
+  // A held-out evaluation, run every LoopOptions::eval_every steps and at the end on the current
+  // (raw) parameters: one value per name of eval_terms, logged beside the training losses. It must
+  // not touch `rng` or the parameters' state, so that resume stays exact.
+  std::vector<std::string> eval_terms;
+  std::function<std::vector<float>()> evaluate;
 };
 
 struct LoopOptions {
@@ -75,6 +88,7 @@ struct LoopOptions {
   const io::Safetensors* resume = nullptr;  // the checkpoint to continue from (read_checkpoint)
   std::string log_csv;               // one row per logged step (appended on resume)
   int log_every = 10;                // steps between log rows and progress lines; 0: none
+  int eval_every = 0;                // steps between held-out evaluations (Trainable::evaluate); 0: none
 };
 
 // The settings every trainer takes from its user (one flag each: tools/coamd/main.cpp adds them
@@ -100,6 +114,7 @@ struct TrainOptions {
   std::string resume;             // checkpoint to continue from
   std::string log_csv;            // one row per logged step (appended on resume)
   int log_every = 10;
+  int eval_every = 0;             // steps between held-out evaluations, for trainers that have one
 };
 
 // The loop's options from a trainer's: the schedule, clipping, EMA, seed, files and intervals;
@@ -112,6 +127,9 @@ struct LoopReport {
   int64_t first_step = 0;     // the step this run started at (> 0 when resumed)
   int64_t steps = 0;          // the step count at the end
   std::vector<float> losses;  // the loss of every step this run took
+  // The held-out evaluations of this run: the step after which each ran, and its values.
+  std::vector<int64_t> eval_steps;
+  std::vector<std::vector<float>> evals;
   double seconds = 0;
   double steps_per_second = 0;
 };

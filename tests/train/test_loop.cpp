@@ -346,6 +346,88 @@ TEST(TrainLoop, TheLinearRegressionFits) {
   EXPECT_LT(last, 0.01 * first) << "first 10 steps " << first / 10 << ", last 10 " << last / 10;
 }
 
+// Two networks on one loop: the second a Trainable::Part (own AdamW, EMA and prefixed checkpoint
+// tensors), with a held-out evaluation every 4 steps; a run resumed at step 6 reproduces the
+// uninterrupted one bit for bit, parts and evaluations included, and both networks fit.
+train::Trainable with_part(LinearRegression& a, LinearRegression& b, int& evaluations) {
+  train::Trainable t = a.trainable();
+  const train::Trainable second = b.trainable();
+  t.parts.push_back({"second.", &b.store()});
+  t.loss_terms = {"mse", "l1", "mse2", "l1_2"};
+  t.batch = [first = t.batch, second](std::mt19937_64& rng, int64_t step) {
+    first(rng, step);
+    second.batch(rng, step);
+  };
+  t.forward = [first = t.forward, second](uint64_t seed) {
+    train::Losses l = first(seed);
+    const train::Losses m = second.forward(seed);
+    l.terms.insert(l.terms.end(), m.terms.begin(), m.terms.end());
+    return l;
+  };
+  t.backward = [first = t.backward, second] {
+    first();
+    second.backward();
+  };
+  t.eval_terms = {"heldout_bias", "heldout_bias2"};
+  t.evaluate = [&a, &b, &evaluations] {
+    ++evaluations;
+    return std::vector<float>{download(ctx(), a.store().param("bias"))[0], download(ctx(), b.store().param("bias"))[0]};
+  };
+  return t;
+}
+
+TEST(TrainLoop, PartsAndEvaluationsResumeExactly) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  int evaluations = 0;
+  LinearRegression wa(seed), wb(seed + 1);
+  train::Trainable whole_t = with_part(wa, wb, evaluations);
+  train::LoopOptions whole_o = run("parts-whole", 200, seed);
+  whole_o.eval_every = 4;
+  whole_o.log_every = 50;
+  const train::LoopReport whole = train::run_training(ctx(), whole_t, whole_o);
+  EXPECT_EQ(evaluations, 50);
+  ASSERT_EQ(whole.eval_steps.size(), 50u);
+  EXPECT_EQ(whole.eval_steps[0], 4);
+  EXPECT_EQ(whole.eval_steps.back(), 200);
+
+  LinearRegression fa(seed), fb(seed + 1);
+  train::Trainable first_t = with_part(fa, fb, evaluations);
+  train::LoopOptions first_o = run("parts-split", 6, seed);
+  first_o.eval_every = 4;
+  first_o.log_every = 50;
+  const train::LoopReport a = train::run_training(ctx(), first_t, first_o);
+  EXPECT_EQ(a.eval_steps, (std::vector<int64_t>{4, 6}));
+  LinearRegression sa(seed, 1), sb(seed + 1, 1);
+  train::Trainable second_t = with_part(sa, sb, evaluations);
+  const io::Safetensors resume = train::read_checkpoint(first_o.out, kFormat, "a test checkpoint");
+  EXPECT_TRUE(resume.has("second.weight") && resume.has("ema.second.weight") && resume.has("second.optim.m") &&
+              resume.has("second.optim.v") && resume.has("optim.m"));
+  train::LoopOptions second_o = first_o;
+  second_o.steps = 200;
+  second_o.resume = &resume;
+  const train::LoopReport b = train::run_training(ctx(), second_t, second_o);
+  for (size_t i = 0; i < whole.losses.size(); ++i) {
+    const float got = i < 6 ? a.losses[i] : b.losses[i - 6];
+    EXPECT_EQ(0, std::memcmp(&got, &whole.losses[i], 4)) << "step " << i;
+  }
+  ASSERT_EQ(b.eval_steps.size(), 49u);
+  EXPECT_EQ(b.evals, std::vector<std::vector<float>>(whole.evals.begin() + 1, whole.evals.end()));
+  const io::Safetensors x = io::read_safetensors(whole_o.out), y = io::read_safetensors(second_o.out);
+  for (const auto& [name, t] : x.tensors()) EXPECT_EQ(t.f32, y.tensor(name).f32) << name;
+  // Both networks learnt (each part has its own optimizer), and the log carries the held-out
+  // columns, blank on rows without an evaluation (step 50 is not a multiple of 4).
+  EXPECT_LT(whole.losses.back(), 0.05f * whole.losses.front());
+  const std::vector<std::string> log = lines_of(whole_o.log_csv);
+  EXPECT_EQ(log[0], "step,loss,mse,l1,mse2,l1_2,heldout_bias,heldout_bias2,lr,elapsed_s");
+  EXPECT_EQ(fields(log[1])[0], "4");
+  EXPECT_FALSE(fields(log[1])[6].empty());
+  bool blank = false;
+  for (const std::string& line : log)
+    if (fields(line)[0] == "50") blank = fields(line)[6].empty() && fields(line)[7].empty();
+  EXPECT_TRUE(blank);
+}
+
 TEST(TrainLoop, BadNetworksAndOptionsAreRejected) {
   const uint64_t seed = fresh_seed();
   LinearRegression net(seed);

@@ -29,6 +29,7 @@
 #include "data/npy.h"
 #include "eval/recognition.h"
 #include "train/mar_trainer.h"
+#include "train/gen_trainer.h"
 #include "blas/clblast_tuning.h"
 
 namespace {
@@ -451,6 +452,33 @@ int main(int argc, char** argv) {
     for (const auto& m : clips) motions.push_back(&m);
     write_embeddings(coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, motions,
                                                 static_cast<coamd::models::MarEmbedding>(which - streams.begin())));
+  }); });
+
+  // --- the generator (issue 10): train ---
+  coamd::train::GenTrainOptions gen_train;
+  bool gen_no_length = false;
+  auto* train_gen = group("train", "Train a model")->add_subcommand("generator", "Train the generator (masked transformer + flow head) and its length predictor");
+  add_train_options(train_gen, gen_train);
+  train_gen->add_option("--ae", gen_train.ae, "Frozen autoencoder checkpoint (coamd train ae)")->required();
+  train_gen->add_option("--text", gen_train.text, "Frozen recognizer checkpoint whose text tower conditions (coamd train recognizer)")->required();
+  train_gen->add_option("--ema-decay", gen_train.ema_decay, "Parameter EMA decay, what is saved for sampling (same as --ema)");
+  train_gen->add_option("--max-grad-norm", gen_train.max_grad_norm, "Max global gradient norm (same as --clip-grad)");
+  train_gen->add_option("--weight-decay", gen_train.weight_decay, "AdamW weight decay")->capture_default_str();
+  train_gen->add_option("--max-frames", gen_train.max_frames, "Longest entry (longer ones are cut)")->capture_default_str();
+  train_gen->add_flag("--no-length-predictor", gen_no_length, "Do not train the length predictor beside the generator");
+  train_gen->add_option("--eval-every", gen_train.eval_every, "Steps between held-out flow losses (0: none)")->capture_default_str();
+  train_gen->add_option("--eval-split", gen_train.eval_split, "Held-out split (missing or empty: test)")->capture_default_str();
+  train_gen->add_option("--eval-samples", gen_train.eval_samples, "Held-out entries per evaluation")->capture_default_str();
+  train_gen->add_option("--cache", gen_train.cache_dir, "Directory of the latent and text caches (default: <out>.cache)");
+  train_gen->callback([&] { with_context([&](coamd::Context& ctx) {
+    gen_train.length_predictor = !gen_no_length;
+    const auto report = coamd::train::train_generator(ctx, gen_train, &std::cout);
+    std::printf("trained steps %lld..%lld on %d entries (generator %lld + %lld parameters, length predictor %lld) "
+                "in %.1f s (%.2f steps/s); wrote %s\n",
+                static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
+                static_cast<long long>(report.transformer_parameters), static_cast<long long>(report.head_parameters),
+                static_cast<long long>(report.length_parameters), report.seconds, report.steps_per_second,
+                gen_train.out.c_str());
   }); });
 
   // `tune-gemm`: searches CLBlast's GEMM parameters on the device (COAMD_CLBLAST_TUNING=<out> uses them).
