@@ -13,6 +13,7 @@
 #include "data/motion_split.h"
 #include "data/synth.h"
 #include "io/safetensors.h"
+#include "expect_error.h"
 #include "op_test.h"
 #include "scratch.h"
 #include "train/ae_checkpoint.h"
@@ -106,17 +107,6 @@ train::GenTrainOptions run(const std::string& name, int steps) {
 
 float mean(const std::vector<float>& v, size_t first, size_t count) {
   return std::accumulate(v.begin() + first, v.begin() + first + count, 0.0f) / count;
-}
-
-template <class F>
-void expect_error(F&& call, Status status, const std::vector<std::string>& words) {
-  try {
-    call();
-    ADD_FAILURE() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.status(), status) << e.what();
-    for (const std::string& w : words) EXPECT_NE(std::string(e.what()).find(w), std::string::npos) << e.what();
-  }
 }
 
 // The flow loss of the zero-initialised head starts at E|x1 - x0|^2 per channel; 60 steps of the

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "io/atomic_file.h"
+#include "expect_error.h"
 #include "op_test.h"
 #include "ops/linear.h"
 #include "ops/elementwise.h"
@@ -152,16 +153,6 @@ std::vector<std::string> fields(const std::string& line) {
   std::stringstream s(line);
   for (std::string f; std::getline(s, f, ',');) out.push_back(f);
   return out;
-}
-
-void expect_error(const std::function<void()>& call, Status status, const std::vector<std::string>& words) {
-  try {
-    call();
-    ADD_FAILURE() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.status(), status) << e.what();
-    for (const std::string& w : words) EXPECT_NE(std::string(e.what()).find(w), std::string::npos) << e.what();
-  }
 }
 
 TEST(TrainLoop, ResumedRunReproducesTheUninterruptedRunBitForBit) {
@@ -376,15 +367,20 @@ train::Trainable with_part(LinearRegression& a, LinearRegression& b, int& evalua
   return t;
 }
 
+train::LoopOptions evaluated_run(const std::string& name, int64_t steps, uint64_t seed) {
+  train::LoopOptions o = run(name, steps, seed);
+  o.eval_every = 4;
+  o.log_every = 50;
+  return o;
+}
+
 TEST(TrainLoop, PartsAndEvaluationsResumeExactly) {
   const uint64_t seed = fresh_seed();
   SCOPED_TRACE("seed " + std::to_string(seed));
   int evaluations = 0;
   LinearRegression wa(seed), wb(seed + 1);
   train::Trainable whole_t = with_part(wa, wb, evaluations);
-  train::LoopOptions whole_o = run("parts-whole", 200, seed);
-  whole_o.eval_every = 4;
-  whole_o.log_every = 50;
+  const train::LoopOptions whole_o = evaluated_run("parts-whole", 200, seed);
   const train::LoopReport whole = train::run_training(ctx(), whole_t, whole_o);
   EXPECT_EQ(evaluations, 50);
   ASSERT_EQ(whole.eval_steps.size(), 50u);
@@ -393,9 +389,7 @@ TEST(TrainLoop, PartsAndEvaluationsResumeExactly) {
 
   LinearRegression fa(seed), fb(seed + 1);
   train::Trainable first_t = with_part(fa, fb, evaluations);
-  train::LoopOptions first_o = run("parts-split", 6, seed);
-  first_o.eval_every = 4;
-  first_o.log_every = 50;
+  const train::LoopOptions first_o = evaluated_run("parts-split", 6, seed);
   const train::LoopReport a = train::run_training(ctx(), first_t, first_o);
   EXPECT_EQ(a.eval_steps, (std::vector<int64_t>{4, 6}));
   LinearRegression sa(seed, 1), sb(seed + 1, 1);
