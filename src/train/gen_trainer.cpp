@@ -134,6 +134,9 @@ GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostr
   require(dataset.skeleton && dataset.skeleton->num_joints() == ae.config.joints,
           name + ": the dataset's skeleton does not match the autoencoder's " + std::to_string(ae.config.joints) +
               " joints ('" + o.ae + "')");
+  require(std::any_of(dataset.entries.begin(), dataset.entries.end(),
+                      [&](const data::Entry& e) { return std::min(e.frames, max_frames) >= 4 && !e.captions.empty(); }),
+          name + ": no entry of split '" + o.split + "' of '" + o.data_dir + "' has 4 frames and a caption");
   data::Dataset heldout_data;
   std::string heldout_split;
   const bool heldout = o.eval_every > 0 && o.eval_samples > 0 &&
@@ -144,7 +147,6 @@ GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostr
   const SplitInputs train = split_inputs(ctx, std::move(dataset), ae, parts.ae.digest, text, parts.text_encoder.digest,
                                          max_frames, o.encode_batch, cache_dir, o.split, &report.latents_cached,
                                          &report.text_cached);
-  require(!train.usable.empty(), name + ": no entry of split '" + o.split + "' has 4 frames and a caption");
   if (!resumed) {
     parts.max_tokens = 1;
     for (int e : train.usable) parts.max_tokens = std::max(parts.max_tokens, train.latents.tokens[e]);
