@@ -8,7 +8,8 @@
 // A network supplies a Trainable: its parameters, how to draw and upload a batch, and its forward
 // (with the loss) and backward passes, all enqueued on the device without reading back. Step s:
 //   batch(rng, s); params.zero_grads; losses = forward(step_seed(seed, s)); backward();
-//   AdamW step at schedule.at(s); EMA update.
+//   AdamW step at schedule.at(s); EMA update (each of the stores: params and every part's);
+//   every eval_every steps, evaluate().
 // Building a trainer on it (see train/ae_trainer.cpp):
 //   1. Check the options (check_loop_options), load the data; when resuming, read the checkpoint
 //      first (read_checkpoint) and take the network's config (and statistics) from it.
