@@ -8,8 +8,9 @@
 // A network supplies a Trainable: its parameters, how to draw and upload a batch, and its forward
 // (with the loss) and backward passes, all enqueued on the device without reading back. Step s:
 //   batch(rng, s); params.zero_grads; losses = forward(step_seed(seed, s)); backward();
-//   AdamW step at schedule.at(s); EMA update.
-// Building a trainer on it (see train/ae_trainer.cpp and train/mar_trainer.cpp):
+//   AdamW step at schedule.at(s); EMA update (each of the stores: params and every part's);
+//   every eval_every steps, evaluate().
+// Building a trainer on it (see train/ae_trainer.cpp, mar_trainer.cpp and gen_trainer.cpp):
 //   1. Derive the trainer's options from TrainOptions and turn them into LoopOptions
 //      (loop_options, which checks them), load the data; when resuming, read the checkpoint first
 //      (read_checkpoint) and take the network's config (and statistics) from it.
@@ -63,6 +64,19 @@ struct Trainable {
   std::function<void(io::Safetensors&)> describe;
   // The network's run settings (batch, data...), recorded in train.options beside the loop's.
   nlohmann::json options = nlohmann::json::object();
+  // Further networks trained on the same steps beside `params` (a length predictor under a
+  // generator): forward and backward cover them too; each has its own AdamW (its own gradient
+  // clipping), EMA and checkpoint tensors, named with its prefix.
+  struct Part {
+    std::string prefix;  // "length." -> tensors "length.<entry>", "ema.length.<entry>", "length.optim.m"
+    ParamStore* params = nullptr;
+  };
+  std::vector<Part> parts;
+  // A held-out evaluation, run every LoopOptions::eval_every steps and at the end on the current
+  // (raw) parameters: one value per name of eval_terms, logged beside the training losses. It must
+  // not touch `rng` or the parameters' state, so that resume stays exact.
+  std::vector<std::string> eval_terms;
+  std::function<std::vector<float>()> evaluate;
 };
 
 struct LoopOptions {
@@ -76,6 +90,7 @@ struct LoopOptions {
   const io::Safetensors* resume = nullptr;  // the checkpoint to continue from (read_checkpoint)
   std::string log_csv;               // one row per logged step (appended on resume)
   int log_every = 10;                // steps between log rows and progress lines; 0: none
+  int eval_every = 0;                // steps between held-out evaluations (Trainable::evaluate); 0: none
 };
 
 // The settings every trainer takes from its user (one flag each: tools/coamd/main.cpp adds them
@@ -102,6 +117,7 @@ struct TrainOptions {
   std::string resume;             // checkpoint to continue from
   std::string log_csv;            // one row per logged step (appended on resume)
   int log_every = 10;
+  int eval_every = 0;             // steps between held-out evaluations, for trainers that have one
 };
 
 // The loop's options from a trainer's: the schedule, clipping, EMA, seed, files and intervals;
@@ -114,6 +130,9 @@ struct LoopReport {
   int64_t first_step = 0;     // the step this run started at (> 0 when resumed)
   int64_t steps = 0;          // the step count at the end
   std::vector<float> losses;  // the loss of every step this run took
+  // The held-out evaluations of this run: the step after which each ran, and its values.
+  std::vector<int64_t> eval_steps;
+  std::vector<std::vector<float>> evals;
   double seconds = 0;
   double steps_per_second = 0;
 };
