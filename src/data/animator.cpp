@@ -738,6 +738,8 @@ constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike
 constexpr double kMaxPushRate = 6.0;   // rad/s at a toe-off
 constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further for a leg's reach
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
+constexpr double kPulledReach = 0.99;  // share of the leg's length that a swing foot's IK reaches exactly
+constexpr double kMinPulledKnee = 0.15; // rad: the least bend a leg pulling its swing foot keeps
 
 double smootherstep(double u) {
   u = std::clamp(u, 0.0, 1.0);
@@ -771,6 +773,7 @@ struct FootPose {
   V3 ankle;
   Quat rot;
   double pitch = 0, yaw = 0;
+  bool swinging = false;
 };
 
 // One planted interval of a foot: flat ankle position and yaw, the pitch it lands with and the
@@ -1107,6 +1110,7 @@ class Stepper {
     const double w = u + b.lift_early * u * (1 - u);
     p.ankle.y += b.lift * 64 * std::pow(w * (1 - w), 3);
     p.yaw = lerp(a.yaw, b.yaw, smootherstep(u));
+    p.swinging = true;
     p.rot = about(leftward(p.yaw), -p.pitch) * axis_angle(1, p.yaw);
     return p;
   }
@@ -1299,7 +1303,7 @@ class Animator {
     for (int f = 0; f < 2; ++f) {
       foot_rot_[f] = r.feet[f].rot;
       // Knees point where the pelvis faces (a spin's feet turn faster than its hips).
-      leg_ik(f, r.feet[f].ankle - root_, turned(heading_ + r.pelvis_yaw, 0, 1) + V3{0, -0.35, 0});
+      leg_ik(f, r.feet[f].ankle - root_, turned(heading_ + r.pelvis_yaw, 0, 1) + V3{0, -0.35, 0}, r.feet[f].swinging);
       lock_[f] = r.feet[f].ankle;
       releasing_[f] = false;
     }
@@ -1365,13 +1369,24 @@ class Animator {
   }
 
   // Moves the leg's knee and ankle so the ankle reaches `target` (relative to the root), keeping
-  // the bone lengths; the knee bends towards `pole`.
-  void leg_ik(int f, V3 target, V3 pole) {
+  // the bone lengths; the knee bends towards `pole`. A leg that a swing foot pulls beyond
+  // kPulledReach straightens smoothly towards kMinPulledKnee instead of snapping straight, where
+  // the knee would move ever faster for a small change of reach (knee accelerations in runs).
+  // Planted legs stay within kPulledReach (the pelvis envelope), so a contact change is seamless.
+  void leg_ik(int f, V3 target, V3 pole, bool pulled = false) {
     const int hip = kHip[f], knee = kKnee[f], ankle = kAnkle[f], toe = kToe[f];
     const double l1 = norm(off_[knee]), l2 = norm(off_[ankle]);
     const V3 to = target - rel_[hip];
     double d = norm(to);
     const V3 u = (1 / std::max(d, 1e-9)) * to;
+    if (pulled) {
+      // cos of the knee's bend, smooth in d; capped by a tanh above the bend of kPulledReach.
+      auto bend_cos = [&](double reach) { return (reach * reach - l1 * l1 - l2 * l2) / (2 * l1 * l2); };
+      const double c0 = bend_cos(kPulledReach * (l1 + l2)), c1 = std::cos(kMinPulledKnee);
+      double c = bend_cos(d);
+      if (c > c0) c = c0 + (c1 - c0) * std::tanh((c - c0) / (c1 - c0));
+      d = std::sqrt(std::max(0.0, l1 * l1 + l2 * l2 + 2 * l1 * l2 * c));
+    }
     d = std::clamp(d, std::abs(l1 - l2) + 1e-6, (l1 + l2) * (1 - 1e-6));
     pole = pole - dot(pole, u) * u;
     if (norm(pole) < 1e-6) pole = {std::sin(heading_), 0, std::cos(heading_)};
