@@ -312,10 +312,14 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
 // Keyframes of the jump family: crouch, take-off, flight, landing, recovery, centred in its slot.
 void add_jump(Plan& plan, double slot0, double slot, double height, double distance, int stance_only) {
   const Angles stand = stand_pose();
+  // A hop's push and landing take at least three frames each (faster, the knee moves in one).
+  const double crouch = stance_only >= 0 ? 0.2 : 0.35, push = stance_only >= 0 ? 0.14 : 0.12;
+  const double land = stance_only >= 0 ? 0.18 : 0.25, recover = stance_only >= 0 ? 0.2 : 0.3;
+  // A hop's slot too short for the whole hop shortens the flight (a lower hop), never the push.
+  const double rest = crouch + push + land + recover;
+  if (stance_only >= 0) height = std::min(height, kGravity * std::pow(std::max(0.04, slot - rest), 2) / 8);
   const double tf = std::sqrt(8 * height / kGravity);
-  const double crouch = stance_only >= 0 ? 0.18 : 0.35, push = stance_only >= 0 ? 0.08 : 0.12;
-  const double land = stance_only >= 0 ? 0.15 : 0.25, recover = stance_only >= 0 ? 0.12 : 0.3;
-  const double total = crouch + push + tf + land + recover;
+  const double total = rest + tf;
   const double t0 = slot0 + std::max(0.0, (slot - total) / 2);
   Angles base = plan.track.end() > 0 ? plan.track.eval(plan.track.end()) : stand;
   auto legs = [&](double hip, double knee, double arm_flex) {
@@ -324,9 +328,12 @@ void add_jump(Plan& plan, double slot0, double slot, double height, double dista
       if (f == 1 - stance_only && stance_only >= 0) continue;  // the raised leg of a hop stays
       set_leg(a, f, hip, 0.02, knee);
     }
-    if (stance_only < 0)
+    // Both-feet jumps swing the arms and bend the trunk with the hips; a hop's push and landing
+    // are too short for that (the bend would flick the hands in a frame).
+    if (stance_only < 0) {
       for (int f = 0; f < 2; ++f) set_arm(a, f, arm_flex, 0.15, 0, 0.4);
-    set_spine(a, 0.5 * hip);
+      set_spine(a, 0.5 * hip);
+    }
     return a;
   };
   const double depth = stance_only >= 0 ? 0.5 : 1.0;
@@ -510,15 +517,20 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       set_arm(up, 1, 0.2, 0.4, 0, 0.5);
       plan.track.key(0, stand);
       plan.track.key(0.4, up);
-      const int n = std::max(1, static_cast<int>((d - 0.8) / 0.85));
-      const double slot = (d - 0.8) / n;
+      // Hops of up to 0.98 s each; the raised foot is down again 0.25 s before the end (0.05 s
+      // in the shortest hops), so the next action (a gait solved from both feet planted) takes
+      // over a standing body.
+      const double tail = std::clamp(d - 1.4, 0.3, 0.7);
+      const int n = std::max(1, static_cast<int>((d - 0.4 - tail) / 1.0));
+      const double slot = (d - 0.4 - tail) / n;
       const double height = 0.04 + 0.04 * v[1];
       for (int i = 0; i < n; ++i) add_jump(plan, 0.4 + i * slot, slot, height, 0.3 * v[4], stance);
-      plan.track.key(d - 0.4, up);
+      plan.track.key(d - tail, up);
+      plan.track.key(d - tail + 0.45 * tail / 0.7, stand);
       plan.track.key(d, stand);
       plan.lifted = raised;
       plan.lifted_t0 = 0.1;
-      plan.lifted_t1 = d - 0.1;
+      plan.lifted_t1 = d - tail + 0.4 * tail / 0.7;
       break;
     }
     case SynthAction::squat: {
@@ -610,11 +622,12 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       };
       plan.track.key(0, stand);
       plan.track.key(0.4, pose(0));
-      const double each = (d - 0.85) / n;
-      for (int i = 0; i < n; ++i) {
-        plan.track.key(0.4 + (i + 0.25) * each, pose(swing));
-        plan.track.key(0.4 + (i + 0.75) * each, pose(-swing));
-      }
+      // An odd number of extremes (at least 3) half a cycle apart, the first and last inwards: the
+      // raised arm arrives and leaves at rest (a swing outwards first would follow the raise at
+      // full speed and turn within two frames, a one-frame spike of the hand in fast waves).
+      const int extremes = std::max(3, 2 * n - 1);
+      const double half = (d - 0.85) / (extremes + 1);
+      for (int k = 0; k < extremes; ++k) plan.track.key(0.4 + (k + 1) * half, pose(k % 2 ? swing : -swing));
       plan.track.key(d - 0.45, pose(0));
       plan.track.key(d, stand);
       break;
@@ -740,6 +753,7 @@ constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a swing foot's IK reaches exactly
 constexpr double kMinPulledKnee = 0.15; // rad: the least bend a leg pulling its swing foot keeps
+constexpr double kLandEase = 0.2;      // s: a keyframed action's landing foot settles this long
 
 double smootherstep(double u) {
   u = std::clamp(u, 0.0, 1.0);
@@ -1306,6 +1320,7 @@ class Animator {
       leg_ik(f, r.feet[f].ankle - root_, turned(heading_ + r.pelvis_yaw, 0, 1) + V3{0, -0.35, 0}, r.feet[f].swinging);
       lock_[f] = r.feet[f].ankle;
       releasing_[f] = false;
+      land_age_[f] = 1e9;
     }
     // The action that follows solves the pelvis from its anchor foot, as if it stood where the
     // standing pose puts it: the difference is kept, so the pelvis does not move at the handover
@@ -1362,7 +1377,7 @@ class Animator {
         if (j == kAnkle[f]) {
           // Planted feet stay level with the yaw they landed with; free feet ease towards level.
           const Quat level = axis_angle(1, foot_yaw_[f]);
-          global[j] = planted_[f] ? level : nlerp(global[j], level, p.flat[f]);
+          global[j] = planted_[f] ? nlerp(level, land_rot_[f], landing(f)) : nlerp(global[j], level, p.flat[f]);
           foot_rot_[f] = global[j];
         }
     }
@@ -1413,10 +1428,18 @@ class Animator {
     const double standing = kToeClearance - lowest;
     if (!p.contact[0] && !p.contact[1] && !first) {
       root_.y = std::max(standing, takeoff_height_) + p.lift;
+      airborne_ = true;
     } else {
-      root_.y = standing + p.lift;
+      // Landing lower than the flight's floor settles onto it over kLandEase instead of dropping.
+      if (airborne_) {
+        touchdown_gap_ = std::max(standing, takeoff_height_) - standing;
+        touchdown_age_ = 0;
+      }
+      airborne_ = false;
+      root_.y = standing + p.lift + touchdown_gap_ * (1 - smootherstep(touchdown_age_ / kLandEase));
       takeoff_height_ = standing;
     }
+    touchdown_age_ += 1 / kFps;
 
     // Feet stay planted while the action wants them down; a foot is planted when it reaches the
     // floor flat (toe and ankle low).
@@ -1426,7 +1449,7 @@ class Animator {
       if (!p.contact[f]) {
         if (planted_[f]) {
           releasing_[f] = true;
-          release_[f] = lock_[f];
+          release_age_[f] = -1;  // the gap to its own kinematics is taken once the pelvis is solved
         }
         planted_[f] = false;
       } else if (!planted_[f]) {
@@ -1452,19 +1475,24 @@ class Animator {
     for (int f = 0; f < 2; ++f)
       if (newly[f]) {
         planted_[f] = true;
+        // The foot plants where it was shown (a lifted foot's release may still lag its own
+        // kinematics) and settles onto the floor, turning level, over kLandEase, not in a frame.
+        const V3 own = root_ + rel_[kAnkle[f]];
+        const V3 shown = releasing_[f] ? released(f, own) : own;
         releasing_[f] = false;
-        lock_[f] = root_ + rel_[kAnkle[f]];
+        lock_[f] = {shown.x, ankle_flat, shown.z};
         lock_shift_[f] = {};
-        lock_[f].y = ankle_flat;
+        land_gap_[f] = {0, shown.y - ankle_flat, 0};
+        land_rot_[f] = foot_rot_[f];
+        land_age_[f] = 0;
         foot_yaw_[f] = std::atan2(2 * (foot_rot_[f].w * foot_rot_[f].y + foot_rot_[f].x * foot_rot_[f].z),
                                   1 - 2 * (foot_rot_[f].x * foot_rot_[f].x + foot_rot_[f].y * foot_rot_[f].y));
-        foot_rot_[f] = axis_angle(1, foot_yaw_[f]);
         if (anchor_ < 0) anchor_ = f;
       }
     // A leg out of reach of its planted foot lowers the pelvis rather than dragging the foot.
     for (int f = 0; f < 2; ++f)
       if (planted_[f]) {
-        const V3 to = lock_[f] - (root_ + rel_[kHip[f]]);
+        const V3 to = planted_target(f) - (root_ + rel_[kHip[f]]);
         const double reach = 0.999 * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]]));
         const double across2 = to.x * to.x + to.z * to.z;
         if (across2 < reach * reach && dot(to, to) > reach * reach)
@@ -1472,19 +1500,37 @@ class Animator {
       }
     for (int f = 0; f < 2; ++f) {
       if (planted_[f]) {
-        leg_ik(f, lock_[f] - root_, knee_pole());
+        // A landing knee starts from the bend its own kinematics gave it.
+        const V3 own_knee = rel_[kKnee[f]] - rel_[kHip[f]];
+        const double w = landing(f);
+        leg_ik(f, planted_target(f) - root_, w * own_knee + (1 - w) * knee_pole());
       } else if (releasing_[f]) {
-        // A lifted foot eases from where the IK held it back to its own kinematics.
+        // A lifted foot eases from where the IK held it back to its own kinematics over
+        // kLandEase; a leg short of it bends smoothly rather than snapping straight.
         const V3 own = root_ + rel_[kAnkle[f]];
-        release_[f] = release_[f] + 0.3 * (own - release_[f]);
-        releasing_[f] = norm(own - release_[f]) > 1e-3;
-        leg_ik(f, release_[f] - root_, rel_[kKnee[f]] - rel_[kHip[f]]);
+        if (release_age_[f] < 0) {
+          release_gap_[f] = lock_[f] - own;
+          release_age_[f] = 0;
+        }
+        leg_ik(f, released(f, own) - root_, rel_[kKnee[f]] - rel_[kHip[f]], true);
+        releasing_[f] = release_age_[f] < kLandEase;
       }
       // A free foot that a lowered pelvis pushed into the floor is lifted onto it.
       const double under = kToeClearance - root_.y - std::min(rel_[kAnkle[f]].y, rel_[kToe[f]].y);
       if (!planted_[f] && under > 0) leg_ik(f, rel_[kAnkle[f]] + V3{0, under, 0}, rel_[kKnee[f]] - rel_[kHip[f]]);
     }
     for (int j = 0; j < J; ++j) pos_[j] = root_ + rel_[j];
+    for (int f = 0; f < 2; ++f) {
+      land_age_[f] += 1 / kFps;
+      release_age_[f] += 1 / kFps;
+    }
+  }
+
+  // 1 at the frame a foot is planted, easing to 0 over kLandEase.
+  double landing(int f) const { return 1 - smootherstep(land_age_[f] / kLandEase); }
+  V3 planted_target(int f) const { return lock_[f] + landing(f) * land_gap_[f]; }
+  V3 released(int f, V3 own) const {
+    return own + (1 - smootherstep(release_age_[f] / kLandEase)) * release_gap_[f];
   }
 
   const std::vector<Plan>& plans_;
@@ -1496,9 +1542,16 @@ class Animator {
   std::array<Quat, 2> foot_rot_;
   std::array<double, 2> foot_yaw_{};
   std::array<bool, 2> planted_{false, false};
-  std::array<V3, 2> lock_, release_;
+  std::array<V3, 2> lock_;
+  std::array<V3, 2> release_gap_{};     // lock minus own ankle at a lift-off
+  std::array<double, 2> release_age_{}; // seconds since the lift-off
   std::array<V3, 2> lock_shift_{};  // pelvis offset from a lock that a run left apart from standing
   std::array<bool, 2> releasing_{false, false};
+  std::array<V3, 2> land_gap_{};        // shown ankle minus its lock at the landing
+  std::array<Quat, 2> land_rot_;        // the foot's rotation at the landing
+  std::array<double, 2> land_age_{1e9, 1e9};  // seconds since the landing
+  bool airborne_ = false;
+  double touchdown_gap_ = 0, touchdown_age_ = 1e9;  // pelvis above its standing height at a touchdown
   int anchor_ = -1;
   Stand stand_;
 };

@@ -57,6 +57,13 @@ void check_contact_changes(const SynthClip& clip, const std::string& what, int& 
     }
 }
 
+// The synth seed of a test run: --gtest_random_seed=N draws other clips (sweep it to exercise the
+// generator); without the flag (gtest would take the clock) the seed is 5, so CI runs are repeatable.
+uint64_t synth_seed() {
+  if (GTEST_FLAG_GET(random_seed) == 0) return 5;
+  return static_cast<uint64_t>(::testing::UnitTest::GetInstance()->random_seed());
+}
+
 ActionInstance action(SynthAction kind, Side side, double start, double duration, std::mt19937_64& rng) {
   ActionInstance a;
   a.kind = kind;
@@ -69,7 +76,8 @@ ActionInstance action(SynthAction kind, Side side, double start, double duration
 }
 
 TEST(SynthGait, FeetContinuousAtEveryContactChangeOfEveryLocomotionAction) {
-  std::mt19937_64 rng(11);
+  SCOPED_TRACE("synth seed " + std::to_string(synth_seed()));
+  std::mt19937_64 rng(11 + 1000 * synth_seed());
   for (SynthAction kind : kLocomotion)
     for (Side side : {Side::left, Side::right})
       for (int draw = 0; draw < 3; ++draw) {
@@ -85,7 +93,8 @@ TEST(SynthGait, FeetContinuousAtEveryContactChangeOfEveryLocomotionAction) {
 }
 
 TEST(SynthGait, FeetContinuousThroughCrossFadesBetweenActions) {
-  std::mt19937_64 rng(12);
+  SCOPED_TRACE("synth seed " + std::to_string(synth_seed()));
+  std::mt19937_64 rng(12 + 1000 * synth_seed());
   const SynthAction others[] = {SynthAction::wave, SynthAction::squat, SynthAction::raise, SynthAction::clap};
   for (SynthAction kind : kLocomotion) {
     // Locomotion after locomotion, and locomotion between upper-body actions.
@@ -112,27 +121,18 @@ TEST(SynthGait, FeetContinuousThroughCrossFadesBetweenActions) {
   }
 }
 
-// Hop and kick still lift and plant one foot by the per-frame planting of keyframed actions,
-// which snaps it at the strike (issue 14 leaves them out of the gait); every other clip is checked.
-bool has_one_leg_action(const SynthClip& clip) {
-  for (const auto& a : clip.actions)
-    if (a.kind == SynthAction::hop || a.kind == SynthAction::kick) return true;
-  return false;
-}
-
 TEST(SynthGait, NoOneFrameSpikesInGeneratedClips) {
-  int checked = 0;
+  const uint64_t seed = synth_seed();
   for (int i = 0; i < 150; ++i) {
-    const SynthClip clip = synthesize_clip(5, i);
-    if (has_one_leg_action(clip)) continue;
-    ++checked;
+    const SynthClip clip = synthesize_clip(seed, i);
+    const std::string what = "synth seed " + std::to_string(seed) + " clip " + std::to_string(i) + " (" +
+                             action_labels(clip.actions[0])[0] + ")";
     const auto k = eval::clip_kinematics(clip.motion, kFps);
-    EXPECT_EQ(k.spike_frames, 0) << "clip " << i << " (" << action_labels(clip.actions[0])[0] << ")";
+    EXPECT_EQ(k.spike_frames, 0) << what;
     int changes = 0;
-    check_contact_changes(clip, "clip " + std::to_string(i), changes);
+    check_contact_changes(clip, what, changes);
     if (::testing::Test::HasFatalFailure()) return;
   }
-  EXPECT_GT(checked, 100);
 }
 
 }  // namespace
