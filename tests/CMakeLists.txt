@@ -38,6 +38,10 @@ endforeach()
 target_link_libraries(test_render PRIVATE PkgConfig::CAIRO PkgConfig::GIFLIB)
 target_link_libraries(test_io PRIVATE PkgConfig::GIFLIB)
 
+# The generate tests run the CLI on models they save, and decode its GIF with giflib.
+add_dependencies(test_generate coamd_cli)
+target_link_libraries(test_generate PRIVATE PkgConfig::GIFLIB)
+
 # The C API header compiled as C.
 add_executable(test_capi_c capi/c_header_check.c)
 target_link_libraries(test_capi_c PRIVATE coamd)

@@ -18,6 +18,16 @@ AeCheckpoint read_ae_checkpoint(const std::string& path) {
   return c;
 }
 
+void save_autoencoder(Context& ctx, const std::string& path, const models::Autoencoder& ae,
+                      const data::NormStats& stats) {
+  io::Safetensors f;
+  f.metadata["format"] = kAeFormat;
+  f.metadata["config"] = ae.config().to_json();
+  put_stats(f, stats);
+  put_params(ctx, f, ae.params(), ae.params().flat_params());
+  write_checkpoint(path, f);
+}
+
 std::unique_ptr<models::Autoencoder> load_autoencoder(Context& ctx, const AeCheckpoint& c, bool ema) {
   auto ae = std::make_unique<models::Autoencoder>(ctx, c.config, 0);
   load_params(ctx, c.file, ae->params(), ae->params().flat_params(), ema && c.has_ema() ? kEmaPrefix : "");

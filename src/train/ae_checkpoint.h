@@ -25,6 +25,10 @@ struct AeCheckpoint {
 // disagree.
 AeCheckpoint read_ae_checkpoint(const std::string& path);
 // Builds the model of a checkpoint with its parameters (the EMA ones when `ema` and present).
+// The model part of a checkpoint (format, config, statistics, parameters), written atomically: a
+// model saved outside the training loop (tests, conversions).
+void save_autoencoder(Context& ctx, const std::string& path, const models::Autoencoder& ae,
+                      const data::NormStats& stats);
 std::unique_ptr<models::Autoencoder> load_autoencoder(Context& ctx, const AeCheckpoint& checkpoint,
                                                       bool ema = true);
 

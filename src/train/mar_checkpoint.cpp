@@ -18,6 +18,15 @@ void describe_recognizer(Context& ctx, io::Safetensors& f, models::Recognizer& m
     put_params(ctx, f, mar.frozen_params(), mar.frozen_params().flat_params());
 }
 
+void save_recognizer(Context& ctx, const std::string& path, models::Recognizer& mar,
+                     const data::NormStats& stats, const std::vector<std::string>& classes, int max_frames) {
+  io::Safetensors f;
+  describe_recognizer(ctx, f, mar, stats, classes);
+  f.metadata["train.options"] = nlohmann::json{{"max_frames", max_frames}}.dump();
+  put_params(ctx, f, mar.params(), mar.params().flat_params());
+  write_checkpoint(path, f);
+}
+
 MarCheckpoint read_mar_checkpoint(const std::string& path) {
   MarCheckpoint c;
   c.file = read_checkpoint(path, kMarFormat, "a recognizer checkpoint");

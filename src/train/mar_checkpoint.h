@@ -29,6 +29,12 @@ struct MarCheckpoint {
 void describe_recognizer(Context& ctx, io::Safetensors& file, models::Recognizer& mar,
                          const data::NormStats& stats, const std::vector<std::string>& classes);
 
+// describe_recognizer plus the parameters and train.options' max_frames, written atomically: a
+// model saved outside the training loop (tests, conversions).
+void save_recognizer(Context& ctx, const std::string& path, models::Recognizer& mar,
+                     const data::NormStats& stats, const std::vector<std::string>& classes,
+                     int max_frames = 196);
+
 // Status::format_error naming the file when it is not a recognizer checkpoint or its parts disagree.
 MarCheckpoint read_mar_checkpoint(const std::string& path);
 // The model of a checkpoint with its parameters (the EMA ones when `ema` and present) and its

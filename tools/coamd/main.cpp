@@ -30,6 +30,9 @@
 #include "eval/recognition.h"
 #include "train/mar_trainer.h"
 #include "blas/clblast_tuning.h"
+#include "generate/edit.h"
+#include "generate/motion_quality.h"
+#include "generate/pipeline.h"
 
 namespace {
 
@@ -452,6 +455,134 @@ int main(int argc, char** argv) {
     write_embeddings(coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, motions,
                                                 static_cast<coamd::models::MarEmbedding>(which - streams.begin())));
   }); });
+
+  // --- generation and editing (issue 11): generate, edit ---
+  struct GenerateCli {
+    std::vector<std::string> texts;
+    std::string prompts_file, ae, recognizer, generator, ode = "euler", weights = "jbm", motion, mode, regenerate, map;
+    double seconds = 0;
+    int frames = 0;
+    bool no_guidance = false, quiet = false;
+    coamd::generate::GenerateOptions options;
+    coamd::generate::OutputPaths out;
+  } gen;
+  auto add_generate_options = [&](CLI::App* sub) {
+    sub->add_option("--ae", gen.ae, "Autoencoder checkpoint (carries the motion statistics)")->required();
+    sub->add_option("--recognizer", gen.recognizer, "Recognizer checkpoint (text encoder and guidance)")->required();
+    sub->add_option("--generator", gen.generator, "Generator checkpoint")->required();
+    sub->add_option("--steps", gen.options.steps, "Masked generation steps K")->capture_default_str();
+    sub->add_option("--ode", gen.ode, "Flow ODE solver: euler or heun")->capture_default_str();
+    sub->add_option("--ode-steps", gen.options.flow.steps, "ODE steps per prediction")->capture_default_str();
+    sub->add_option("--cfg", gen.options.flow.guidance_scale, "Classifier-free guidance scale s")->capture_default_str();
+    sub->add_option("--gamma", gen.options.gamma, "Recognizer guidance step gamma")->capture_default_str();
+    sub->add_flag("--no-guidance", gen.no_guidance, "No recognizer guidance");
+    sub->add_flag("--guidance-once", gen.options.guidance_at_end, "Guide once after the last step (table 8's w/o autoregression)");
+    sub->add_option("--weights", gen.weights, "Guidance embeddings: jbm (0.7 fused + 0.1 each stream) or j (joint stream only)")
+        ->capture_default_str();
+    sub->add_option("--seed", gen.options.seed, "Seed: the same seed gives the same motion")->capture_default_str();
+    sub->add_option("-o,--out", gen.out.npy, "Motion(s) to write: (T, 22, 3) .npy in metres; several prompts: out_1.npy, ...")
+        ->required();
+    sub->add_option("--gif", gen.out.gif, "Also an animated stick figure");
+    sub->add_option("--bvh", gen.out.bvh, "Also BVH joint rotations on an SMPL-22 skeleton");
+    sub->add_option("--json", gen.out.json, "Also the joints and the settings as JSON");
+    sub->add_flag("--quiet", gen.quiet, "No progress on stderr");
+  };
+  // The options as the loop takes them; checked before any model is loaded.
+  auto generate_options = [&] {
+    coamd::require(gen.ode == "euler" || gen.ode == "heun", "generate: --ode must be euler or heun, got '" + gen.ode + "'");
+    coamd::require(gen.weights == "jbm" || gen.weights == "j", "generate: --weights must be jbm or j, got '" + gen.weights + "'");
+    coamd::generate::GenerateOptions o = gen.options;
+    o.flow.solver = gen.ode == "heun" ? coamd::models::OdeSolver::heun : coamd::models::OdeSolver::euler;
+    o.guidance = !gen.no_guidance;
+    if (gen.weights == "j") o.weights = coamd::models::GuidanceWeights::joint_only();
+    if (!gen.quiet) o.progress = [](int k, int steps) { std::fprintf(stderr, "step %d/%d\n", k + 1, steps); };
+    return o;
+  };
+  auto settings_json = [&](const coamd::generate::GenerateOptions& o) {
+    return nlohmann::json{{"steps", o.steps}, {"ode", gen.ode}, {"ode_steps", o.flow.steps}, {"cfg", o.flow.guidance_scale},
+                          {"guidance", o.guidance}, {"gamma", o.gamma}, {"guidance_once", o.guidance_at_end},
+                          {"weights", gen.weights}, {"seed", o.seed}, {"ae", gen.ae}, {"recognizer", gen.recognizer},
+                          {"generator", gen.generator}};
+  };
+  auto print_quality = [](const std::string& what, const coamd::data::Motion& m) {
+    const auto q = coamd::generate::motion_quality(m, coamd::data::smpl22());
+    std::printf("%s: %d frames; bone length cv mean %.4f max %.4f; foot height %.3f m, skate %.3f m/s; "
+                "one-frame step median %.4f m, max %.4f m\n",
+                what.c_str(), m.frames, q.bone_cv_mean, q.bone_cv_max, q.foot_height, q.foot_skate, q.step_median,
+                q.step_max);
+  };
+
+  auto* generate_cmd = app.add_subcommand("generate", "Generate motions from texts (guided masked autoregression)");
+  generate_cmd->add_option("text", gen.texts, "Prompt(s): one motion each");
+  generate_cmd->add_option("--prompts-file", gen.prompts_file, "Prompts, one a line");
+  generate_cmd->add_option("--seconds", gen.seconds, "Length in seconds (default 6)");
+  generate_cmd->add_option("--frames", gen.frames, "Length in frames (4 to 196; rounded down to a multiple of 4)");
+  add_generate_options(generate_cmd);
+  generate_cmd->callback([&] {
+    std::vector<std::string> texts = gen.texts;
+    if (!gen.prompts_file.empty())
+      for (const auto& line : coamd::eval::read_label_file(gen.prompts_file)) texts.push_back(line);
+    coamd::require(!texts.empty(), "generate: give a prompt (text or --prompts-file)");
+    const bool by_frames = generate_cmd->count("--frames") > 0, by_seconds = generate_cmd->count("--seconds") > 0;
+    coamd::require(!(by_frames && by_seconds), "generate: give --seconds or --frames, not both");
+    const double fps = coamd::data::smpl22().fps;
+    const int tokens = coamd::generate::tokens_for(by_frames ? gen.frames : (by_seconds ? gen.seconds : 6.0) * fps);
+    const auto options = generate_options();
+    std::vector<coamd::generate::Request> requests;
+    for (const auto& t : texts) {
+      coamd::require(t.find_first_not_of(" \t\r\n") != std::string::npos, "generate: a prompt is empty");
+      requests.push_back({t, tokens, {}, {}});
+    }
+    with_context([&](coamd::Context& ctx) {
+      const auto loaded = coamd::generate::load_models(ctx, gen.ae, gen.recognizer, gen.generator);
+      const auto samples = coamd::generate::generate(ctx, loaded.models(), requests, options);
+      std::vector<coamd::data::Motion> motions;
+      for (size_t i = 0; i < samples.size(); ++i) {
+        motions.push_back(samples[i].motion);
+        print_quality("prompt " + std::to_string(i + 1) + " '" + texts[i] + "'", samples[i].motion);
+        if (!samples[i].scores.empty())
+          std::printf("  guidance S: %.4f at the first step, %.4f at the last\n", samples[i].scores.front(),
+                      samples[i].scores.back());
+      }
+      for (const auto& path : coamd::generate::write_motions(gen.out, motions, texts, settings_json(options)))
+        std::printf("wrote %s\n", path.c_str());
+    });
+  });
+
+  auto* edit_cmd = app.add_subcommand("edit", "Regenerate part of a motion from a text (inpaint, outpaint, prefix, suffix, time ranges)");
+  edit_cmd->add_option("motion", gen.motion, "Motion: (T, 22, 3) .npy in metres, or .bvh")->required();
+  edit_cmd->add_option("text", gen.texts, "What the edited part should show")->required()->expected(1);
+  auto* edit_mode = edit_cmd->add_option("--mode", gen.mode, "inpaint (the middle), outpaint (both ends), prefix (first half given), suffix (last half given)");
+  edit_cmd->add_option("--regenerate", gen.regenerate, "Time ranges to regenerate, e.g. 1.5s-3.0s,4s-5s")->excludes(edit_mode);
+  edit_cmd->add_option("--map", gen.map, "Joint map for a .bvh whose joints are not coamd's");
+  add_generate_options(edit_cmd);
+  edit_cmd->callback([&] {
+    coamd::require(gen.mode.empty() != gen.regenerate.empty(), "edit: give --mode or --regenerate");
+    const auto& skeleton = coamd::data::smpl22();
+    const auto motion = coamd::data::read_motion_file(gen.motion, skeleton, gen.map);
+    const int tokens = motion.frames / 4;
+    coamd::require(tokens >= 1 && tokens * 4 <= coamd::generate::kMaxFrames,
+                   "edit: '" + gen.motion + "' has " + std::to_string(motion.frames) + " frames; editing takes 4 to " +
+                       std::to_string(coamd::generate::kMaxFrames));
+    const auto edited = gen.mode.empty()
+                            ? coamd::generate::edit_tokens_for_ranges(gen.regenerate, skeleton.fps, tokens)
+                            : coamd::generate::edit_tokens(coamd::generate::edit_mode_by_name(gen.mode), tokens);
+    coamd::require(gen.texts.front().find_first_not_of(" \t\r\n") != std::string::npos, "edit: the text is empty");
+    const auto options = generate_options();
+    with_context([&](coamd::Context& ctx) {
+      const auto loaded = coamd::generate::load_models(ctx, gen.ae, gen.recognizer, gen.generator);
+      const auto r = coamd::generate::edit_motion(ctx, loaded.models(), motion, gen.texts.front(), edited, options);
+      print_quality("edited", r.motion);
+      for (const auto& s : r.seams)
+        std::printf("  seam at frame %d: jump %.4f m (%.2fx the input's median step %.4f m)\n", s.frame, s.jump,
+                    r.typical_step > 0 ? s.jump / r.typical_step : 0.0, r.typical_step);
+      auto settings = settings_json(options);
+      settings["input"] = gen.motion;
+      settings["edited_tokens"] = r.edited;
+      for (const auto& path : coamd::generate::write_motions(gen.out, {r.motion}, {gen.texts.front()}, settings))
+        std::printf("wrote %s\n", path.c_str());
+    });
+  });
 
   // `tune-gemm`: searches CLBlast's GEMM parameters on the device (COAMD_CLBLAST_TUNING=<out> uses them).
   coamd::TuneGemmOptions tune_options;

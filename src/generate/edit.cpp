@@ -1,0 +1,109 @@
+#include "generate/edit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "generate/motion_quality.h"
+#include "runtime/error.h"
+
+namespace coamd::generate {
+
+EditMode edit_mode_by_name(const std::string& name) {
+  if (name == "inpaint") return EditMode::inpaint;
+  if (name == "outpaint") return EditMode::outpaint;
+  if (name == "prefix") return EditMode::prefix;
+  if (name == "suffix") return EditMode::suffix;
+  fail(Status::invalid_argument, "edit: unknown mode '" + name + "' (inpaint, outpaint, prefix or suffix)");
+}
+
+std::vector<uint8_t> edit_tokens(EditMode mode, int L) {
+  require(L >= 1, "edit_tokens: the motion has no whole token");
+  const int q = L / 4, h = L / 2;
+  std::vector<uint8_t> e(L, 0);
+  for (int l = 0; l < L; ++l) {
+    switch (mode) {
+      case EditMode::inpaint: e[l] = l >= q && l < L - q; break;
+      case EditMode::outpaint: e[l] = l < q || l >= L - q; break;
+      case EditMode::prefix: e[l] = l >= h; break;
+      case EditMode::suffix: e[l] = l < h; break;
+    }
+  }
+  return e;
+}
+
+std::vector<uint8_t> edit_tokens_for_ranges(const std::string& ranges, double fps, int L) {
+  std::vector<uint8_t> e(L, 0);
+  std::stringstream list(ranges);
+  std::string item;
+  const double duration = 4.0 * L / fps;
+  auto seconds = [&](std::string s) {
+    if (!s.empty() && s.back() == 's') s.pop_back();
+    size_t used = 0;
+    double v = 0;
+    try {
+      v = std::stod(s, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    require(used == s.size() && used > 0 && std::isfinite(v),
+            "edit: '" + item + "' is not a range of seconds like 1.5s-3.0s");
+    return v;
+  };
+  while (std::getline(list, item, ',')) {
+    const size_t dash = item.find('-', 1);
+    require(dash != std::string::npos, "edit: '" + item + "' is not a range of seconds like 1.5s-3.0s");
+    const double a = seconds(item.substr(0, dash)), b = seconds(item.substr(dash + 1));
+    require(a >= 0 && b > a && a < duration,
+            "edit: range '" + item + "' must satisfy 0 <= start < end and start < the motion's " +
+                std::to_string(duration) + " s");
+    const int first = static_cast<int>(std::floor(a * fps / 4)),
+              last = std::min(L, static_cast<int>(std::ceil(b * fps / 4)));
+    for (int l = first; l < last; ++l) e[l] = 1;
+  }
+  require(std::count(e.begin(), e.end(), 1) > 0, "edit: no range given in '" + ranges + "'");
+  return e;
+}
+
+EditResult edit_motion(Context& ctx, const Models& m, const data::Motion& motion, const std::string& text,
+                       const std::vector<uint8_t>& edited, const GenerateOptions& options, int max_tokens) {
+  const int dims = m.ae.config().dims();
+  require(motion.joints * 3 == dims, "edit: the motion has " + std::to_string(motion.joints) +
+                                         " joints, the autoencoder " + std::to_string(dims / 3));
+  const int L = motion.frames / 4;
+  require(L >= 1 && L <= max_tokens, "edit: the motion has " + std::to_string(motion.frames) + " frames; editing needs 4 to " +
+                                         std::to_string(4 * max_tokens));
+  require(edited.size() == size_t(L), "edit: the edit mask has " + std::to_string(edited.size()) +
+                                          " flags for " + std::to_string(L) + " tokens");
+  const int frames = 4 * L;
+  std::vector<float> x(motion.xyz.begin(), motion.xyz.begin() + size_t(frames) * dims);
+  data::normalize(m.ae_stats, x.data(), frames);
+  const Tensor x_dev = make_tensor(ctx, {1, frames, dims}, "edit.motion");
+  upload(ctx, x_dev, x);
+
+  EditResult r;
+  r.given = download(ctx, m.ae.encode_forward(x_dev, {frames}, false, 0));
+  r.edited = edited;
+  Request request{text, L, r.given, edited};
+  Sample sample = std::move(generate(ctx, m, {request}, options, max_tokens).front());
+  r.latents = std::move(sample.latents);
+  r.scores = std::move(sample.scores);
+
+  // The input with the edited tokens' frames replaced by the decoded ones.
+  r.motion = motion;
+  for (int l = 0; l < L; ++l)
+    if (edited[l])
+      std::copy_n(sample.motion.xyz.begin() + size_t(4 * l) * dims, size_t(4) * dims,
+                  r.motion.xyz.begin() + size_t(4 * l) * dims);
+  const std::vector<double> steps = frame_steps(r.motion), input_steps = frame_steps(motion);
+  std::vector<double> sorted = input_steps;
+  std::sort(sorted.begin(), sorted.end());
+  r.typical_step = sorted.empty() ? 0 : sorted[sorted.size() / 2];
+  for (int l = 1; l < L; ++l)
+    if (edited[l] != edited[l - 1]) r.seams.push_back({4 * l, steps[4 * l - 1]});
+  // The first frame past the last whole token is kept too.
+  if (edited[L - 1] && frames < motion.frames) r.seams.push_back({frames, steps[frames - 1]});
+  return r;
+}
+
+}  // namespace coamd::generate

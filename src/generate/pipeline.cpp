@@ -1,0 +1,90 @@
+#include "generate/pipeline.h"
+
+#include <cmath>
+#include <filesystem>
+#include <utility>
+
+#include "data/bvh.h"
+#include "data/npy.h"
+#include "data/skeleton.h"
+#include "io/atomic_file.h"
+#include "io/motion_json.h"
+#include "render/stick_figure.h"
+#include "runtime/error.h"
+
+namespace coamd::generate {
+
+Models LoadedModels::models() const {
+  return {*ae, ae_checkpoint.stats, *mar, mar_checkpoint.stats, *generator};
+}
+
+LoadedModels load_models(Context& ctx, const std::string& ae, const std::string& recognizer,
+                         const std::string& generator) {
+  for (const auto& [flag, path] : {std::pair{"--ae", ae}, {"--recognizer", recognizer}, {"--generator", generator}})
+    require(!path.empty(), std::string("generate: give ") + flag + " CHECKPOINT.safetensors");
+  LoadedModels m;
+  m.ae_checkpoint = train::read_ae_checkpoint(ae);
+  m.mar_checkpoint = train::read_mar_checkpoint(recognizer);
+  m.generator_checkpoint = train::read_generator_checkpoint(generator);
+  m.ae = train::load_autoencoder(ctx, m.ae_checkpoint);
+  m.mar = train::load_recognizer(ctx, m.mar_checkpoint);
+  m.generator = train::load_generator(ctx, m.generator_checkpoint);
+  return m;
+}
+
+int tokens_for(double frames) {
+  require(std::isfinite(frames) && frames >= 4 && frames <= kMaxFrames,
+          "generate: the length must be 4 to " + std::to_string(kMaxFrames) + " frames, got " + std::to_string(frames));
+  return static_cast<int>(std::floor(frames + 1e-9)) / 4;
+}
+
+OutputPaths output_paths(const OutputPaths& p, int index, int count) {
+  if (count == 1) return p;
+  auto numbered = [&](const std::string& path) {
+    if (path.empty()) return path;
+    const std::filesystem::path fs(path);
+    return (fs.parent_path() / (fs.stem().string() + "_" + std::to_string(index + 1) + fs.extension().string())).string();
+  };
+  return {numbered(p.npy), numbered(p.gif), numbered(p.bvh), numbered(p.json)};
+}
+
+std::vector<std::string> write_motions(const OutputPaths& paths, const std::vector<data::Motion>& motions,
+                                       const std::vector<std::string>& captions, const nlohmann::json& settings) {
+  const data::Skeleton& skeleton = data::smpl22();
+  std::vector<std::pair<std::string, std::string>> files;  // path, bytes
+  for (size_t i = 0; i < motions.size(); ++i) {
+    const OutputPaths p = output_paths(paths, static_cast<int>(i), static_cast<int>(motions.size()));
+    const data::Motion& m = motions[i];
+    data::check_motion(m, skeleton, "generated motion " + std::to_string(i + 1));
+    if (!p.gif.empty()) {
+      render::RenderOptions options;
+      options.caption = captions[i];
+      options.fps = skeleton.fps;
+      files.emplace_back(p.gif, render::render_gif(m, skeleton, options));
+    }
+    if (!p.bvh.empty()) {
+      data::BvhExportOptions options;
+      options.fps = skeleton.fps;
+      files.emplace_back(p.bvh, data::format_bvh(data::motion_to_bvh(m, skeleton, options)));
+    }
+    if (!p.json.empty()) {
+      nlohmann::json s = settings;
+      s["text"] = captions[i];
+      files.emplace_back(p.json, io::motion_json(m, skeleton, s).dump() + "\n");
+    }
+  }
+  std::vector<std::string> written;
+  for (size_t i = 0; i < motions.size(); ++i) {
+    const std::string npy = output_paths(paths, static_cast<int>(i), static_cast<int>(motions.size())).npy;
+    if (npy.empty()) continue;
+    data::write_npy(npy, motions[i].xyz.data(), {motions[i].frames, motions[i].joints, 3});
+    written.push_back(npy);
+  }
+  for (const auto& [path, bytes] : files) {
+    io::write_file_atomic(path, bytes);
+    written.push_back(path);
+  }
+  return written;
+}
+
+}  // namespace coamd::generate

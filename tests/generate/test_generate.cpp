@@ -1,0 +1,399 @@
+// The host scheduler of guided generation and editing (generate/): the cosine schedule, the guided
+// step (only the tokens predicted in it move, by gamma g / ||g||), the guidance gradient through
+// decoder + recognizer against finite differences, CFG s = 1, determinism by seed, editing keeping
+// the given tokens and frames bit-identical, bad input, and `coamd generate` / `coamd edit` end to
+// end on tiny models saved by the test. The models are tiny and random (the generator's parameters
+// drawn so that its velocity is not the zero of its init): these tests check the mechanics, not the
+// quality of the motion.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "../models/model_test.h"
+#include "data/bvh.h"
+#include "data/npy.h"
+#include "data/skeleton.h"
+#include "generate/edit.h"
+#include "generate/generate.h"
+#include "generate/motion_quality.h"
+#include "generate/pipeline.h"
+#include "gif_frames.h"
+#include "io/atomic_file.h"
+#include "op_test.h"
+#include "runtime/error.h"
+#include "scratch.h"
+#include "train/ae_checkpoint.h"
+#include "train/generator_checkpoint.h"
+#include "train/mar_checkpoint.h"
+
+namespace coamd::test {
+namespace {
+
+using generate::GenerateOptions;
+using generate::Request;
+
+const std::vector<std::string> kCaptions = {"a person walks forward", "a person jumps up", "someone waves a hand"};
+
+data::NormStats random_stats(uint64_t seed, int dims) {
+  data::NormStats s;
+  s.mean = to_floats(random_vec(dims, seed, -0.5, 0.5));
+  s.std = to_floats(random_vec(dims, seed + 1, 0.5, 1.5));
+  s.frames = 100;
+  return s;
+}
+
+// Tiny random networks. The recognizer sees other statistics than the autoencoder unless `shared`,
+// so the renormalisation between their spaces is on the tested path.
+struct TinyModels {
+  data::NormStats ae_stats, mar_stats;
+  models::Autoencoder ae;
+  models::Recognizer mar;
+  models::Generator generator;
+  TinyModels(uint64_t seed, bool shared)
+      : ae_stats(random_stats(seed, 66)),
+        mar_stats(shared ? ae_stats : random_stats(seed + 7, 66)),
+        ae(ctx(), models::AeConfig::preset("tiny"), seed + 1),
+        mar(ctx(), models::MarConfig::preset("tiny"), text::Vocabulary::build(kCaptions, nullptr), seed + 2),
+        generator(ctx(), models::GeneratorConfig::preset("tiny"), seed + 3) {
+    upload(ctx(), generator.params().flat_params(), to_floats(random_params(generator.params(), seed + 4)));
+  }
+  generate::Models models() { return {ae, ae_stats, mar, mar_stats, generator}; }
+  int D() const { return generator.config().transformer.channels; }
+};
+
+GenerateOptions fast_options(uint64_t seed) {
+  GenerateOptions o;
+  o.steps = 4;
+  o.flow.steps = 3;
+  o.seed = seed;
+  return o;
+}
+
+std::vector<float> random_latents(int n, uint64_t seed) { return to_floats(random_vec(n, seed, -1.0, 1.0)); }
+
+double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double d = 0;
+  for (size_t i = 0; i < a.size() && i < b.size(); ++i) d = std::max(d, double(std::abs(a[i] - b[i])));
+  return d;
+}
+
+TEST(GenerateSchedule, SpecSequencesForFortyNineTokens) {
+  EXPECT_EQ(generate::cosine_schedule(12, 49), (std::vector<int>{49, 49, 47, 45, 41, 37, 32, 26, 20, 14, 7, 1}));
+  EXPECT_EQ(generate::cosine_schedule(18, 49),
+            (std::vector<int>{49, 49, 48, 47, 46, 44, 42, 39, 36, 33, 30, 26, 22, 18, 13, 9, 5, 1}));
+  EXPECT_EQ(generate::cosine_schedule(1, 9), std::vector<int>{9});
+  EXPECT_EQ(generate::cosine_schedule(5, 1), std::vector<int>(5, 1));
+  EXPECT_THROW(generate::cosine_schedule(0, 4), Error);
+  EXPECT_THROW(generate::cosine_schedule(4, 0), Error);
+}
+
+class GenerateLoop : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { models_ = new TinyModels(fresh_seed(), false); }
+  static void TearDownTestSuite() {
+    delete models_;
+    models_ = nullptr;
+  }
+  static TinyModels* models_;
+};
+TinyModels* GenerateLoop::models_ = nullptr;
+
+// A single step (K = 1) predicts every open token once: the guided result is the unguided one plus
+// gamma g / (||g|| + 1e-8) on those tokens, g the gradient at the unguided tokens, and the given
+// tokens of the edit are untouched.
+TEST_F(GenerateLoop, OneGuidedStepMovesOnlyItsPredictedTokens) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  TinyModels& t = *models_;
+  const int L = 8, D = t.D();
+  Request r{kCaptions[0], L, random_latents(L * D, seed), {0, 0, 1, 1, 1, 1, 0, 1}};
+  GenerateOptions o = fast_options(seed);
+  o.steps = 1;
+  o.gamma = 0.5f;
+  o.guidance = false;
+  const auto plain = generate::generate(ctx(), t.models(), {r}, o).front();
+  o.guidance = true;
+  const auto guided = generate::generate(ctx(), t.models(), {r}, o).front();
+  const auto text = generate::text_embeddings(ctx(), t.mar, {r.text});
+  const auto g = generate::guidance_gradient(ctx(), t.models(), plain.latents, {L}, L, text, o.weights);
+  double norm2 = 0;
+  for (float v : g.gradient) norm2 += double(v) * v;
+  ASSERT_GT(norm2, 0.0);
+  ASSERT_EQ(guided.scores.size(), 1u);
+  EXPECT_NEAR(guided.scores[0], g.score[0], 1e-5);
+  for (int l = 0; l < L; ++l)
+    for (int c = 0; c < D; ++c) {
+      const size_t i = size_t(l) * D + c;
+      if (!r.generate[l]) {
+        ASSERT_EQ(plain.latents[i], r.latents[i]) << "token " << l;
+        ASSERT_EQ(guided.latents[i], r.latents[i]) << "token " << l;
+      } else {
+        ASSERT_NEAR(guided.latents[i], plain.latents[i] + 0.5 * g.gradient[i] / (std::sqrt(norm2) + 1e-8), 1e-5)
+            << "token " << l << " channel " << c;
+      }
+    }
+  // The unguided prediction did predict the open tokens.
+  EXPECT_GT(max_abs_diff(plain.latents, r.latents), 1e-3);
+}
+
+// g = dS/dz through decoder and recognizer (each sample at its own length, padded rows without
+// gradient) against central differences along g / ||g|| and along a random direction; S rises
+// along the normalised gradient.
+TEST_F(GenerateLoop, GuidanceGradientMatchesFiniteDifferencesAndRaisesS) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  TinyModels& t = *models_;
+  const int L = 7, D = t.D();
+  const std::vector<int> lengths = {5, 7};
+  const std::vector<float> z = random_latents(2 * L * D, seed);
+  const auto text = generate::text_embeddings(ctx(), t.mar, {kCaptions[1], kCaptions[2]});
+  const auto g = generate::guidance_gradient(ctx(), t.models(), z, lengths, L, text, {});
+  for (int l = 5; l < L; ++l)
+    for (int c = 0; c < D; ++c) ASSERT_EQ(g.gradient[size_t(l) * D + c], 0.0f) << "padded token " << l;
+  const std::vector<float> random_dir = random_latents(2 * L * D, seed + 1);
+  for (int b = 0; b < 2; ++b) {
+    SCOPED_TRACE("sample " + std::to_string(b));
+    const size_t first = size_t(b) * L * D, count = size_t(lengths[b]) * D;
+    double norm2 = 0;
+    for (size_t i = first; i < first + count; ++i) norm2 += double(g.gradient[i]) * g.gradient[i];
+    ASSERT_GT(norm2, 0.0);
+    for (int which = 0; which < 2; ++which) {
+      std::vector<float> dir(z.size(), 0.0f);
+      double dir_norm2 = 0;
+      for (size_t i = first; i < first + count; ++i) {
+        dir[i] = which == 0 ? g.gradient[i] : random_dir[i];
+        dir_norm2 += double(dir[i]) * dir[i];
+      }
+      double analytic = 0;
+      for (size_t i = first; i < first + count; ++i) {
+        dir[i] = static_cast<float>(dir[i] / std::sqrt(dir_norm2));
+        analytic += double(g.gradient[i]) * dir[i];
+      }
+      const double h = 0.02;
+      auto moved = [&](double step) {
+        std::vector<float> x = z;
+        for (size_t i = 0; i < x.size(); ++i) x[i] += static_cast<float>(step * dir[i]);
+        return generate::guidance_gradient(ctx(), t.models(), x, lengths, L, text, {}).score[b];
+      };
+      const double numeric = (moved(h) - moved(-h)) / (2 * h);
+      EXPECT_NEAR(numeric, analytic, 0.05 * std::sqrt(norm2) + 1e-4) << (which == 0 ? "along g" : "random direction");
+      if (which == 0) EXPECT_GT(moved(0.05), g.score[b]);
+    }
+  }
+}
+
+// v_u + 1 (v_c - v_u) is v_c: the ODE with s = 1 and the unconditional half equals the conditional
+// path alone (up to float rounding of the mix), for both solvers.
+TEST_F(GenerateLoop, CfgScaleOneIsTheConditionalVelocityPath) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  TinyModels& t = *models_;
+  const int M = 13, D = t.D(), W = t.generator.config().transformer.width;
+  const Tensor zc = make_tensor(ctx(), {M, W}, "zc"), zu = make_tensor(ctx(), {M, W}, "zu"),
+               noise = make_tensor(ctx(), {M, D}, "noise");
+  upload(ctx(), zc, random_latents(M * W, seed));
+  upload(ctx(), zu, random_latents(M * W, seed + 1));
+  upload(ctx(), noise, random_latents(M * D, seed + 2));
+  for (auto solver : {models::OdeSolver::euler, models::OdeSolver::heun}) {
+    const models::FlowSampling s{5, solver, 1.0f};
+    const auto both = download(ctx(), t.generator.sample_flow(zc, zu, noise, s));
+    const auto cond = download(ctx(), t.generator.sample_flow(zc, Tensor{}, noise, s));
+    EXPECT_LT(max_abs_diff(both, cond), 1e-5);
+    const models::FlowSampling strong{5, solver, 3.0f};
+    EXPECT_GT(max_abs_diff(download(ctx(), t.generator.sample_flow(zc, zu, noise, strong)), cond), 1e-4);
+  }
+}
+
+TEST_F(GenerateLoop, SameSeedSameMotionOtherSeedOtherMotion) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  TinyModels& t = *models_;
+  const std::vector<Request> requests = {{kCaptions[0], 6, {}, {}}, {kCaptions[2], 9, {}, {}}};
+  const GenerateOptions o = fast_options(seed);
+  const auto a = generate::generate(ctx(), t.models(), requests, o);
+  const auto b = generate::generate(ctx(), t.models(), requests, o);
+  GenerateOptions other = o;
+  other.seed = o.seed + 1;
+  const auto c = generate::generate(ctx(), t.models(), requests, other);
+  for (size_t i = 0; i < requests.size(); ++i) {
+    ASSERT_EQ(a[i].motion.frames, 4 * requests[i].tokens);
+    ASSERT_EQ(a[i].motion.joints, 22);
+    EXPECT_EQ(a[i].latents, b[i].latents);
+    EXPECT_EQ(a[i].motion.xyz, b[i].motion.xyz);
+    EXPECT_EQ(a[i].scores.size(), size_t(o.steps));
+    EXPECT_GT(max_abs_diff(a[i].latents, c[i].latents), 1e-3);
+    for (float v : a[i].motion.xyz) ASSERT_TRUE(std::isfinite(v));
+  }
+}
+
+TEST_F(GenerateLoop, BadRequestsAreRefused) {
+  TinyModels& t = *models_;
+  const GenerateOptions o = fast_options(1);
+  const int D = t.D();
+  EXPECT_THROW(generate::generate(ctx(), t.models(), {{"  ", 4, {}, {}}}, o), Error);
+  EXPECT_THROW(generate::generate(ctx(), t.models(), {{kCaptions[0], 0, {}, {}}}, o), Error);
+  EXPECT_THROW(generate::generate(ctx(), t.models(), {{kCaptions[0], 50, {}, {}}}, o), Error);
+  EXPECT_THROW(generate::generate(ctx(), t.models(), {{kCaptions[0], 4, {}, {1, 1, 0, 0}}}, o), Error);
+  EXPECT_THROW(generate::generate(ctx(), t.models(), {{kCaptions[0], 4, std::vector<float>(4 * D), {0, 0, 0, 0}}}, o),
+               Error);
+  EXPECT_THROW(generate::generate(ctx(), t.models(), {}, o), Error);
+  EXPECT_THROW(generate::tokens_for(3), Error);
+  EXPECT_THROW(generate::tokens_for(197), Error);
+  EXPECT_THROW(generate::tokens_for(std::nan("")), Error);
+  EXPECT_EQ(generate::tokens_for(43), 10);
+}
+
+// A smooth synthetic motion (metres): a random pose drifting forward with a sway.
+data::Motion test_motion(int frames, uint64_t seed) {
+  data::Motion m;
+  m.frames = frames;
+  m.joints = 22;
+  const auto pose = random_vec(66, seed, -0.4, 0.4);
+  for (int t = 0; t < frames; ++t)
+    for (int d = 0; d < 66; ++d)
+      m.xyz.push_back(static_cast<float>(pose[d] + (d % 3 == 1 ? 1.0 : 0.0) + (d % 3 == 2 ? 0.03 * t : 0.0) +
+                                         0.05 * std::sin(0.3 * t + d)));
+  return m;
+}
+
+TEST_F(GenerateLoop, EditKeepsGivenTokensAndFramesBitIdentical) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  TinyModels& t = *models_;
+  const data::Motion motion = test_motion(42, seed);  // 10 whole tokens and 2 frames past them
+  const int L = 10, D = t.D();
+  for (auto mode : {generate::EditMode::inpaint, generate::EditMode::outpaint, generate::EditMode::prefix,
+                    generate::EditMode::suffix}) {
+    const auto edited = generate::edit_tokens(mode, L);
+    const auto r = generate::edit_motion(ctx(), t.models(), motion, kCaptions[1], edited, fast_options(seed));
+    ASSERT_EQ(r.motion.frames, motion.frames);
+    int boundaries = 0;
+    for (int l = 0; l < L; ++l) {
+      if (l > 0 && edited[l] != edited[l - 1]) ++boundaries;
+      for (int c = 0; c < D; ++c)
+        if (!edited[l]) ASSERT_EQ(r.latents[size_t(l) * D + c], r.given[size_t(l) * D + c]) << "token " << l;
+      for (int i = 4 * l * 66; i < 4 * (l + 1) * 66; ++i)
+        if (!edited[l]) ASSERT_EQ(r.motion.xyz[i], motion.xyz[i]) << "token " << l;
+    }
+    for (size_t i = size_t(4 * L) * 66; i < motion.xyz.size(); ++i) ASSERT_EQ(r.motion.xyz[i], motion.xyz[i]);
+    EXPECT_EQ(r.seams.size(), size_t(boundaries + (edited[L - 1] ? 1 : 0)));
+    EXPECT_GT(r.typical_step, 0.0);
+    EXPECT_GT(max_abs_diff(r.latents, r.given), 1e-3);
+  }
+  // Seconds to tokens: 0.5 s - 1.0 s at 20 fps are frames [10, 20), tokens 2, 3 and 4.
+  EXPECT_EQ(generate::edit_tokens_for_ranges("0.5s-1.0s", 20, L), (std::vector<uint8_t>{0, 0, 1, 1, 1, 0, 0, 0, 0, 0}));
+  EXPECT_EQ(generate::edit_tokens_for_ranges("0-0.2,1.8s-9s", 20, L), (std::vector<uint8_t>{1, 0, 0, 0, 0, 0, 0, 0, 0, 1}));
+  for (const char* bad : {"", "abc", "1.0s-0.5s", "3s-4s", "1s", "1s-x"})
+    EXPECT_THROW(generate::edit_tokens_for_ranges(bad, 20, L), Error) << bad;
+  EXPECT_THROW(generate::edit_mode_by_name("middle"), Error);
+}
+
+TEST(GenerateQuality, RigidMotionHasNoBoneVariationAndSteadySteps) {
+  data::Motion m = test_motion(30, 5);
+  for (int t = 0; t < m.frames; ++t)  // a rigid translation of the first pose
+    for (int d = 0; d < 66; ++d) m.xyz[t * 66 + d] = m.xyz[d] + (d % 3 == 0 ? 0.02f * t : 0.0f);
+  const auto q = generate::motion_quality(m, data::smpl22());
+  EXPECT_LT(q.bone_cv_max, 1e-5);
+  EXPECT_NEAR(q.step_median, 0.02, 1e-5);
+  EXPECT_NEAR(q.step_max, 0.02, 1e-5);
+  EXPECT_NEAR(q.foot_height, 0.0, 1e-6);  // the lowest foot joint stays at the clip's floor
+  EXPECT_NEAR(q.foot_skate, 0.4, 1e-4);   // 2 cm a frame at 20 fps
+}
+
+// --- the CLI end to end ---------------------------------------------------------------------------
+
+std::string coamd_binary() { return std::string(COAMD_BINARY_DIR) + "/coamd"; }
+
+int run(const std::string& args) {
+  const std::string command = "'" + coamd_binary() + "' " + args + " > /dev/null 2>&1";
+  const int status = std::system(command.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+class GenerateCli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new ScratchDir("generate-cli");
+    TinyModels t(fresh_seed(), true);
+    train::save_autoencoder(ctx(), (dir_->path() / "ae.safetensors").string(), t.ae, t.ae_stats);
+    train::save_recognizer(ctx(), (dir_->path() / "mar.safetensors").string(), t.mar, t.mar_stats, {});
+    train::save_generator(ctx(), (dir_->path() / "gen.safetensors").string(), t.generator);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  void SetUp() override {
+    if (!std::filesystem::exists(coamd_binary())) GTEST_SKIP() << "no CLI at " << coamd_binary();
+  }
+  static std::string path(const std::string& name) { return (dir_->path() / name).string(); }
+  static std::string models() {
+    return "--ae '" + path("ae.safetensors") + "' --recognizer '" + path("mar.safetensors") + "' --generator '" +
+           path("gen.safetensors") + "' --steps 3 --ode-steps 2 --quiet";
+  }
+  static ScratchDir* dir_;
+};
+ScratchDir* GenerateCli::dir_ = nullptr;
+
+TEST_F(GenerateCli, GenerateWritesNpyGifBvhAndJson) {
+  const std::string args = "generate 'a person walks forward' --frames 42 " + models() + " --seed 3 -o '" +
+                           path("walk.npy") + "' --gif '" + path("walk.gif") + "' --bvh '" + path("walk.bvh") +
+                           "' --json '" + path("walk.json") + "'";
+  ASSERT_EQ(run(args), 0) << args;
+  const auto npy = data::read_npy<float>(path("walk.npy"));
+  ASSERT_EQ(npy.shape, (std::vector<int64_t>{40, 22, 3}));
+  for (float v : npy.data) ASSERT_TRUE(std::isfinite(v));
+  const DecodedGif gif = decode_gif(io::read_file(path("walk.gif")));
+  ASSERT_TRUE(gif.error.empty()) << gif.error;
+  EXPECT_EQ(gif.frames.size(), 40u);
+  EXPECT_EQ(gif.width, 480);
+  const auto bvh = data::read_bvh(path("walk.bvh"));
+  EXPECT_EQ(bvh.frames, 40);
+  const auto json = nlohmann::json::parse(io::read_file(path("walk.json")));
+  EXPECT_EQ(json.at("frames"), 40);
+  EXPECT_EQ(json.at("settings").at("seed"), 3);
+  // The same seed writes the same motion.
+  ASSERT_EQ(run("generate 'a person walks forward' --frames 42 " + models() + " --seed 3 -o '" + path("again.npy") + "'"), 0);
+  EXPECT_EQ(data::read_npy<float>(path("again.npy")).data, npy.data);
+  // Two prompts: numbered files.
+  ASSERT_EQ(run("generate 'a person jumps up' 'someone waves a hand' --seconds 1 --no-guidance " + models() + " -o '" +
+                path("two.npy") + "'"),
+            0);
+  EXPECT_EQ(data::read_npy<float>(path("two_2.npy")).shape, (std::vector<int64_t>{20, 22, 3}));
+}
+
+TEST_F(GenerateCli, EditWritesTheEditedMotion) {
+  const data::Motion motion = test_motion(40, 11);
+  data::write_npy(path("in.npy"), motion.xyz.data(), {40, 22, 3});
+  ASSERT_EQ(run("edit '" + path("in.npy") + "' 'a person jumps up' --regenerate 0.5s-1.0s " + models() + " -o '" +
+                path("edited.npy") + "'"),
+            0);
+  const auto out = data::read_npy<float>(path("edited.npy"));
+  ASSERT_EQ(out.shape, (std::vector<int64_t>{40, 22, 3}));
+  for (int i = 0; i < 8 * 66; ++i) ASSERT_EQ(out.data[i], motion.xyz[i]);  // tokens 0 and 1 kept
+}
+
+TEST_F(GenerateCli, BadInputWritesNothing) {
+  const std::string out = path("bad.npy");
+  EXPECT_NE(run("generate '  ' --frames 40 " + models() + " -o '" + out + "'"), 0);
+  EXPECT_NE(run("generate 'a person jumps up' --frames 400 " + models() + " -o '" + out + "'"), 0);
+  EXPECT_NE(run("generate 'a person jumps up' --frames 2 " + models() + " -o '" + out + "'"), 0);
+  EXPECT_NE(run("generate 'a person jumps up' --frames 40 --ae '" + path("missing.safetensors") +
+                "' --recognizer '" + path("mar.safetensors") + "' --generator '" + path("gen.safetensors") + "' -o '" +
+                out + "'"),
+            0);
+  EXPECT_NE(run("generate 'a person jumps up' --frames 40 --ae '" + path("gen.safetensors") + "' --recognizer '" +
+                path("mar.safetensors") + "' --generator '" + path("gen.safetensors") + "' -o '" + out + "'"),
+            0);
+  EXPECT_NE(run("generate 'a person jumps up' --frames 40 " + models() + " --ode rk4 -o '" + out + "'"), 0);
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+}  // namespace
+}  // namespace coamd::test
