@@ -4,7 +4,8 @@
 // key-padding lengths) at widths 128 / 384 / 1024, one generator training step (transformer +
 // flow head, B = 32 / 32 / 8, 49 tokens, multiplier 4), the recognizer's training step (both
 // losses, backward, AdamW; batch 32, 196 frames) per preset and one guidance evaluation (S and
-// dS/dx, paper preset) at batch 1 and 32; the last two have no peer entry yet. Wall-clock time
+// dS/dx, paper preset) at batch 1 and 32, and whole generations of 196-frame motions (guided and
+// unguided, batch 1 and 32, per preset); the last three have no peer entry yet. Wall-clock time
 // per step, each step ending with
 // a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
 // the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
@@ -19,6 +20,7 @@
 #include <sstream>
 
 #include "bench_util.h"
+#include "generate/generate.h"
 #include "models/autoencoder.h"
 #include "models/recognizer.h"
 #include "models/generator.h"
@@ -224,6 +226,24 @@ void generator_step(benchmark::State& state, const std::string& preset, int batc
   state.counters["params"] = double(gen.params().parameter_count());
 }
 
+// One guided or unguided generation of `batch` 196-frame motions (49 tokens, K = 12, Euler with 32
+// steps, CFG 4.5: generate::GenerateOptions' defaults) with random networks of one preset; the
+// counter launches_per_step is per masked-generation step.
+void generation(benchmark::State& state, const std::string& preset, int batch, bool guided) {
+  Context& c = e2e_ctx();
+  models::Autoencoder ae(c, models::AeConfig::preset(preset), 1);
+  models::Recognizer mar(c, models::MarConfig::preset(preset), mar_vocabulary(), 2);
+  models::Generator gen(c, models::GeneratorConfig::preset(preset), 3);
+  data::NormStats stats;
+  stats.mean.assign(66, 0.0f);
+  stats.std.assign(66, 1.0f);
+  generate::GenerateOptions options;
+  options.guidance = guided;
+  const std::vector<generate::Request> requests(batch, generate::Request{"a person walks forward", 49, {}, {}});
+  run_steps(state, [&] { generate::generate(c, {ae, stats, mar, stats, gen}, requests, options); });
+  state.counters["launches_per_step"] = state.counters["launches"] / options.steps;
+}
+
 void add_e2e(const std::string& name, int iterations, std::function<void(benchmark::State&)> body) {
   auto* b = benchmark::RegisterBenchmark(name.c_str(), [body](benchmark::State& state) {
     try {
@@ -271,6 +291,12 @@ const Registrar registrar([] {
   for (const auto& p : generators)
     add_e2e(std::string("e2e_generator_train_step/") + p.preset + "/coamd", p.iterations,
             [p](benchmark::State& state) { generator_step(state, p.preset, p.batch); });
+  for (const char* preset : {"tiny", "small", "paper"})
+    for (const int batch : {1, 32})
+      for (const bool guided : {false, true})
+        add_e2e(std::string(guided ? "e2e_generate_guided/" : "e2e_generate/") + preset + "_b" + std::to_string(batch) +
+                    "/coamd",
+                1, [=](benchmark::State& state) { generation(state, preset, batch, guided); });
 });
 
 }  // namespace

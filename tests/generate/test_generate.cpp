@@ -104,22 +104,11 @@ class GenerateLoop : public ::testing::Test {
 };
 TinyModels* GenerateLoop::models_ = nullptr;
 
-// A single step (K = 1) predicts every open token once: the guided result is the unguided one plus
-// gamma g / (||g|| + 1e-8) on those tokens, g the gradient at the unguided tokens, and the given
-// tokens of the edit are untouched.
-TEST_F(GenerateLoop, OneGuidedStepMovesOnlyItsPredictedTokens) {
-  const uint64_t seed = fresh_seed();
-  SCOPED_TRACE("seed " + std::to_string(seed));
-  TinyModels& t = *models_;
-  const int L = 8, D = t.D();
-  Request r{kCaptions[0], L, random_latents(L * D, seed), {0, 0, 1, 1, 1, 1, 0, 1}};
-  GenerateOptions o = fast_options(seed);
-  o.steps = 1;
-  o.gamma = 0.5f;
-  o.guidance = false;
-  const auto plain = generate::generate(ctx(), t.models(), {r}, o).front();
-  o.guidance = true;
-  const auto guided = generate::generate(ctx(), t.models(), {r}, o).front();
+// `guided` must be `plain` plus gamma g / (||g|| + 1e-8) on the open tokens of the request, g the
+// gradient at the plain tokens, with the given tokens of the edit untouched in both.
+void expect_one_guidance_step(TinyModels& t, const Request& r, const generate::Sample& plain,
+                              const generate::Sample& guided, const GenerateOptions& o) {
+  const int L = r.tokens, D = t.D();
   const auto text = generate::text_embeddings(ctx(), t.mar, {r.text});
   const auto g = generate::guidance_gradient(ctx(), t.models(), plain.latents, {L}, L, text, o.weights);
   double norm2 = 0;
@@ -134,12 +123,46 @@ TEST_F(GenerateLoop, OneGuidedStepMovesOnlyItsPredictedTokens) {
         ASSERT_EQ(plain.latents[i], r.latents[i]) << "token " << l;
         ASSERT_EQ(guided.latents[i], r.latents[i]) << "token " << l;
       } else {
-        ASSERT_NEAR(guided.latents[i], plain.latents[i] + 0.5 * g.gradient[i] / (std::sqrt(norm2) + 1e-8), 1e-5)
+        ASSERT_NEAR(guided.latents[i], plain.latents[i] + o.gamma * g.gradient[i] / (std::sqrt(norm2) + 1e-8), 1e-5)
             << "token " << l << " channel " << c;
       }
     }
-  // The unguided prediction did predict the open tokens.
+  // The unguided loop did predict the open tokens.
   EXPECT_GT(max_abs_diff(plain.latents, r.latents), 1e-3);
+}
+
+// A single step (K = 1) predicts every open token once, so its one guidance update is the whole
+// difference from the unguided run.
+TEST_F(GenerateLoop, OneGuidedStepMovesOnlyItsPredictedTokens) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  TinyModels& t = *models_;
+  const int L = 8;
+  const Request r{kCaptions[0], L, random_latents(L * t.D(), seed), {0, 0, 1, 1, 1, 1, 0, 1}};
+  GenerateOptions o = fast_options(seed);
+  o.steps = 1;
+  o.gamma = 0.5f;
+  o.guidance = false;
+  const auto plain = generate::generate(ctx(), t.models(), {r}, o).front();
+  o.guidance = true;
+  expect_one_guidance_step(t, r, plain, generate::generate(ctx(), t.models(), {r}, o).front(), o);
+}
+
+// Guidance once at the end (table 8, w/o autoregression): the loop runs unguided, then one update
+// moves every generated token; here with the joint stream's weights only.
+TEST_F(GenerateLoop, GuidanceOnceAtTheEndIsOneUpdateOfEveryGeneratedToken) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  TinyModels& t = *models_;
+  const int L = 7;
+  const Request r{kCaptions[2], L, random_latents(L * t.D(), seed), {1, 1, 0, 1, 1, 1, 1}};
+  GenerateOptions o = fast_options(seed);
+  o.weights = models::GuidanceWeights::joint_only();
+  o.guidance = false;
+  const auto plain = generate::generate(ctx(), t.models(), {r}, o).front();
+  o.guidance = true;
+  o.guidance_at_end = true;
+  expect_one_guidance_step(t, r, plain, generate::generate(ctx(), t.models(), {r}, o).front(), o);
 }
 
 // g = dS/dz through decoder and recognizer (each sample at its own length, padded rows without
