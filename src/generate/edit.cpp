@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
 #include "generate/motion_quality.h"
@@ -54,9 +55,10 @@ std::vector<uint8_t> edit_tokens_for_ranges(const std::string& ranges, double fp
     const size_t dash = item.find('-', 1);
     require(dash != std::string::npos, "edit: '" + item + "' is not a range of seconds like 1.5s-3.0s");
     const double a = seconds(item.substr(0, dash)), b = seconds(item.substr(dash + 1));
+    char length[32];
+    std::snprintf(length, sizeof length, "%g", duration);
     require(a >= 0 && b > a && a < duration,
-            "edit: range '" + item + "' must satisfy 0 <= start < end and start < the motion's " +
-                std::to_string(duration) + " s");
+            "edit: range '" + item + "' must satisfy 0 <= start < end and start < the motion's " + length + " s");
     const int first = static_cast<int>(std::floor(a * fps / 4)),
               last = std::min(L, static_cast<int>(std::ceil(b * fps / 4)));
     for (int l = first; l < last; ++l) e[l] = 1;

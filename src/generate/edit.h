@@ -36,7 +36,7 @@ struct EditResult {
   std::vector<uint8_t> edited;   // [l]
   std::vector<Seam> seams;
   double typical_step = 0;       // median one-frame step of the input (m)
-  std::vector<float> scores;     // S after each guided step
+  std::vector<float> scores;     // S at each guidance update, before it is applied
 };
 
 // The motion (metres) needs 4 <= frames and frames / 4 <= max_tokens; frames past the last whole

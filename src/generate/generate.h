@@ -69,7 +69,7 @@ struct Request {
 struct Sample {
   std::vector<float> latents;       // [l, D]
   data::Motion motion;              // decoded, denormalised: metres
-  std::vector<float> scores;        // S after each guided step (before its update), in order
+  std::vector<float> scores;        // S at each guidance update, before the update is applied
 };
 
 // Runs the loop over the batch. Status::invalid_argument for an empty text, a length outside

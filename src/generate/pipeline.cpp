@@ -1,6 +1,7 @@
 #include "generate/pipeline.h"
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <utility>
 
@@ -33,8 +34,10 @@ LoadedModels load_models(Context& ctx, const std::string& ae, const std::string&
 }
 
 int tokens_for(double frames) {
+  char got[32];
+  std::snprintf(got, sizeof got, "%g", frames);
   require(std::isfinite(frames) && frames >= 4 && frames <= kMaxFrames,
-          "generate: the length must be 4 to " + std::to_string(kMaxFrames) + " frames, got " + std::to_string(frames));
+          "generate: the length must be 4 to " + std::to_string(kMaxFrames) + " frames, got " + got);
   return static_cast<int>(std::floor(frames + 1e-9)) / 4;
 }
 

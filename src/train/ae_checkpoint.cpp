@@ -20,12 +20,11 @@ AeCheckpoint read_ae_checkpoint(const std::string& path) {
 
 void save_autoencoder(Context& ctx, const std::string& path, const models::Autoencoder& ae,
                       const data::NormStats& stats) {
-  io::Safetensors f;
-  f.metadata["format"] = kAeFormat;
-  f.metadata["config"] = ae.config().to_json();
-  put_stats(f, stats);
-  put_params(ctx, f, ae.params(), ae.params().flat_params());
-  write_checkpoint(path, f);
+  save_model(ctx, path, ae.params(), [&](io::Safetensors& f) {
+    f.metadata["format"] = kAeFormat;
+    f.metadata["config"] = ae.config().to_json();
+    put_stats(f, stats);
+  });
 }
 
 std::unique_ptr<models::Autoencoder> load_autoencoder(Context& ctx, const AeCheckpoint& c, bool ema) {

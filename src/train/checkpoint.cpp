@@ -31,6 +31,14 @@ void write_checkpoint(const std::string& path, const io::Safetensors& file) {
   io::write_safetensors(path, file);
 }
 
+void save_model(Context& ctx, const std::string& path, const ParamStore& store,
+                const std::function<void(io::Safetensors&)>& describe) {
+  io::Safetensors f;
+  describe(f);
+  put_params(ctx, f, store, store.flat_params());
+  write_checkpoint(path, f);
+}
+
 void put_params(Context& ctx, io::Safetensors& file, const ParamStore& store, const Tensor& flat,
                 const std::string& prefix) {
   for (const auto& e : store.entries())

@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <random>
 #include <string>
 
@@ -32,6 +33,11 @@ io::Safetensors read_checkpoint(const std::string& path, const std::string& form
                                 const std::string& kind);
 // Creates the parent directories, then replaces `path` atomically.
 void write_checkpoint(const std::string& path, const io::Safetensors& file);
+
+// A model saved outside the training loop (tests, conversions): what `describe` adds (format,
+// config, statistics...), then the store's parameters, written atomically.
+void save_model(Context& ctx, const std::string& path, const ParamStore& store,
+                const std::function<void(io::Safetensors&)>& describe);
 
 // `flat` (laid out like the store's flat buffers: its parameters, or their EMA) as one tensor per
 // entry, named prefix + entry name.

@@ -10,10 +10,7 @@ void describe_generator(io::Safetensors& f, const models::Generator& generator) 
 }
 
 void save_generator(Context& ctx, const std::string& path, const models::Generator& generator) {
-  io::Safetensors f;
-  describe_generator(f, generator);
-  put_params(ctx, f, generator.params(), generator.params().flat_params());
-  write_checkpoint(path, f);
+  save_model(ctx, path, generator.params(), [&](io::Safetensors& f) { describe_generator(f, generator); });
 }
 
 GeneratorCheckpoint read_generator_checkpoint(const std::string& path) {

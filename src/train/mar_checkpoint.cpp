@@ -20,11 +20,10 @@ void describe_recognizer(Context& ctx, io::Safetensors& f, models::Recognizer& m
 
 void save_recognizer(Context& ctx, const std::string& path, models::Recognizer& mar,
                      const data::NormStats& stats, const std::vector<std::string>& classes, int max_frames) {
-  io::Safetensors f;
-  describe_recognizer(ctx, f, mar, stats, classes);
-  f.metadata["train.options"] = nlohmann::json{{"max_frames", max_frames}}.dump();
-  put_params(ctx, f, mar.params(), mar.params().flat_params());
-  write_checkpoint(path, f);
+  save_model(ctx, path, mar.params(), [&](io::Safetensors& f) {
+    describe_recognizer(ctx, f, mar, stats, classes);
+    f.metadata["train.options"] = nlohmann::json{{"max_frames", max_frames}}.dump();
+  });
 }
 
 MarCheckpoint read_mar_checkpoint(const std::string& path) {

@@ -541,7 +541,7 @@ int main(int argc, char** argv) {
         motions.push_back(samples[i].motion);
         print_quality("prompt " + std::to_string(i + 1) + " '" + texts[i] + "'", samples[i].motion);
         if (!samples[i].scores.empty())
-          std::printf("  guidance S: %.4f at the first step, %.4f at the last\n", samples[i].scores.front(),
+          std::printf("  guidance S: %.4f before the first update, %.4f before the last\n", samples[i].scores.front(),
                       samples[i].scores.back());
       }
       for (const auto& path : coamd::generate::write_motions(gen.out, motions, texts, settings_json(options)))
