@@ -28,6 +28,12 @@ void describe_generator(io::Safetensors& f, const GenCheckpoint& c) {
   f.metadata["max_frames"] = std::to_string(c.max_frames);
 }
 
+void save_generator(Context& ctx, const std::string& path, const models::Generator& generator,
+                    GenCheckpoint parts) {
+  parts.config = generator.config();
+  save_model(ctx, path, generator.params(), [&](io::Safetensors& f) { describe_generator(f, parts); });
+}
+
 GenCheckpoint read_gen_checkpoint(const std::string& path) {
   GenCheckpoint c;
   c.file = read_checkpoint(path, kGenFormat, "a generator checkpoint");

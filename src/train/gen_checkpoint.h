@@ -41,6 +41,10 @@ struct GenCheckpoint {
 
 // The generator's own metadata (format, config, length predictor, frozen sources, max_tokens).
 void describe_generator(io::Safetensors& file, const GenCheckpoint& parts);
+// describe_generator plus the generator's parameters, written atomically: a model saved outside
+// the loop (tests, tools); `parts.config` is taken from the generator.
+void save_generator(Context& ctx, const std::string& path, const models::Generator& generator,
+                    GenCheckpoint parts);
 // Status::format_error naming the file when it is not a generator checkpoint or its parts disagree.
 GenCheckpoint read_gen_checkpoint(const std::string& path);
 // The models of a checkpoint with their parameters (the EMA ones when `ema` and present).
