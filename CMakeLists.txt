@@ -11,6 +11,7 @@ endif()
 
 option(COAMD_BUILD_TESTS "Build the test suite" ON)
 option(COAMD_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(COAMD_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang; scripts/fuzz.sh)" OFF)
 
 find_package(OpenCLHeaders REQUIRED)
 find_package(OpenCLHeadersCpp REQUIRED)
@@ -64,6 +65,9 @@ if(COAMD_BUILD_TESTS)
 endif()
 if(COAMD_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
+endif()
+if(COAMD_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 install(TARGETS coamd coamd_cli)

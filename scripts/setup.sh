@@ -7,7 +7,8 @@ cd "$(dirname "$0")/.."
 packages=(build-essential cmake git pkg-config
           pocl-opencl-icd ocl-icd-opencl-dev opencl-clhpp-headers opencl-headers clinfo
           libclblast-dev libeigen3-dev libcli11-dev nlohmann-json3-dev
-          libgtest-dev libbenchmark-dev libopenblas-dev)
+          libgtest-dev libbenchmark-dev libopenblas-dev
+          clang-15)  # libFuzzer + ASan/UBSan runtimes (libclang-common-15-dev) for scripts/fuzz.sh
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

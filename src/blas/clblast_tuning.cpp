@@ -13,15 +13,13 @@
 #include <set>
 #include <unordered_map>
 
+#include "blas/clblast_tuning_file.h"
 #include "io/atomic_file.h"
 
 namespace coamd {
 namespace {
 
 using nlohmann::json;
-
-constexpr const char* kFormat = "coamd-clblast-tuning";
-constexpr int kVersion = 1;
 
 // --- the shipped table -----------------------------------------------------------------------------
 // PoCL 3.1 on the development machine's Xeon (AVX-512, 2 cores), measured with `coamd tune-gemm
@@ -185,22 +183,6 @@ json entry_json(const ClblastTuning& t) {
   json kernels = json::object();
   for (const auto& [kernel, params] : t.kernels) kernels[kernel] = params;
   return json{{"device", t.device}, {"driver", t.driver}, {"kernels", kernels}};
-}
-
-json read_document(const std::string& path) {
-  try {
-    json doc = json::parse(io::read_file(path));
-    if (!doc.is_object() || doc.value("format", std::string()) != kFormat)
-      fail(Status::format_error, "'" + path + "' is not a CLBlast tuning file (its \"format\" is not \"" +
-                                     kFormat + "\"; `coamd tune-gemm --out` writes one)");
-    if (doc.value("version", 0) != kVersion)
-      fail(Status::format_error, "'" + path + "': CLBlast tuning version " +
-                                     doc.value("version", json()).dump() + " is not " +
-                                     std::to_string(kVersion));
-    return doc;
-  } catch (const json::exception& e) {
-    fail(Status::format_error, "'" + path + "': CLBlast tuning: " + e.what());
-  }
 }
 
 // --- the tuner --------------------------------------------------------------------------------------
@@ -578,24 +560,6 @@ std::optional<ChosenClblastTuning> choose_clblast_tuning(const Context& ctx, con
   return std::nullopt;
 }
 
-std::vector<ClblastTuning> read_clblast_tuning_file(const std::string& path) {
-  const json doc = read_document(path);
-  std::vector<ClblastTuning> entries;
-  try {
-    for (const json& e : doc.at("entries")) {
-      ClblastTuning t;
-      t.device = e.at("device").get<std::string>();
-      t.driver = e.at("driver").get<std::string>();
-      for (const auto& [kernel, params] : e.at("kernels").items())
-        t.kernels[kernel] = params.get<ClblastParameters>();
-      entries.push_back(t);
-    }
-  } catch (const json::exception& e) {
-    fail(Status::format_error, "'" + path + "': CLBlast tuning: " + e.what());
-  }
-  return entries;
-}
-
 TuneShape parse_tune_shape(const std::string& text) {
   TuneShape s;
   unsigned long long m = 0, n = 0, k = 0;
@@ -685,8 +649,8 @@ TuneGemmReport tune_gemm(Context& ctx, const TuneGemmOptions& options, std::ostr
 }
 
 void write_clblast_tuning_file(const std::string& path, const TuneGemmReport& report) {
-  json doc = json{{"format", kFormat}, {"version", kVersion}, {"entries", json::array()}};
-  if (std::ifstream(path).good()) doc = read_document(path);  // keep the other devices' entries
+  json doc = json{{"format", kClblastTuningFormat}, {"version", kClblastTuningVersion}, {"entries", json::array()}};
+  if (std::ifstream(path).good()) doc = parse_clblast_tuning_document(io::read_file(path), path);  // keep the other devices' entries
   json& entries = doc["entries"];
   json entry = entry_json(report.tuning);
   json measured = json::array();

@@ -1,7 +1,9 @@
 #include "data/bvh.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <sstream>
 
 #include "data/canonicalize.h"
@@ -24,6 +26,7 @@ class Tokens {
     }
   }
   bool done() const { return pos_ >= tokens_.size(); }
+  size_t remaining() const { return tokens_.size() - pos_; }
   int line() const { return done() ? (tokens_.empty() ? 1 : tokens_.back().line) : tokens_[pos_].line; }
   const std::string& peek() const {
     static const std::string end = "<end of file>";
@@ -78,7 +81,12 @@ BvhChannel parse_channel(Tokens& in) {
   in.error_at(at, "unknown channel '" + name + "'");
 }
 
-void parse_joint(Tokens& in, Bvh& bvh, int parent, const std::string& name) {
+// Joints nest this deep at most: real rigs are 10-20 deep, and the recursion must not exhaust
+// the stack on a hostile file.
+constexpr int kMaxJointDepth = 256;
+
+void parse_joint(Tokens& in, Bvh& bvh, int parent, const std::string& name, int depth = 1) {
+  if (depth > kMaxJointDepth) in.error("joints nest deeper than " + std::to_string(kMaxJointDepth) + " levels");
   const int index = static_cast<int>(bvh.joints.size());
   bvh.joints.push_back({name, parent, {}, {}, bvh.channels});
   in.expect("{");
@@ -100,7 +108,7 @@ void parse_joint(Tokens& in, Bvh& bvh, int parent, const std::string& name) {
     }
     if (word == "JOINT") {
       in.next();
-      parse_joint(in, bvh, index, in.rest_of_line());
+      parse_joint(in, bvh, index, in.rest_of_line(), depth + 1);
     } else if (word == "End") {
       in.next();
       in.expect("Site");
@@ -134,6 +142,9 @@ Mat3 multiply(const Mat3& a, const Mat3& b) {
   return r;
 }
 
+// An import longer than this (14 h at 20 fps) is a corrupt Frame Time, not a recording.
+constexpr double kMaxImportFrames = 1e6;
+
 }  // namespace
 
 int Bvh::joint(const std::string& name) const {
@@ -159,7 +170,8 @@ Bvh parse_bvh(const std::string& text, const std::string& file) {
   at = in.line();
   bvh.frame_time = in.number();
   if (!(bvh.frame_time > 0.0)) in.error_at(at, "Frame Time must be positive");
-  bvh.values.reserve(static_cast<size_t>(bvh.frames) * bvh.channels);
+  // Reserve no more than the file has values for: the Frames count is not trusted.
+  bvh.values.reserve(std::min(static_cast<size_t>(bvh.frames) * bvh.channels, in.remaining()));
   for (int t = 0; t < bvh.frames; ++t) {
     if (in.done())
       in.error("the file ends after " + std::to_string(t) + " of " + std::to_string(bvh.frames) + " frames");
@@ -282,10 +294,19 @@ Motion import_bvh(const Bvh& bvh, const JointMap& map, const Skeleton& skeleton,
       }
   if (options.floor)
     for (size_t i = 1; i < mapped.size(); i += 3) mapped[i] -= lowest;
+  // The motion is float: a position beyond its range (or an overflow to infinity) has no value.
+  for (const double v : mapped)
+    if (!(std::abs(v) <= std::numeric_limits<float>::max()))
+      fail(Status::format_error, "import_bvh: joint positions overflow a float (an OFFSET or channel value is too large)");
 
   const double src_fps = 1.0 / bvh.frame_time;
   // A small tolerance keeps k = (n - 1) * fps / src_fps when it is an integer up to rounding.
-  const int out_frames = static_cast<int>(std::floor((n - 1) * options.fps / src_fps + 1e-9)) + 1;
+  const double last_frame = std::floor((n - 1) * options.fps / src_fps + 1e-9);
+  if (!(last_frame < kMaxImportFrames))
+    fail(Status::format_error, "import_bvh: " + std::to_string(n) + " frames of " + std::to_string(bvh.frame_time) +
+                                   " s resample to over " + std::to_string(kMaxImportFrames) + " frames at " +
+                                   std::to_string(options.fps) + " fps");
+  const int out_frames = static_cast<int>(last_frame) + 1;
   Motion motion{out_frames, J, std::vector<float>(static_cast<size_t>(out_frames) * J * 3)};
   for (int k = 0; k < out_frames; ++k) {
     const double s = k * src_fps / options.fps;

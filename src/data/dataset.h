@@ -3,6 +3,7 @@
 // sub-clip entries, so several entries can share one clip.
 #pragma once
 
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,21 @@ struct LoadReport {
 
 // "<n> ids, <k> filtered by length, <m> skipped" and the first max_reasons reasons, one a line.
 std::string describe(const LoadReport& report, int max_reasons = 10);
+
+// What a loader does with data it cannot read (a clip whose file is corrupt, a malformed caption
+// line): skip it and warn (the default), or, strict, fail. Commands reach the loaders through
+// other modules (train::load_motion_split), so the policy is the process's: the CLI sets it
+// once, from --strict, before any command runs.
+struct BadDataPolicy {
+  bool strict = false;
+  std::ostream* warnings = nullptr;  // where skipped items are reported; nullptr: not reported
+};
+void set_bad_data_policy(const BadDataPolicy& policy);
+
+// Applies the policy to a finished load of `what` (e.g. "split 'train' of 'data/x'"): nothing
+// when nothing was skipped; strict, Status::format_error listing the first reasons; otherwise
+// a warning with the count and the reasons.
+void report_bad_data(const LoadReport& report, const std::string& what);
 
 struct Dataset {
   const Skeleton* skeleton = nullptr;

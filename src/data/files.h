@@ -17,4 +17,8 @@ std::vector<std::string> split(const std::string& text, char separator);
 
 std::string trim(const std::string& text);
 
+// The offset of the first byte that is not part of well-formed UTF-8 (no overlong forms,
+// surrogates or code points above U+10FFFF), or npos when all of `text` is.
+size_t invalid_utf8_at(const std::string& text);
+
 }  // namespace coamd::data

@@ -61,6 +61,11 @@ std::vector<TimedCaption> parse_captions(const std::string& text, const std::str
   for (size_t i = 0; i < lines.size(); ++i) {
     if (trim(lines[i]).empty()) continue;
     const std::string where = file + ":" + std::to_string(i + 1) + ": ";
+    const size_t bad_byte = invalid_utf8_at(lines[i]);
+    if (bad_byte != std::string::npos) {
+      skipped.push_back(where + "not UTF-8 text (byte " + std::to_string(bad_byte + 1) + " of the line)");
+      continue;
+    }
     const auto fields = split(trim(lines[i]), '#');
     if (fields.size() != 4) {
       skipped.push_back(where + "expected 4 '#'-separated fields, found " + std::to_string(fields.size()));
@@ -141,6 +146,7 @@ Dataset load_humanml3d(const std::string& dir, const HumanML3DOptions& options) 
     data.clip_ids.push_back(id);
     data.clips.push_back(std::move(motion));
   }
+  report_bad_data(data.report, "split '" + options.split + "' of '" + dir + "'");
   return data;
 }
 

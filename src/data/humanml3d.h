@@ -7,7 +7,8 @@
 // caption describes frames [int(start * 20), int(end * 20)) (the factor is 20 for KIT-ML too),
 // which becomes its own entry "<id>@<line>" if its length passes the same filter. A clip becomes
 // a whole-clip entry only when at least one caption describes the whole clip.
-// Malformed or missing files and lines are skipped and listed in Dataset::report.
+// Malformed or missing files and lines are skipped and listed in Dataset::report, then reported
+// by the bad-data policy (dataset.h: a warning, or an error when strict).
 #pragma once
 
 #include <string>
@@ -37,7 +38,8 @@ struct TimedCaption {
   int line = 0;  // 1-based
 };
 
-// Parses a texts file's content; malformed lines go to `skipped` as "<file>:<line>: <reason>".
+// Parses a texts file's content; malformed lines (not 4 fields, no caption, bad times, not UTF-8)
+// go to `skipped` as "<file>:<line>: <reason>".
 std::vector<TimedCaption> parse_captions(const std::string& text, const std::string& file,
                                          std::vector<std::string>& skipped);
 

@@ -249,7 +249,11 @@ std::string action_labels_json(const ActionLabelSet& set, const LabelOptions& op
   json out = {{"classes", classes}, {"clips", clips},
               {"phrases", set.phrases}, {"unembedded", set.unembedded},
               {"seed", options.seed}};
-  return out.dump(1) + "\n";
+  try {
+    return out.dump(1) + "\n";
+  } catch (const nlohmann::json::exception& e) {  // a clip id or phrase that is not UTF-8
+    fail(Status::format_error, std::string("labels: cannot write the label file: ") + e.what());
+  }
 }
 
 LabelAgreement label_agreement(const ActionLabelSet& set,

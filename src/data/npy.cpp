@@ -204,10 +204,13 @@ NpyHeader parse_npy_header(const std::string& bytes, const std::string& name) {
   header.type = parse_descr(descr->second.text, name);
   if (order->second.flag) bad(name, "Fortran-order arrays are not supported (save with C order)");
   header.shape = shape->second.numbers;
-  int64_t count = 1;
+  // Every product of dimensions (the count, a row's elements) must fit in bytes: a zero dimension
+  // does not excuse the others, since row_elements() skips axis 0.
+  int64_t product = 1;
   for (const int64_t d : header.shape) {
-    if (d != 0 && count > std::numeric_limits<int64_t>::max() / 8 / d) bad(name, "shape is too large");
-    count *= d;
+    if (d == 0) continue;
+    if (product > std::numeric_limits<int64_t>::max() / 8 / d) bad(name, "shape is too large");
+    product *= d;
   }
   header.data_offset = static_cast<int64_t>(prefix + header_len);
   return header;
@@ -240,7 +243,7 @@ NpyFile::NpyFile(const std::string& path) : path_(path), in_(path, std::ios::bin
 
 template <class T>
 Array<T> NpyFile::read_rows(int64_t first, int64_t count) {
-  if (first < 0 || count < 0 || first + count > rows())
+  if (first < 0 || count < 0 || first > rows() || count > rows() - first)
     fail(Status::invalid_argument, "'" + path_ + "': rows [" + std::to_string(first) + ", " +
                                        std::to_string(first + count) + ") are outside [0, " +
                                        std::to_string(rows()) + ")");

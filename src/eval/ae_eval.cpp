@@ -137,6 +137,7 @@ AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
 
   AeEvalReport r;
   r.clips = static_cast<int>(clips.size());
+  r.skipped = static_cast<int>(dataset.report.skipped.size());
   r.frames = errors.frames();
   r.per_joint_mm = errors.per_joint_mm();
   r.mpjpe_mm = errors.mpjpe_mm();
@@ -175,7 +176,8 @@ AeEvalReport evaluate_autoencoder(Context& ctx, const AeEvalOptions& o) {
 std::string format_report(const AeEvalReport& r, const std::vector<std::string>& names) {
   std::ostringstream out;
   char line[256];
-  std::snprintf(line, sizeof line, "clips %d, frames %lld\n", r.clips, static_cast<long long>(r.frames));
+  std::snprintf(line, sizeof line, "clips %d, frames %lld, skipped %d unreadable\n", r.clips,
+                static_cast<long long>(r.frames), r.skipped);
   out << line;
   std::snprintf(line, sizeof line,
                 "MPJPE %.2f mm (mean-pose baseline %.2f mm); bone error %.2f mm; motion error %.3f mm/frame\n",

@@ -25,6 +25,7 @@ struct AeEvalOptions {
 
 struct AeEvalReport {
   int clips = 0;
+  int skipped = 0;                    // unreadable clips or caption lines the loader left out
   int64_t frames = 0;
   double mpjpe_mm = 0;                // mean over frames and joints
   std::vector<double> per_joint_mm;   // [joints]

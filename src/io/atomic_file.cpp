@@ -4,8 +4,10 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <mutex>
 #include <random>
 #include <sstream>
 
@@ -32,6 +34,29 @@ std::string temporary_name(const std::string& path) {
   return name.str();
 }
 
+// The errno the COAMD_TEST_FAIL_WRITE hook injects into this call, or 0.
+int injected_write_error() {
+  const char* spec = std::getenv("COAMD_TEST_FAIL_WRITE");
+  static std::mutex mutex;
+  static std::string active;
+  static long calls = 0;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (spec == nullptr || *spec == '\0') {
+    active.clear();
+    return 0;
+  }
+  if (active != spec) {
+    active = spec;
+    calls = 0;
+  }
+  const std::string text(spec);
+  const size_t colon = text.find(':');
+  const long nth = std::atol(text.substr(0, colon).c_str());
+  if (++calls != nth || colon == std::string::npos) return 0;
+  const std::string name = text.substr(colon + 1);
+  return name == "EIO" ? EIO : ENOSPC;
+}
+
 }  // namespace
 
 std::string read_file(const std::string& path) {
@@ -47,9 +72,16 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
   const std::string temp = temporary_name(path);
   const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) io_fail("cannot create", temp);
+  const int injected = injected_write_error();
+  // The hook fails the write once half the data is on disk, as a disk filling up would.
+  const size_t limit = injected != 0 ? bytes.size() / 2 : bytes.size();
   size_t written = 0;
   while (written < bytes.size()) {
-    const ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+    ssize_t n = -1;
+    if (written < limit)
+      n = ::write(fd, bytes.data() + written, limit - written);
+    else
+      errno = injected;
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) {
       const int saved = errno;

@@ -11,7 +11,12 @@ namespace coamd::io {
 std::string read_file(const std::string& path);
 
 // Replaces `path` with `bytes` atomically (POSIX rename within one directory); the directory is
-// fsync'ed too so the rename survives a power loss. Throws Status::io_error naming the file.
+// fsync'ed too so the rename survives a power loss. Throws Status::io_error naming the file and
+// the system's reason; the previous file is then untouched and no temporary is left.
+//
+// Test hook: with COAMD_TEST_FAIL_WRITE="<n>:<ENOSPC|EIO>" in the environment, the n-th call
+// (counted from when the variable took its value) fails half-way through writing, as a full disk
+// or an I/O error would, so tests can check what a failed write leaves behind.
 void write_file_atomic(const std::string& path, const std::string& bytes);
 
 }  // namespace coamd::io

@@ -1,6 +1,7 @@
 #include "io/safetensors.h"
 
 #include <cstring>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "io/atomic_file.h"
@@ -15,6 +16,25 @@ static_assert(sizeof(float) == 4 && sizeof(int32_t) == 4, "4-byte elements");
 
 [[noreturn]] void format_fail(const std::string& source, const std::string& what) {
   fail(Status::format_error, "safetensors file '" + source + "': " + what);
+}
+
+// The reference implementation's limit; checkpoints here have headers of a few KiB.
+constexpr uint64_t kMaxHeaderBytes = 100 << 20;
+constexpr int kMaxHeaderDepth = 3;
+
+// A JSON array of integers in [lowest, max] (a float or out-of-range value would not convert).
+template <class T>
+std::vector<T> integers(const json& value, T lowest, const std::string& source, const std::string& what) {
+  if (!value.is_array()) format_fail(source, what + " is not an array");
+  std::vector<T> out;
+  for (const json& v : value) {
+    const bool fits = v.is_number_unsigned() ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
+                      : v.is_number_integer() ? v.get<int64_t>() >= static_cast<int64_t>(lowest)
+                                              : false;
+    if (!fits) format_fail(source, what + " holds " + v.dump() + ", not an integer in range");
+    out.push_back(v.get<T>());
+  }
+  return out;
 }
 
 const char* dtype_tag(DType d) { return d == DType::f32 ? "F32" : "I32"; }
@@ -111,9 +131,19 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
   if (length > bytes.size() - 8)
     format_fail(source, "is truncated or corrupt: header of " + std::to_string(length) +
                             " bytes but only " + std::to_string(bytes.size() - 8) + " follow");
+  if (length > kMaxHeaderBytes)
+    format_fail(source, "header of " + std::to_string(length) + " bytes is over the limit of " +
+                            std::to_string(kMaxHeaderBytes));
   json header;
   try {
-    header = json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<int64_t>(length));
+    // The header is an object of tensor entries (their shape and offsets arrays) and a string
+    // map: deeper nesting is malformed, and refusing it early bounds the parse's memory.
+    const json::parser_callback_t shallow = [&](int depth, json::parse_event_t, json&) {
+      if (depth > kMaxHeaderDepth)
+        format_fail(source, "header nests deeper than " + std::to_string(kMaxHeaderDepth) + " levels");
+      return true;
+    };
+    header = json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<int64_t>(length), shallow);
   } catch (const json::exception& e) {
     format_fail(source, std::string("header is not valid JSON: ") + e.what());
   }
@@ -144,17 +174,31 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
       else
         format_fail(source, "tensor '" + name + "' has unsupported dtype " + dtype +
                                 " (only F32 and I32 are read)");
-      t.shape = it->at("shape").get<Shape>();
-      const auto offsets = it->at("data_offsets").get<std::vector<size_t>>();
+      t.shape = integers<int64_t>(it->at("shape"), 0, source, "tensor '" + name + "': shape");
+      const auto offsets = integers<size_t>(it->at("data_offsets"), 0, source, "tensor '" + name + "': data_offsets");
       if (offsets.size() != 2) format_fail(source, "tensor '" + name + "': data_offsets needs 2 values");
       begin = offsets[0];
       end = offsets[1];
     } catch (const json::exception& e) {
       format_fail(source, "tensor '" + name + "' has a malformed entry: " + e.what());
     }
-    for (auto d : t.shape)
-      if (d < 0) format_fail(source, "tensor '" + name + "' has a negative dimension");
-    const size_t bytes_needed = static_cast<size_t>(shape_numel(t.shape)) * 4;
+    // The element count, refused once it needs more bytes than the data section has (which also
+    // keeps the product from overflowing).
+    size_t elements = 1;
+    for (const int64_t d : t.shape) {
+      if (d == 0) {
+        elements = 0;
+        break;
+      }
+    }
+    for (const int64_t d : t.shape) {
+      if (elements == 0) break;
+      if (static_cast<uint64_t>(d) > data_size / 4 / elements)
+        format_fail(source, "tensor '" + name + "' " + shape_string(t.shape) + " needs more than the " +
+                                std::to_string(data_size) + " bytes of the data section");
+      elements *= static_cast<size_t>(d);
+    }
+    const size_t bytes_needed = elements * 4;
     if (end < begin || end - begin != bytes_needed)
       format_fail(source, "tensor '" + name + "' " + shape_string(t.shape) + " needs " +
                               std::to_string(bytes_needed) + " bytes but its data_offsets span " +
@@ -166,12 +210,14 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
     const char* src = bytes.data() + data_start + begin;
     if (t.dtype == DType::f32) {
       t.f32.resize(bytes_needed / 4);
-      std::memcpy(t.f32.data(), src, bytes_needed);
+      if (bytes_needed > 0) std::memcpy(t.f32.data(), src, bytes_needed);
     } else {
       t.i32.resize(bytes_needed / 4);
-      std::memcpy(t.i32.data(), src, bytes_needed);
+      if (bytes_needed > 0) std::memcpy(t.i32.data(), src, bytes_needed);
     }
-    if (bytes_needed > 0) ranges[begin] = {end, name};
+    if (bytes_needed > 0 && !ranges.emplace(begin, std::make_pair(end, name)).second)
+      format_fail(source, "tensors '" + ranges[begin].second + "' and '" + name + "' overlap (both start at byte " +
+                              std::to_string(begin) + ")");
     file.tensors_[name] = std::move(t);
   }
   size_t cursor = 0;

@@ -57,6 +57,10 @@ int main(int argc, char** argv) {
   app.add_option("--device", device,
                  "OpenCL device: index from `coamd devices` or part of its name (default: "
                  "COAMD_DEVICE, else the first GPU, else the first device)");
+  // Unreadable clips and caption lines: a warning on stderr, or with --strict an error (issue 15).
+  coamd::data::set_bad_data_policy({false, &std::cerr});
+  app.add_flag_callback("--strict", [] { coamd::data::set_bad_data_policy({true, &std::cerr}); },
+                        "Fail on any unreadable clip or caption line instead of skipping it with a warning");
   bool timing = false;
   app.add_flag("--timing", timing,
                "Print start-up times (context, kernel builds, first kernel) to stderr at the end");
