@@ -1,5 +1,6 @@
 #include "io/safetensors.h"
 
+#include <algorithm>
 #include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -22,15 +23,14 @@ static_assert(sizeof(float) == 4 && sizeof(int32_t) == 4, "4-byte elements");
 constexpr uint64_t kMaxHeaderBytes = 100 << 20;
 constexpr int kMaxHeaderDepth = 3;
 
-// A JSON array of integers in [lowest, max] (a float or out-of-range value would not convert).
+// A JSON array of integers in [0, T's max] (a float or out-of-range value would not convert).
 template <class T>
-std::vector<T> integers(const json& value, T lowest, const std::string& source, const std::string& what) {
+std::vector<T> non_negative_integers(const json& value, const std::string& source, const std::string& what) {
   if (!value.is_array()) format_fail(source, what + " is not an array");
   std::vector<T> out;
   for (const json& v : value) {
     const bool fits = v.is_number_unsigned() ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
-                      : v.is_number_integer() ? v.get<int64_t>() >= static_cast<int64_t>(lowest)
-                                              : false;
+                      : v.is_number_integer() && v.get<int64_t>() >= 0;
     if (!fits) format_fail(source, what + " holds " + v.dump() + ", not an integer in range");
     out.push_back(v.get<T>());
   }
@@ -174,8 +174,9 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
       else
         format_fail(source, "tensor '" + name + "' has unsupported dtype " + dtype +
                                 " (only F32 and I32 are read)");
-      t.shape = integers<int64_t>(it->at("shape"), 0, source, "tensor '" + name + "': shape");
-      const auto offsets = integers<size_t>(it->at("data_offsets"), 0, source, "tensor '" + name + "': data_offsets");
+      t.shape = non_negative_integers<int64_t>(it->at("shape"), source, "tensor '" + name + "': shape");
+      const auto offsets =
+          non_negative_integers<size_t>(it->at("data_offsets"), source, "tensor '" + name + "': data_offsets");
       if (offsets.size() != 2) format_fail(source, "tensor '" + name + "': data_offsets needs 2 values");
       begin = offsets[0];
       end = offsets[1];
@@ -184,19 +185,13 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
     }
     // The element count, refused once it needs more bytes than the data section has (which also
     // keeps the product from overflowing).
-    size_t elements = 1;
-    for (const int64_t d : t.shape) {
-      if (d == 0) {
-        elements = 0;
-        break;
-      }
-    }
-    for (const int64_t d : t.shape) {
-      if (elements == 0) break;
-      if (static_cast<uint64_t>(d) > data_size / 4 / elements)
+    size_t elements = std::count(t.shape.begin(), t.shape.end(), 0) ? 0 : 1;
+    for (size_t i = 0; i < t.shape.size() && elements > 0; ++i) {
+      const auto d = static_cast<uint64_t>(t.shape[i]);
+      if (d > data_size / 4 / elements)
         format_fail(source, "tensor '" + name + "' " + shape_string(t.shape) + " needs more than the " +
                                 std::to_string(data_size) + " bytes of the data section");
-      elements *= static_cast<size_t>(d);
+      elements *= d;
     }
     const size_t bytes_needed = elements * 4;
     if (end < begin || end - begin != bytes_needed)
