@@ -16,7 +16,8 @@ add_library(coamd_fuzz_parsers STATIC
 target_include_directories(coamd_fuzz_parsers PUBLIC ${src})
 target_compile_definitions(coamd_fuzz_parsers PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
                                                      CL_HPP_MINIMUM_OPENCL_VERSION=120 CL_TARGET_OPENCL_VERSION=120)
-target_compile_options(coamd_fuzz_parsers PUBLIC -g -O1 ${COAMD_FUZZ_SANITIZE} -fsanitize=fuzzer-no-link)
+# -O1 and line tables only: sanitizer reports keep file:line, and the build stays cheap.
+target_compile_options(coamd_fuzz_parsers PUBLIC -O1 -gline-tables-only ${COAMD_FUZZ_SANITIZE} -fsanitize=fuzzer-no-link)
 target_link_options(coamd_fuzz_parsers PUBLIC ${COAMD_FUZZ_SANITIZE})
 target_link_libraries(coamd_fuzz_parsers PUBLIC OpenCL::Headers OpenCL::HeadersCpp OpenCL::OpenCL
                                                 Eigen3::Eigen nlohmann_json::nlohmann_json)
