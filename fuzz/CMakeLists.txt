@@ -1,7 +1,8 @@
 # libFuzzer harnesses (-DCOAMD_FUZZ=ON, clang): each links only the parser sources it needs,
 # built with ASan + UBSan, so the fuzz build is a few dozen files, not the library. None needs an
 # OpenCL device; the ICD loader is linked only because the headers' cl.hpp wrappers reference
-# its release functions. scripts/fuzz.sh builds and runs them.
+# its release functions. scripts/fuzz.sh builds and runs them. They live in fuzz/, not tests/fuzz/,
+# because tests/CMakeLists.txt turns every tests/<area>/*.cpp into a gtest executable.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "COAMD_FUZZ needs clang for libFuzzer: configure with CC=clang-15 CXX=clang++-15")
 endif()

@@ -131,6 +131,7 @@ std::vector<ClipCaptions> read_dataset_captions(const std::string& dir, std::vec
     }
     clips.push_back(std::move(clip));
   }
+  report_bad_data({static_cast<int>(ids.size()), 0, skipped}, "captions of '" + dir + "'");
   return clips;
 }
 

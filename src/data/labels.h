@@ -41,7 +41,8 @@ struct ClipCaptions {
 };
 
 // Every clip of <dir>/all.txt (else every texts/*.txt, sorted) with its caption lines.
-// Malformed lines are skipped and listed in `skipped`.
+// Malformed lines are skipped, listed in `skipped` and reported by the bad-data policy
+// (dataset.h: a warning, or an error when strict).
 std::vector<ClipCaptions> read_dataset_captions(const std::string& dir, std::vector<std::string>& skipped);
 
 // Every word of every phrase the clips' captions yield (to read only those GloVe vectors).

@@ -109,8 +109,7 @@ int main(int argc, char** argv) {
   labels_cmd->add_option("--truth", labels_truth, "Ground-truth labels.json of `coamd synth`: report agreement");
   labels_cmd->callback([&] {
     std::vector<std::string> skipped;
-    const auto clips = coamd::data::read_dataset_captions(labels_data, skipped);
-    for (const auto& s : skipped) std::cerr << "skipped " << s << "\n";
+    const auto clips = coamd::data::read_dataset_captions(labels_data, skipped);  // warns of what it skips
     const auto words = coamd::data::phrase_words(clips);
     const auto glove = coamd::data::read_glove(labels_glove, &words);
     const auto set = coamd::data::build_action_labels(clips, glove, labels_options);
