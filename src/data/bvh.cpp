@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
 #include <sstream>
@@ -81,6 +82,9 @@ BvhChannel parse_channel(Tokens& in) {
   in.error_at(at, "unknown channel '" + name + "'");
 }
 
+// Positions (joints x frames) any file may hold, beyond 4 per byte of it.
+constexpr double kMaxPositions = 1e6;
+
 // Joints nest this deep at most: real rigs are 10-20 deep, and the recursion must not exhaust
 // the stack on a hostile file.
 constexpr int kMaxJointDepth = 256;
@@ -142,8 +146,10 @@ Mat3 multiply(const Mat3& a, const Mat3& b) {
   return r;
 }
 
-// An import longer than this (14 h at 20 fps) is a corrupt Frame Time, not a recording.
+// An import longer than this (14 h at 20 fps), or upsampled more than this, is a corrupt Frame
+// Time, not a recording; both bound the output by the file's frames.
 constexpr double kMaxImportFrames = 1e6;
+constexpr double kMaxUpsampling = 16;
 
 }  // namespace
 
@@ -187,6 +193,12 @@ Bvh parse_bvh(const std::string& text, const std::string& file) {
                                   " values");
   }
   if (!in.done()) in.error("unexpected text after the last frame");
+  // Forward kinematics keeps a position per joint and frame: a file of many channel-less joints
+  // must not ask for memory its size does not justify (a real rig is far below this bound).
+  const double positions = static_cast<double>(bvh.frames) * static_cast<double>(bvh.joints.size());
+  if (positions > kMaxPositions + 4.0 * static_cast<double>(text.size()))
+    in.error(std::to_string(bvh.joints.size()) + " joints over " + std::to_string(bvh.frames) +
+             " frames are more positions than a file of " + std::to_string(text.size()) + " bytes can describe");
   return bvh;
 }
 
@@ -302,10 +314,14 @@ Motion import_bvh(const Bvh& bvh, const JointMap& map, const Skeleton& skeleton,
   const double src_fps = 1.0 / bvh.frame_time;
   // A small tolerance keeps k = (n - 1) * fps / src_fps when it is an integer up to rounding.
   const double last_frame = std::floor((n - 1) * options.fps / src_fps + 1e-9);
-  if (!(last_frame < kMaxImportFrames))
-    fail(Status::format_error, "import_bvh: " + std::to_string(n) + " frames of " + std::to_string(bvh.frame_time) +
-                                   " s resample to over " + std::to_string(kMaxImportFrames) + " frames at " +
-                                   std::to_string(options.fps) + " fps");
+  if (!(last_frame < kMaxImportFrames) || !(last_frame <= kMaxUpsampling * n)) {
+    char what[256];
+    std::snprintf(what, sizeof what,
+                  "import_bvh: %d frames of %g s resample to %.17g frames at %g fps (at most %g times as many "
+                  "and %g)",
+                  n, bvh.frame_time, last_frame + 1, options.fps, kMaxUpsampling, kMaxImportFrames);
+    fail(Status::format_error, what);
+  }
   const int out_frames = static_cast<int>(last_frame) + 1;
   Motion motion{out_frames, J, std::vector<float>(static_cast<size_t>(out_frames) * J * 3)};
   for (int k = 0; k < out_frames; ++k) {

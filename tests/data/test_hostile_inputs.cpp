@@ -62,6 +62,17 @@ std::string one_joint_bvh(const std::string& frames, const std::string& frame_ti
          "\nFrame Time: " + frame_time + "\n" + rows;
 }
 
+TEST(HostileBvh, ManyJointsTimesManyFramesAreBoundedByTheFileSize) {
+  // 20,000 channel-less joints over 50,000 frames of one value each: 10^9 positions (24 GB of
+  // forward kinematics) from a file of about 0.5 MB.
+  std::string text = "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 1 Xposition\n";
+  for (int j = 0; j < 20000; ++j) text += "JOINT j" + std::to_string(j) + "\n{\nOFFSET 0 0 0\n}\n";
+  text += "}\nMOTION\nFrames: 50000\nFrame Time: 0.05\n";
+  for (int t = 0; t < 50000; ++t) text += "0\n";
+  expect_error([&] { data::parse_bvh(text, "wide.bvh"); }, Status::format_error,
+               {"wide.bvh:", "more positions than a file of"});
+}
+
 TEST(HostileBvh, AFrameCountTheFileDoesNotHoldIsAnError) {
   // 10^8 frames announced, one present: the values are not reserved up front any more.
   expect_error([] { data::parse_bvh(one_joint_bvh("100000000", "0.05", "1 2 3\n"), "frames.bvh"); },
@@ -78,7 +89,14 @@ TEST(HostileBvh, AnImportThatWouldResampleToAbsurdLengthsIsAnError) {
   // Frame Time 1e300 s: the frame count overflowed an int (undefined behaviour) before.
   const auto bvh = data::parse_bvh(one_joint_bvh("2", "1e300", "0 0 0\n1 1 1\n"), "slow.bvh");
   expect_error([&] { data::import_bvh(bvh, map_every_joint_to("Hips"), data::smpl22()); }, Status::format_error,
-               {"resample to over", "frames"});
+               {"resample to", "at most 16 times as many"});
+  // Found by fuzz_bvh running slowly: 2 frames of 1000 s made a 264 MB motion of 400,001 frames.
+  const auto long_frames = data::parse_bvh(one_joint_bvh("2", "1000", "0 0 0\n1 1 1\n"), "long.bvh");
+  expect_error([&] { data::import_bvh(long_frames, map_every_joint_to("Hips"), data::smpl22()); },
+               Status::format_error, {"resample to 20001 frames"});
+  // 16 times is allowed: 0.8 s frames to 20 fps.
+  const auto slow = data::parse_bvh(one_joint_bvh("2", "0.8", "0 0 0\n1 1 1\n"), "slow.bvh");
+  EXPECT_EQ(data::import_bvh(slow, map_every_joint_to("Hips"), data::smpl22()).frames, 17);
 }
 
 TEST(HostileBvh, PositionsThatOverflowAreAnError) {
