@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <string>
 
@@ -38,10 +39,19 @@ inline void check(bool condition, const char* what) {
 }
 
 // A per-process scratch file holding `bytes`, for the readers that take a path (in /dev/shm
-// when it exists, so the runs do not wear the disk).
+// when it exists, so the runs do not wear the disk). Everything under its prefix is removed at exit.
 inline std::string scratch_file(const std::string& bytes, const std::string& suffix) {
   static const std::string dir = access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
-  const std::string path = dir + "/coamd-fuzz-" + std::to_string(getpid()) + suffix;
+  static const std::string prefix = [] {
+    std::atexit([] {
+      std::error_code ignored;
+      for (const auto& e : std::filesystem::directory_iterator(dir, ignored))
+        if (e.path().filename().string().rfind("coamd-fuzz-" + std::to_string(getpid()), 0) == 0)
+          std::filesystem::remove_all(e.path(), ignored);
+    });
+    return dir + "/coamd-fuzz-" + std::to_string(getpid());
+  }();
+  const std::string path = prefix + suffix;
   std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   return path;
 }
