@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 #include <sstream>
 
 #include "data/canonicalize.h"
@@ -27,6 +28,7 @@ class Tokens {
     }
   }
   bool done() const { return pos_ >= tokens_.size(); }
+  size_t remaining() const { return tokens_.size() - pos_; }
   int line() const { return done() ? (tokens_.empty() ? 1 : tokens_.back().line) : tokens_[pos_].line; }
   const std::string& peek() const {
     static const std::string end = "<end of file>";
@@ -83,7 +85,15 @@ BvhChannel parse_channel(Tokens& in) {
   in.error_at(at, "unknown channel '" + name + "'");
 }
 
-void parse_joint(Tokens& in, Bvh& bvh, int parent, const std::string& name) {
+// Positions (joints x frames) any file may hold, beyond 4 per byte of it.
+constexpr double kMaxPositions = 1e6;
+
+// Joints nest this deep at most: real rigs are 10-20 deep, and the recursion must not exhaust
+// the stack on a hostile file.
+constexpr int kMaxJointDepth = 256;
+
+void parse_joint(Tokens& in, Bvh& bvh, int parent, const std::string& name, int depth = 1) {
+  if (depth > kMaxJointDepth) in.error("joints nest deeper than " + std::to_string(kMaxJointDepth) + " levels");
   const int index = static_cast<int>(bvh.joints.size());
   bvh.joints.push_back({name, parent, {}, {}, bvh.channels});
   in.expect("{");
@@ -105,7 +115,7 @@ void parse_joint(Tokens& in, Bvh& bvh, int parent, const std::string& name) {
     }
     if (word == "JOINT") {
       in.next();
-      parse_joint(in, bvh, index, in.rest_of_line());
+      parse_joint(in, bvh, index, in.rest_of_line(), depth + 1);
     } else if (word == "End") {
       in.next();
       in.expect("Site");
@@ -139,6 +149,11 @@ Mat3 multiply(const Mat3& a, const Mat3& b) {
   return r;
 }
 
+// An import longer than this (14 h at 20 fps), or upsampled more than this, is a corrupt Frame
+// Time, not a recording; both bound the output by the file's frames.
+constexpr double kMaxImportFrames = 1e6;
+constexpr double kMaxUpsampling = 16;
+
 }  // namespace
 
 int Bvh::joint(const std::string& name) const {
@@ -164,7 +179,8 @@ Bvh parse_bvh(const std::string& text, const std::string& file) {
   at = in.line();
   bvh.frame_time = in.number();
   if (!(bvh.frame_time > 0.0)) in.error_at(at, "Frame Time must be positive");
-  bvh.values.reserve(static_cast<size_t>(bvh.frames) * bvh.channels);
+  // Reserve no more than the file has values for: the Frames count is not trusted.
+  bvh.values.reserve(std::min(static_cast<size_t>(bvh.frames) * bvh.channels, in.remaining()));
   for (int t = 0; t < bvh.frames; ++t) {
     if (in.done())
       in.error("the file ends after " + std::to_string(t) + " of " + std::to_string(bvh.frames) + " frames");
@@ -180,6 +196,12 @@ Bvh parse_bvh(const std::string& text, const std::string& file) {
                                   " values");
   }
   if (!in.done()) in.error("unexpected text after the last frame");
+  // Forward kinematics keeps a position per joint and frame: a file of many channel-less joints
+  // must not ask for memory its size does not justify (a real rig is far below this bound).
+  const double positions = static_cast<double>(bvh.frames) * static_cast<double>(bvh.joints.size());
+  if (positions > kMaxPositions + 4.0 * static_cast<double>(text.size()))
+    in.error(std::to_string(bvh.joints.size()) + " joints over " + std::to_string(bvh.frames) +
+             " frames are more positions than a file of " + std::to_string(text.size()) + " bytes can describe");
   return bvh;
 }
 
@@ -287,10 +309,23 @@ Motion import_bvh(const Bvh& bvh, const JointMap& map, const Skeleton& skeleton,
       }
   if (options.floor)
     for (size_t i = 1; i < mapped.size(); i += 3) mapped[i] -= lowest;
+  // The motion is float: a position beyond its range (or an overflow to infinity) has no value.
+  for (const double v : mapped)
+    if (!(std::abs(v) <= std::numeric_limits<float>::max()))
+      fail(Status::format_error, "import_bvh: joint positions overflow a float (an OFFSET or channel value is too large)");
 
   const double src_fps = 1.0 / bvh.frame_time;
   // A small tolerance keeps k = (n - 1) * fps / src_fps when it is an integer up to rounding.
-  const int out_frames = static_cast<int>(std::floor((n - 1) * options.fps / src_fps + 1e-9)) + 1;
+  const double last_frame = std::floor((n - 1) * options.fps / src_fps + 1e-9);
+  if (!(last_frame < kMaxImportFrames) || !(last_frame <= kMaxUpsampling * n)) {
+    char what[256];
+    std::snprintf(what, sizeof what,
+                  "import_bvh: %d frames of %g s resample to %.17g frames at %g fps (at most %g times as many "
+                  "and %g)",
+                  n, bvh.frame_time, last_frame + 1, options.fps, kMaxUpsampling, kMaxImportFrames);
+    fail(Status::format_error, what);
+  }
+  const int out_frames = static_cast<int>(last_frame) + 1;
   Motion motion{out_frames, J, std::vector<float>(static_cast<size_t>(out_frames) * J * 3)};
   for (int k = 0; k < out_frames; ++k) {
     const double s = k * src_fps / options.fps;

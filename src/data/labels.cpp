@@ -131,6 +131,7 @@ std::vector<ClipCaptions> read_dataset_captions(const std::string& dir, std::vec
     }
     clips.push_back(std::move(clip));
   }
+  report_bad_data({static_cast<int>(ids.size()), 0, skipped}, "captions of '" + dir + "'");
   return clips;
 }
 
@@ -249,7 +250,11 @@ std::string action_labels_json(const ActionLabelSet& set, const LabelOptions& op
   json out = {{"classes", classes}, {"clips", clips},
               {"phrases", set.phrases}, {"unembedded", set.unembedded},
               {"seed", options.seed}};
-  return out.dump(1) + "\n";
+  try {
+    return out.dump(1) + "\n";
+  } catch (const nlohmann::json::exception& e) {  // a clip id or phrase that is not UTF-8
+    fail(Status::format_error, std::string("labels: cannot write the label file: ") + e.what());
+  }
 }
 
 LabelAgreement label_agreement(const ActionLabelSet& set,

@@ -69,6 +69,10 @@ int main(int argc, char** argv) {
   app.add_option("--device", device,
                  "OpenCL device: index from `coamd devices` or part of its name (default: "
                  "COAMD_DEVICE, else the first GPU, else the first device)");
+  // Unreadable clips and caption lines: a warning on stderr, or with --strict an error (issue 15).
+  coamd::data::set_bad_data_policy({false, &std::cerr});
+  app.add_flag_callback("--strict", [] { coamd::data::set_bad_data_policy({true, &std::cerr}); },
+                        "Fail on any unreadable clip or caption line instead of skipping it with a warning");
   bool timing = false;
   app.add_flag("--timing", timing,
                "Print start-up times (context, kernel builds, first kernel) to stderr at the end");
@@ -124,8 +128,7 @@ int main(int argc, char** argv) {
   labels_cmd->add_option("--truth", labels_truth, "Ground-truth labels.json of `coamd synth`: report agreement");
   labels_cmd->callback([&] {
     std::vector<std::string> skipped;
-    const auto clips = coamd::data::read_dataset_captions(labels_data, skipped);
-    for (const auto& s : skipped) std::cerr << "skipped " << s << "\n";
+    const auto clips = coamd::data::read_dataset_captions(labels_data, skipped);  // warns of what it skips
     const auto words = coamd::data::phrase_words(clips);
     const auto glove = coamd::data::read_glove(labels_glove, &words);
     const auto set = coamd::data::build_action_labels(clips, glove, labels_options);
