@@ -12,8 +12,6 @@ namespace coamd::train {
 AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostream* progress) {
   const std::string name = "train ae";
   LoopOptions loop = loop_options(o, name);
-  loop.adam.beta1 = 0.9f;
-  loop.adam.beta2 = 0.99f;
   loop.adam.weight_decay = 0.0f;
   require(o.batch > 0 && o.window > 0 && o.window % 4 == 0,
           name + ": batch must be positive and the window a multiple of 4");

@@ -85,8 +85,6 @@ bool load_heldout(const std::string& dir, const std::string& preferred, std::str
 GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostream* progress) {
   const std::string name = "train generator";
   LoopOptions loop = loop_options(o, name);
-  loop.adam.beta1 = 0.9f;
-  loop.adam.beta2 = 0.99f;
   loop.adam.weight_decay = o.weight_decay;
   require(!o.ae.empty() && !o.text.empty(), name + ": an autoencoder (--ae) and a text encoder (--text) are required");
   require(o.batch > 0 && o.max_frames >= 4 && o.eval_samples >= 0 && o.encode_batch > 0,

@@ -82,7 +82,7 @@ struct Trainable {
 struct LoopOptions {
   int64_t steps = 0;                 // total steps of the run (a resumed run continues up to it)
   LrSchedule schedule;
-  AdamWConfig adam;
+  AdamWConfig adam;                  // its defaults (0.9, 0.99) are every released recipe's betas
   float ema_decay = 0.0f;            // 0: no EMA
   uint64_t seed = 0;                 // of the host generator and the step seeds; ignored on resume
   std::string out;                   // checkpoint path (required)

@@ -15,8 +15,6 @@ namespace coamd::train {
 MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ostream* progress) {
   const std::string name = "train recognizer";
   LoopOptions loop = loop_options(o, name);
-  loop.adam.beta1 = 0.9f;
-  loop.adam.beta2 = 0.99f;
   loop.adam.weight_decay = o.weight_decay;
   require(o.batch >= 2, name + ": the contrastive loss needs batches of at least 2 clips");
   require(o.max_frames >= 1, name + ": max_frames must be positive");
