@@ -12,7 +12,7 @@ set(src ${PROJECT_SOURCE_DIR}/src)
 add_library(coamd_fuzz_parsers STATIC
   ${src}/blas/clblast_tuning_file.cpp ${src}/data/bandai.cpp ${src}/data/bvh.cpp ${src}/data/canonicalize.cpp ${src}/data/dataset.cpp
   ${src}/data/files.cpp ${src}/data/glove.cpp ${src}/data/humanml3d.cpp ${src}/data/kmeans.cpp
-  ${src}/data/labels.cpp ${src}/data/npy.cpp ${src}/data/skeleton.cpp ${src}/io/atomic_file.cpp
+  ${src}/data/labels.cpp ${src}/data/motion.cpp ${src}/data/npy.cpp ${src}/data/skeleton.cpp ${src}/io/atomic_file.cpp
   ${src}/io/safetensors.cpp ${src}/runtime/error.cpp ${src}/runtime/tensor.cpp)
 target_include_directories(coamd_fuzz_parsers PUBLIC ${src})
 target_compile_definitions(coamd_fuzz_parsers PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
