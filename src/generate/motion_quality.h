@@ -1,6 +1,7 @@
 // A few kinematic checks of a generated or edited motion, in metres (Y up): what `coamd generate`
-// and `coamd edit` print and the tests bound. eval/kinematics (another branch) is the full set;
-// these move there when it lands.
+// and `coamd edit` print and the tests bound. They were written before eval/kinematics was merged
+// and define bone variation, foot height and skating differently from it; folding them onto
+// eval::clip_kinematics (one set of definitions) is open work.
 #pragma once
 
 #include <vector>
