@@ -38,9 +38,40 @@ add_custom_command(
   COMMENT "Embedding OpenCL kernels"
   VERBATIM)
 
+# --- the default model: model/*.safetensors become read-only data of the library ----------------
+# (generate/bundle.h). Without the three files the library builds without a default model.
+set(COAMD_MODEL_DIR ${CMAKE_CURRENT_SOURCE_DIR}/model)
+set(COAMD_MODEL_FILES ${COAMD_MODEL_DIR}/ae.safetensors ${COAMD_MODEL_DIR}/recognizer.safetensors
+                      ${COAMD_MODEL_DIR}/generator.safetensors)
+option(COAMD_EMBED_MODEL "Compile model/*.safetensors into the library as the default model" ON)
+set(COAMD_HAS_MODEL OFF)
+if(COAMD_EMBED_MODEL)
+  set(COAMD_HAS_MODEL ON)
+  foreach(f ${COAMD_MODEL_FILES})
+    if(NOT EXISTS ${f})
+      set(COAMD_HAS_MODEL OFF)
+    endif()
+  endforeach()
+endif()
+set(COAMD_MODEL_SOURCES)
+if(COAMD_HAS_MODEL)
+  enable_language(ASM)
+  set(COAMD_MODEL_ASM ${CMAKE_CURRENT_BINARY_DIR}/generated/default_model.S)
+  configure_file(${CMAKE_CURRENT_SOURCE_DIR}/cmake/default_model.S.in ${COAMD_MODEL_ASM} @ONLY)
+  set_source_files_properties(${COAMD_MODEL_ASM} PROPERTIES OBJECT_DEPENDS "${COAMD_MODEL_FILES}")
+  set(COAMD_MODEL_SOURCES ${COAMD_MODEL_ASM})
+  message(STATUS "coamd: the default model (model/) is compiled into the library")
+else()
+  message(STATUS "coamd: no default model (model/*.safetensors missing or COAMD_EMBED_MODEL=OFF)")
+endif()
+
 # --- the library: every src/**/*.cpp -------------------------------------------------------------
 file(GLOB_RECURSE COAMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(coamd ${COAMD_SOURCES} ${COAMD_EMBEDDED_KERNELS})
+add_library(coamd ${COAMD_SOURCES} ${COAMD_EMBEDDED_KERNELS} ${COAMD_MODEL_SOURCES})
+if(COAMD_HAS_MODEL)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/generate/bundle.cpp PROPERTIES
+                              COMPILE_DEFINITIONS COAMD_DEFAULT_MODEL=1)
+endif()
 target_include_directories(coamd
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -1,5 +1,6 @@
 #include "generate/pipeline.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -8,6 +9,7 @@
 #include "data/bvh.h"
 #include "data/npy.h"
 #include "data/skeleton.h"
+#include "eval/recognition.h"
 #include "io/atomic_file.h"
 #include "io/motion_json.h"
 #include "render/stick_figure.h"
@@ -15,30 +17,21 @@
 
 namespace coamd::generate {
 
-Models LoadedModels::models() const {
-  return {*ae, ae_checkpoint.stats, *mar, mar_checkpoint.stats, *generator};
-}
-
-LoadedModels load_models(Context& ctx, const std::string& ae, const std::string& recognizer,
-                         const std::string& generator) {
-  for (const auto& [flag, path] : {std::pair{"--ae", ae}, {"--recognizer", recognizer}, {"--generator", generator}})
-    require(!path.empty(), std::string("generate: give ") + flag + " CHECKPOINT.safetensors");
-  LoadedModels m;
-  m.ae_checkpoint = train::read_ae_checkpoint(ae);
-  m.mar_checkpoint = train::read_mar_checkpoint(recognizer);
-  m.generator_checkpoint = train::read_gen_checkpoint(generator);
-  m.ae = train::load_autoencoder(ctx, m.ae_checkpoint);
-  m.mar = train::load_recognizer(ctx, m.mar_checkpoint);
-  m.generator = train::load_generator(ctx, m.generator_checkpoint);
-  return m;
-}
-
 int tokens_for(double frames) {
   char got[32];
   std::snprintf(got, sizeof got, "%g", frames);
   require(std::isfinite(frames) && frames >= 4 && frames <= kMaxFrames,
           "generate: the length must be 4 to " + std::to_string(kMaxFrames) + " frames, got " + got);
   return static_cast<int>(std::floor(frames + 1e-9)) / 4;
+}
+
+std::vector<int> predicted_tokens(Context& ctx, const LoadedModels& m, const std::vector<std::string>& texts,
+                                  uint64_t seed) {
+  require(m.length_predictor != nullptr, "'" + m.generator_checkpoint.file.source() +
+                                             "' has no length predictor: give --seconds or --frames");
+  std::vector<int> tokens = m.length_predictor->sample(eval::embed_texts(ctx, *m.mar, texts).values, seed);
+  for (int& t : tokens) t = std::clamp(t, 1, m.generator_checkpoint.max_tokens);
+  return tokens;
 }
 
 OutputPaths output_paths(const OutputPaths& p, int index, int count) {

@@ -1,4 +1,4 @@
-// What `coamd generate` and `coamd edit` do around the loop: load the three checkpoints, turn
+// What `coamd generate` and `coamd edit` do around the loop (generate/bundle.h loads the models): turn
 // seconds / frames into token lengths, and write the motions (.npy, GIF, BVH, JSON) after every
 // file's bytes are made, so a bad input or option writes nothing.
 #pragma once
@@ -9,31 +9,22 @@
 #include <vector>
 
 #include "data/motion.h"
+#include "generate/bundle.h"
 #include "generate/generate.h"
-#include "train/ae_checkpoint.h"
-#include "train/gen_checkpoint.h"
-#include "train/mar_checkpoint.h"
 
 namespace coamd::generate {
 
 inline constexpr int kMaxFrames = 196;  // the training clips' longest (49 tokens)
 
-struct LoadedModels {
-  train::AeCheckpoint ae_checkpoint;
-  train::MarCheckpoint mar_checkpoint;
-  train::GenCheckpoint generator_checkpoint;
-  std::unique_ptr<models::Autoencoder> ae;
-  std::unique_ptr<models::Recognizer> mar;
-  std::unique_ptr<models::Generator> generator;
-  Models models() const;
-};
-// Reads all three files before building any network; each error names its file.
-LoadedModels load_models(Context& ctx, const std::string& ae, const std::string& recognizer,
-                         const std::string& generator);
-
 // Token length of a request of `frames` frames (from --frames, or seconds times the frame rate),
 // rounded down to whole tokens of 4 frames; Status::invalid_argument outside [4, kMaxFrames].
 int tokens_for(double frames);
+
+// The token lengths the bundle's length predictor draws for `texts` (one each, by inverse CDF on
+// Philox stream `seed`, so a seed fixes them), at least 1; Status::invalid_argument when the
+// generator was trained without one.
+std::vector<int> predicted_tokens(Context& ctx, const LoadedModels& models, const std::vector<std::string>& texts,
+                                  uint64_t seed);
 
 struct OutputPaths {
   std::string npy, gif, bvh, json;

@@ -7,9 +7,12 @@ namespace coamd::train {
 
 bool AeCheckpoint::has_ema() const { return train::has_ema(file); }
 
-AeCheckpoint read_ae_checkpoint(const std::string& path) {
+AeCheckpoint read_ae_checkpoint(const std::string& path) { return ae_checkpoint(io::read_safetensors(path)); }
+
+AeCheckpoint ae_checkpoint(io::Safetensors file) {
   AeCheckpoint c;
-  c.file = read_checkpoint(path, kAeFormat, "an autoencoder checkpoint");
+  c.file = check_checkpoint(std::move(file), kAeFormat, "an autoencoder checkpoint");
+  const std::string& path = c.file.source();
   c.config = models::AeConfig::from_json(c.file.meta("config"));
   c.stats = read_stats(c.file);
   if (c.stats.dims() != c.config.dims())

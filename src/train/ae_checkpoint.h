@@ -24,6 +24,8 @@ struct AeCheckpoint {
 // Status::format_error naming the file when it is not an autoencoder checkpoint or its parts
 // disagree.
 AeCheckpoint read_ae_checkpoint(const std::string& path);
+// The same from a file already parsed (`file.source()` names it in errors).
+AeCheckpoint ae_checkpoint(io::Safetensors file);
 // Builds the model of a checkpoint with its parameters (the EMA ones when `ema` and present).
 // The model part of a checkpoint (format, config, statistics, parameters), written atomically: a
 // model saved outside the training loop (tests, conversions).

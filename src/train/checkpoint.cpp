@@ -16,12 +16,33 @@ int64_t flat_size(const AdamW& optimizer) { return optimizer.m().numel(); }
 }  // namespace
 
 io::Safetensors read_checkpoint(const std::string& path, const std::string& format, const std::string& kind) {
-  io::Safetensors file = io::read_safetensors(path);
+  return check_checkpoint(io::read_safetensors(path), format, kind);
+}
+
+io::Safetensors check_checkpoint(io::Safetensors file, const std::string& format, const std::string& kind) {
   const auto found = file.metadata.find("format");
   const std::string actual = found == file.metadata.end() ? "" : found->second;
   if (actual != format)
-    fail(Status::format_error, "'" + path + "' is a '" + actual + "' file, not " + kind + " (" + format + ")");
+    fail(Status::format_error, quoted(file) + " is a '" + actual + "' file, not " + kind + " (" + format + ")");
   return file;
+}
+
+io::Safetensors inference_weights(const io::Safetensors& file) {
+  io::Safetensors out;
+  out.metadata = file.metadata;
+  out.metadata.erase("train.rng");
+  const std::string ema = kEmaPrefix;
+  for (const auto& [name, t] : file.tensors()) {
+    if (name.find("optim.") != std::string::npos) continue;
+    const bool is_ema = name.compare(0, ema.size(), ema) == 0;
+    if (!is_ema && file.has(ema + name)) continue;  // its EMA takes its place
+    const std::string kept = is_ema ? name.substr(ema.size()) : name;
+    if (t.dtype == DType::f32)
+      out.put(kept, t.shape, t.f32);
+    else
+      out.put_i32(kept, t.shape, t.i32);
+  }
+  return out;
 }
 
 void write_checkpoint(const std::string& path, const io::Safetensors& file) {

@@ -33,6 +33,12 @@ inline constexpr const char* kEmaPrefix = "ema.";
 // its format and `kind` (what was expected, in words: "an autoencoder checkpoint") otherwise.
 io::Safetensors read_checkpoint(const std::string& path, const std::string& format,
                                 const std::string& kind);
+// The same check on a file already parsed (a model compiled into the library, say).
+io::Safetensors check_checkpoint(io::Safetensors file, const std::string& format, const std::string& kind);
+// What inference needs of a checkpoint: the parameters (the EMA ones, under the plain names, where
+// the run kept an EMA) and the metadata, without the optimizer's moments and the host generator's
+// state. A third of a training checkpoint's size; loads like one that never had an EMA.
+io::Safetensors inference_weights(const io::Safetensors& file);
 // Creates the parent directories, then replaces `path` atomically.
 void write_checkpoint(const std::string& path, const io::Safetensors& file);
 

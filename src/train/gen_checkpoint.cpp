@@ -34,9 +34,12 @@ void save_generator(Context& ctx, const std::string& path, const models::Generat
   save_model(ctx, path, generator.params(), [&](io::Safetensors& f) { describe_generator(f, parts); });
 }
 
-GenCheckpoint read_gen_checkpoint(const std::string& path) {
+GenCheckpoint read_gen_checkpoint(const std::string& path) { return gen_checkpoint(io::read_safetensors(path)); }
+
+GenCheckpoint gen_checkpoint(io::Safetensors file) {
   GenCheckpoint c;
-  c.file = read_checkpoint(path, kGenFormat, "a generator checkpoint");
+  c.file = check_checkpoint(std::move(file), kGenFormat, "a generator checkpoint");
+  const std::string& path = c.file.source();
   c.config = models::GeneratorConfig::from_json(c.file.meta("config"));
   c.has_length_predictor = c.file.metadata.count("length_predictor") != 0;
   if (c.has_length_predictor)

@@ -47,6 +47,8 @@ void save_generator(Context& ctx, const std::string& path, const models::Generat
                     GenCheckpoint parts);
 // Status::format_error naming the file when it is not a generator checkpoint or its parts disagree.
 GenCheckpoint read_gen_checkpoint(const std::string& path);
+// The same from a file already parsed (`file.source()` names it in errors).
+GenCheckpoint gen_checkpoint(io::Safetensors file);
 // The models of a checkpoint with their parameters (the EMA ones when `ema` and present).
 std::unique_ptr<models::Generator> load_generator(Context& ctx, const GenCheckpoint& checkpoint, bool ema = true);
 // Status::invalid_argument naming the file when it has no length predictor.

@@ -26,9 +26,12 @@ void save_recognizer(Context& ctx, const std::string& path, models::Recognizer& 
   });
 }
 
-MarCheckpoint read_mar_checkpoint(const std::string& path) {
+MarCheckpoint read_mar_checkpoint(const std::string& path) { return mar_checkpoint(io::read_safetensors(path)); }
+
+MarCheckpoint mar_checkpoint(io::Safetensors file) {
   MarCheckpoint c;
-  c.file = read_checkpoint(path, kMarFormat, "a recognizer checkpoint");
+  c.file = check_checkpoint(std::move(file), kMarFormat, "a recognizer checkpoint");
+  const std::string& path = c.file.source();
   c.config = models::MarConfig::from_json(c.file.meta("config"));
   c.stats = read_stats(c.file);
   c.vocabulary = text::Vocabulary::from_json(c.file.meta("vocabulary"));

@@ -37,6 +37,8 @@ void save_recognizer(Context& ctx, const std::string& path, models::Recognizer& 
 
 // Status::format_error naming the file when it is not a recognizer checkpoint or its parts disagree.
 MarCheckpoint read_mar_checkpoint(const std::string& path);
+// The same from a file already parsed (`file.source()` names it in errors).
+MarCheckpoint mar_checkpoint(io::Safetensors file);
 // The model of a checkpoint with its parameters (the EMA ones when `ema` and present) and its
 // training classes set as the class texts.
 std::unique_ptr<models::Recognizer> load_recognizer(Context& ctx, const MarCheckpoint& checkpoint,

@@ -405,6 +405,31 @@ TEST_F(GenerateCli, EditWritesTheEditedMotion) {
   for (int i = 0; i < 8 * 66; ++i) ASSERT_EQ(out.data[i], motion.xyz[i]);  // tokens 0 and 1 kept
 }
 
+TEST_F(GenerateCli, ABundleGeneratesWhatItsCheckpointsDo) {
+  const std::string bundle = path("bundle");
+  ASSERT_EQ(run("bundle --ae '" + path("ae.safetensors") + "' --recognizer '" + path("mar.safetensors") +
+                "' --generator '" + path("gen.safetensors") + "' --out '" + bundle + "'"),
+            0);
+  for (const char* part : {"ae", "recognizer", "generator"})
+    EXPECT_TRUE(std::filesystem::exists(bundle + "/" + part + ".safetensors")) << part;
+  const std::string fast = " --frames 24 --seed 4 -o '";
+  const std::string quick = " --steps 3 --ode-steps 2 --quiet" + fast;
+  ASSERT_EQ(run("generate 'a person jumps up' " + models() + fast + path("files.npy") + "'"), 0);
+  ASSERT_EQ(run("generate 'a person jumps up' --model '" + bundle + "'" + quick + path("bundle.npy") + "'"), 0);
+  EXPECT_EQ(data::read_npy<float>(path("bundle.npy")).data, data::read_npy<float>(path("files.npy")).data);
+  // A file named beside --model replaces the bundle's; a directory without the three is refused.
+  ASSERT_EQ(run("generate 'a person jumps up' --model '" + bundle + "' --generator '" + path("gen.safetensors") + "'" +
+                quick + path("mixed.npy") + "'"),
+            0);
+  EXPECT_NE(run("generate 'a person jumps up' --model '" + path("nothing") + "'" + quick + path("none.npy") + "'"), 0);
+  EXPECT_FALSE(std::filesystem::exists(path("none.npy")));
+  // A recognizer is not an autoencoder: bundle refuses and writes nothing.
+  EXPECT_NE(run("bundle --ae '" + path("mar.safetensors") + "' --recognizer '" + path("mar.safetensors") +
+                "' --generator '" + path("gen.safetensors") + "' --out '" + path("bad-bundle") + "'"),
+            0);
+  EXPECT_FALSE(std::filesystem::exists(path("bad-bundle")));
+}
+
 TEST_F(GenerateCli, BadInputWritesNothing) {
   const std::string out = path("bad.npy");
   EXPECT_NE(run("generate '  ' --frames 40 " + models() + " -o '" + out + "'"), 0);

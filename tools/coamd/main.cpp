@@ -361,11 +361,17 @@ int main(int argc, char** argv) {
     std::cout << coamd::eval::format_report(coamd::eval::evaluate_recognizer(ctx, mar_eval), mar_eval.batch);
   }); });
 
-  // Shared by recognize / retrieve / embed: the checkpoint, and motion files' BVH joint map.
-  std::string mar_ckpt, mar_map, mar_labels, mar_labels_file, mar_data, mar_split = "test", mar_text, mar_motion;
+  // Shared by recognize / retrieve / embed: the checkpoint (the default bundle's recognizer when
+  // neither --ckpt nor --model is given), and motion files' BVH joint map.
+  std::string mar_ckpt, mar_model, mar_map, mar_labels, mar_labels_file, mar_data, mar_split = "test", mar_text, mar_motion;
   int mar_top = 5;
+  auto add_mar_source = [&](CLI::App* sub) {
+    auto* ckpt = sub->add_option("--ckpt", mar_ckpt, "Recognizer checkpoint (default: the default model's)");
+    sub->add_option("--model", mar_model, "Model bundle directory (coamd bundle): its recognizer")->excludes(ckpt);
+  };
   auto load_mar = [&](coamd::Context& ctx) {
-    auto checkpoint = std::make_unique<coamd::train::MarCheckpoint>(coamd::train::read_mar_checkpoint(mar_ckpt));
+    const std::string path = mar_model.empty() ? mar_ckpt : coamd::generate::bundle_in(mar_model).recognizer;
+    auto checkpoint = std::make_unique<coamd::train::MarCheckpoint>(coamd::generate::read_bundle_recognizer(path));
     auto model = coamd::train::load_recognizer(ctx, *checkpoint);
     return std::make_pair(std::move(checkpoint), std::move(model));
   };
@@ -378,7 +384,7 @@ int main(int argc, char** argv) {
 
   auto* recognize_cmd = app.add_subcommand("recognize", "Top-k action classes of a motion (zero-shot against label texts)");
   recognize_cmd->add_option("motion", mar_motion, "Motion: .npy (T, 22, 3) or .bvh (with --map)")->required();
-  recognize_cmd->add_option("--ckpt", mar_ckpt, "Recognizer checkpoint")->required();
+  add_mar_source(recognize_cmd);
   recognize_cmd->add_option("--labels", mar_labels, "Comma-separated label texts (default: the training classes)");
   recognize_cmd->add_option("--labels-file", mar_labels_file, "Label texts, one a line");
   recognize_cmd->add_option("--map", mar_map, "BVH joint map (data/bandai.map for the Bandai-Namco rig)");
@@ -389,13 +395,13 @@ int main(int argc, char** argv) {
     const std::vector<std::string> labels = !mar_labels.empty() ? coamd::eval::parse_label_list(mar_labels)
                                             : !mar_labels_file.empty() ? coamd::eval::read_label_file(mar_labels_file)
                                                                        : checkpoint->classes;
-    coamd::require(!labels.empty(), "recognize: '" + mar_ckpt + "' has no training classes: give --labels or --labels-file");
+    coamd::require(!labels.empty(), "recognize: '" + checkpoint->file.source() + "' has no training classes: give --labels or --labels-file");
     const auto e = coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, {&motion}, coamd::models::kFused);
     print_matches(coamd::eval::top_matches(e, 0, coamd::eval::embed_texts(ctx, *mar, labels), mar_top), labels);
   }); });
 
   auto* retrieve_cmd = app.add_subcommand("retrieve", "Top-k motions of a split for a text, or top-k captions for a motion");
-  retrieve_cmd->add_option("--ckpt", mar_ckpt, "Recognizer checkpoint")->required();
+  add_mar_source(retrieve_cmd);
   retrieve_cmd->add_option("--data", mar_data, "Dataset directory")->required();
   retrieve_cmd->add_option("--split", mar_split, "Split to search")->capture_default_str();
   auto* retrieve_text = retrieve_cmd->add_option("--text", mar_text, "Query text: the best motions");
@@ -447,7 +453,7 @@ int main(int argc, char** argv) {
   embed_motion_cmd->add_option("--stream", embed_stream, "fused | joint | bone | motion")->capture_default_str();
   embed_motion_cmd->add_option("--map", mar_map, "BVH joint map");
   for (CLI::App* sub : {embed_text_cmd, embed_motion_cmd}) {
-    sub->add_option("--ckpt", mar_ckpt, "Recognizer checkpoint")->required();
+    add_mar_source(sub);
     sub->add_option("--out", embed_out, "Output .npy")->required();
   }
   auto write_embeddings = [&](const coamd::eval::Embeddings& e) {
@@ -500,7 +506,7 @@ int main(int argc, char** argv) {
   // --- generation and editing (issue 11): generate, edit ---
   struct GenerateCli {
     std::vector<std::string> texts;
-    std::string prompts_file, ae, recognizer, generator, ode = "euler", weights = "jbm", motion, mode, regenerate, map;
+    std::string prompts_file, model, ae, recognizer, generator, ode = "euler", weights = "jbm", motion, mode, regenerate, map;
     double seconds = 0;
     int frames = 0;
     bool no_guidance = false, quiet = false;
@@ -508,9 +514,10 @@ int main(int argc, char** argv) {
     coamd::generate::OutputPaths out;
   } gen;
   auto add_generate_options = [&](CLI::App* sub) {
-    sub->add_option("--ae", gen.ae, "Autoencoder checkpoint (carries the motion statistics)")->required();
-    sub->add_option("--recognizer", gen.recognizer, "Recognizer checkpoint (text encoder and guidance)")->required();
-    sub->add_option("--generator", gen.generator, "Generator checkpoint")->required();
+    sub->add_option("--model", gen.model, "Model bundle directory (coamd bundle; default: the model built into coamd)");
+    sub->add_option("--ae", gen.ae, "Autoencoder checkpoint instead of the bundle's (carries the motion statistics)");
+    sub->add_option("--recognizer", gen.recognizer, "Recognizer checkpoint instead of the bundle's (text encoder, guidance)");
+    sub->add_option("--generator", gen.generator, "Generator checkpoint instead of the bundle's");
     sub->add_option("--steps", gen.options.steps, "Masked generation steps K")->capture_default_str();
     sub->add_option("--ode", gen.ode, "Flow ODE solver: euler or heun")->capture_default_str();
     sub->add_option("--ode-steps", gen.options.flow.steps, "ODE steps per prediction")->capture_default_str();
@@ -528,6 +535,13 @@ int main(int argc, char** argv) {
     sub->add_option("--json", gen.out.json, "Also the joints and the settings as JSON");
     sub->add_flag("--quiet", gen.quiet, "No progress on stderr");
   };
+  // The bundle's files with --ae / --recognizer / --generator in place of its own.
+  auto bundle_files = [&] {
+    coamd::generate::BundleFiles files = gen.model.empty() ? coamd::generate::BundleFiles{} : coamd::generate::bundle_in(gen.model);
+    for (auto [flag, path] : {std::pair{&files.ae, &gen.ae}, {&files.recognizer, &gen.recognizer}, {&files.generator, &gen.generator}})
+      if (!path->empty()) *flag = *path;
+    return files;
+  };
   // The options as the loop takes them; checked before any model is loaded.
   auto generate_options = [&] {
     coamd::require(gen.ode == "euler" || gen.ode == "heun", "generate: --ode must be euler or heun, got '" + gen.ode + "'");
@@ -542,8 +556,8 @@ int main(int argc, char** argv) {
   auto settings_json = [&](const coamd::generate::GenerateOptions& o) {
     return nlohmann::json{{"steps", o.steps}, {"ode", gen.ode}, {"ode_steps", o.flow.steps}, {"cfg", o.flow.guidance_scale},
                           {"guidance", o.guidance}, {"gamma", o.gamma}, {"guidance_once", o.guidance_at_end},
-                          {"weights", gen.weights}, {"seed", o.seed}, {"ae", gen.ae}, {"recognizer", gen.recognizer},
-                          {"generator", gen.generator}};
+                          {"weights", gen.weights}, {"seed", o.seed}, {"model", gen.model.empty() ? "default" : gen.model},
+                          {"ae", gen.ae}, {"recognizer", gen.recognizer}, {"generator", gen.generator}};
   };
   auto print_quality = [](const std::string& what, const coamd::data::Motion& m) {
     const auto q = coamd::generate::motion_quality(m, coamd::data::smpl22());
@@ -556,7 +570,7 @@ int main(int argc, char** argv) {
   auto* generate_cmd = app.add_subcommand("generate", "Generate motions from texts (guided masked autoregression)");
   generate_cmd->add_option("text", gen.texts, "Prompt(s): one motion each");
   generate_cmd->add_option("--prompts-file", gen.prompts_file, "Prompts, one a line");
-  generate_cmd->add_option("--seconds", gen.seconds, "Length in seconds (default 6)");
+  generate_cmd->add_option("--seconds", gen.seconds, "Length in seconds (default: drawn by the length predictor, else 6)");
   generate_cmd->add_option("--frames", gen.frames, "Length in frames (4 to 196; rounded down to a multiple of 4)");
   add_generate_options(generate_cmd);
   generate_cmd->callback([&] {
@@ -567,6 +581,7 @@ int main(int argc, char** argv) {
     const bool by_frames = generate_cmd->count("--frames") > 0, by_seconds = generate_cmd->count("--seconds") > 0;
     coamd::require(!(by_frames && by_seconds), "generate: give --seconds or --frames, not both");
     const double fps = coamd::data::smpl22().fps;
+    const bool predict_length = !by_frames && !by_seconds;
     const int tokens = coamd::generate::tokens_for(by_frames ? gen.frames : (by_seconds ? gen.seconds : 6.0) * fps);
     const auto options = generate_options();
     std::vector<coamd::generate::Request> requests;
@@ -575,7 +590,13 @@ int main(int argc, char** argv) {
       requests.push_back({t, tokens, {}, {}});
     }
     with_context([&](coamd::Context& ctx) {
-      const auto loaded = coamd::generate::load_models(ctx, gen.ae, gen.recognizer, gen.generator);
+      const auto loaded = coamd::generate::load_bundle(ctx, bundle_files());
+      if (predict_length && loaded.length_predictor) {
+        const auto predicted = coamd::generate::predicted_tokens(ctx, loaded, texts, options.seed);
+        for (size_t i = 0; i < requests.size(); ++i) requests[i].tokens = predicted[i];
+      } else if (predict_length) {
+        std::fprintf(stderr, "generate: the generator has no length predictor; 6 s each\n");
+      }
       const auto samples = coamd::generate::generate(ctx, loaded.models(), requests, options);
       std::vector<coamd::data::Motion> motions;
       for (size_t i = 0; i < samples.size(); ++i) {
@@ -611,7 +632,7 @@ int main(int argc, char** argv) {
     coamd::require(gen.texts.front().find_first_not_of(" \t\r\n") != std::string::npos, "edit: the text is empty");
     const auto options = generate_options();
     with_context([&](coamd::Context& ctx) {
-      const auto loaded = coamd::generate::load_models(ctx, gen.ae, gen.recognizer, gen.generator);
+      const auto loaded = coamd::generate::load_bundle(ctx, bundle_files());
       const auto r = coamd::generate::edit_motion(ctx, loaded.models(), motion, gen.texts.front(), edited, options);
       print_quality("edited", r.motion);
       for (const auto& s : r.seams)
@@ -623,6 +644,19 @@ int main(int argc, char** argv) {
       for (const auto& path : coamd::generate::write_motions(gen.out, {r.motion}, {gen.texts.front()}, settings))
         std::printf("wrote %s\n", path.c_str());
     });
+  });
+
+  // `bundle`: the three training checkpoints as one model directory of inference weights (what
+  // --model takes, and what model/ holds for the default model).
+  coamd::generate::BundleFiles bundle_checkpoints;
+  std::string bundle_out;
+  auto* bundle_cmd = app.add_subcommand("bundle", "Pack trained AE, recognizer and generator checkpoints into a model bundle (inference weights only)");
+  bundle_cmd->add_option("--ae", bundle_checkpoints.ae, "Autoencoder checkpoint (coamd train ae)")->required();
+  bundle_cmd->add_option("--recognizer", bundle_checkpoints.recognizer, "Recognizer checkpoint (coamd train recognizer)")->required();
+  bundle_cmd->add_option("--generator", bundle_checkpoints.generator, "Generator checkpoint (coamd train generator)")->required();
+  bundle_cmd->add_option("--out", bundle_out, "Bundle directory (ae, recognizer, generator .safetensors)")->required();
+  bundle_cmd->callback([&] {
+    for (const auto& path : coamd::generate::pack_bundle(bundle_checkpoints, bundle_out)) std::printf("wrote %s\n", path.c_str());
   });
 
   // `tune-gemm`: searches CLBlast's GEMM parameters on the device (COAMD_CLBLAST_TUNING=<out> uses them).

@@ -1,0 +1,126 @@
+#include "generate/bundle.h"
+
+#include <filesystem>
+
+#include "io/safetensors.h"
+#include "runtime/error.h"
+#include "train/checkpoint.h"
+
+#ifdef COAMD_DEFAULT_MODEL
+// The bytes of model/*.safetensors, placed by cmake/default_model.S.in.
+extern "C" const char coamd_default_ae[], coamd_default_ae_end[];
+extern "C" const char coamd_default_recognizer[], coamd_default_recognizer_end[];
+extern "C" const char coamd_default_generator[], coamd_default_generator_end[];
+#endif
+
+namespace coamd::generate {
+namespace {
+
+constexpr const char* kPartNames[] = {"ae", "recognizer", "generator"};
+
+// The default bundle's file `name` as the library holds it.
+io::Safetensors default_part(const std::string& name) {
+#ifdef COAMD_DEFAULT_MODEL
+  const char* begin = nullptr;
+  const char* end = nullptr;
+  if (name == "ae") begin = coamd_default_ae, end = coamd_default_ae_end;
+  if (name == "recognizer") begin = coamd_default_recognizer, end = coamd_default_recognizer_end;
+  if (name == "generator") begin = coamd_default_generator, end = coamd_default_generator_end;
+  if (begin != nullptr)
+    return io::Safetensors::parse(std::string(begin, end), "<default model>/" + name + ".safetensors");
+#endif
+  fail(Status::io_error, "this build of coamd has no default model (model/" + name +
+                             ".safetensors was missing when it was built): give the " + name +
+                             " checkpoint, or --model DIR with a bundle (coamd bundle)");
+}
+
+}  // namespace
+
+bool has_default_bundle() {
+#ifdef COAMD_DEFAULT_MODEL
+  return true;
+#else
+  return false;
+#endif
+}
+
+BundleFiles bundle_in(const std::string& directory) {
+  BundleFiles files;
+  std::string* slots[] = {&files.ae, &files.recognizer, &files.generator};
+  for (int i = 0; i < 3; ++i) {
+    const std::filesystem::path p = std::filesystem::path(directory) / (std::string(kPartNames[i]) + ".safetensors");
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(p, ec))
+      fail(Status::io_error, "model bundle '" + directory + "' has no " + p.filename().string() +
+                                 " (a bundle holds ae, recognizer and generator .safetensors; coamd bundle makes one)");
+    *slots[i] = p.string();
+  }
+  return files;
+}
+
+train::AeCheckpoint read_bundle_ae(const std::string& path) {
+  return path.empty() ? train::ae_checkpoint(default_part("ae")) : train::read_ae_checkpoint(path);
+}
+
+train::MarCheckpoint read_bundle_recognizer(const std::string& path) {
+  return path.empty() ? train::mar_checkpoint(default_part("recognizer")) : train::read_mar_checkpoint(path);
+}
+
+train::GenCheckpoint read_bundle_generator(const std::string& path) {
+  return path.empty() ? train::gen_checkpoint(default_part("generator")) : train::read_gen_checkpoint(path);
+}
+
+Models LoadedModels::models() const {
+  return {*ae, ae_checkpoint.stats, *mar, mar_checkpoint.stats, *generator};
+}
+
+namespace {
+
+// Status::format_error when the generator was not trained on latents and texts of these widths.
+void check_fit(const train::AeCheckpoint& ae, const train::MarCheckpoint& mar, const train::GenCheckpoint& gen) {
+  const auto& t = gen.config.transformer;
+  if (ae.config.latent != t.channels)
+    fail(Status::format_error, "'" + gen.file.source() + "' generates " + std::to_string(t.channels) +
+                                   "-channel latents, but the autoencoder '" + ae.file.source() + "' has " +
+                                   std::to_string(ae.config.latent) + ": use the autoencoder it was trained on");
+  if (mar.config.embed != t.condition)
+    fail(Status::format_error, "'" + gen.file.source() + "' takes " + std::to_string(t.condition) +
+                                   "-d text embeddings, but the recognizer '" + mar.file.source() + "' gives " +
+                                   std::to_string(mar.config.embed) + ": use the text encoder it was trained on");
+}
+
+}  // namespace
+
+LoadedModels load_bundle(Context& ctx, const BundleFiles& files) {
+  LoadedModels m;
+  m.ae_checkpoint = read_bundle_ae(files.ae);
+  m.mar_checkpoint = read_bundle_recognizer(files.recognizer);
+  m.generator_checkpoint = read_bundle_generator(files.generator);
+  check_fit(m.ae_checkpoint, m.mar_checkpoint, m.generator_checkpoint);
+  m.ae = train::load_autoencoder(ctx, m.ae_checkpoint);
+  m.mar = train::load_recognizer(ctx, m.mar_checkpoint);
+  m.generator = train::load_generator(ctx, m.generator_checkpoint);
+  if (m.generator_checkpoint.has_length_predictor)
+    m.length_predictor = train::load_length_predictor(ctx, m.generator_checkpoint);
+  return m;
+}
+
+std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory) {
+  for (const auto& [flag, path] : {std::pair{"--ae", checkpoints.ae}, {"--recognizer", checkpoints.recognizer},
+                                   {"--generator", checkpoints.generator}})
+    require(!path.empty(), std::string("bundle: give ") + flag + " CHECKPOINT.safetensors");
+  const auto ae = train::read_ae_checkpoint(checkpoints.ae);
+  const auto mar = train::read_mar_checkpoint(checkpoints.recognizer);
+  const auto gen = train::read_gen_checkpoint(checkpoints.generator);
+  check_fit(ae, mar, gen);
+  const io::Safetensors* parts[] = {&ae.file, &mar.file, &gen.file};
+  std::vector<std::string> written;
+  for (int i = 0; i < 3; ++i) {
+    const std::string path = (std::filesystem::path(directory) / (std::string(kPartNames[i]) + ".safetensors")).string();
+    train::write_checkpoint(path, train::inference_weights(*parts[i]));
+    written.push_back(path);
+  }
+  return written;
+}
+
+}  // namespace coamd::generate

@@ -1,0 +1,58 @@
+// A model bundle: the networks that generation, editing and recognition use together. An
+// autoencoder (with the motion statistics), a recognizer (text encoder, vocabulary, MAR, its
+// statistics and training classes) and a generator (with the length predictor trained beside it),
+// as three safetensors files: ae.safetensors, recognizer.safetensors, generator.safetensors in one
+// directory (`coamd bundle` packs them from training checkpoints).
+//
+// The default bundle is trained by tools/train_default_model.sh on `coamd synth` data and
+// committed under model/; the build compiles its bytes into the library, so every program, the
+// C API and Python have it without a path. A build without those files has no default bundle and
+// says so when one is asked for.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "generate/generate.h"
+#include "runtime/context.h"
+#include "train/ae_checkpoint.h"
+#include "train/gen_checkpoint.h"
+#include "train/mar_checkpoint.h"
+
+namespace coamd::generate {
+
+// The three files; an empty path takes that file from the default bundle.
+struct BundleFiles {
+  std::string ae, recognizer, generator;
+};
+// The files of the bundle in `directory`, every one required to exist (Status::io_error naming it).
+BundleFiles bundle_in(const std::string& directory);
+
+bool has_default_bundle();
+
+// Each reads its file, or the default bundle's part when `path` is empty (Status::io_error saying
+// that this build has none, when it has none).
+train::AeCheckpoint read_bundle_ae(const std::string& path);
+train::MarCheckpoint read_bundle_recognizer(const std::string& path);
+train::GenCheckpoint read_bundle_generator(const std::string& path);
+
+struct LoadedModels {
+  train::AeCheckpoint ae_checkpoint;
+  train::MarCheckpoint mar_checkpoint;
+  train::GenCheckpoint generator_checkpoint;
+  std::unique_ptr<models::Autoencoder> ae;
+  std::unique_ptr<models::Recognizer> mar;
+  std::unique_ptr<models::Generator> generator;
+  std::unique_ptr<models::LengthPredictor> length_predictor;  // null when the generator has none
+  Models models() const;
+};
+// Reads all three files before building any network; each error names its file. Checks that the
+// parts fit together (latent and text widths), since files may come from different bundles.
+LoadedModels load_bundle(Context& ctx, const BundleFiles& files);
+
+// Writes the bundle of three training checkpoints into `directory`: inference weights only
+// (train::inference_weights), each file atomically, after all three were read and checked.
+// Returns the paths written.
+std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory);
+
+}  // namespace coamd::generate

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Trains the default model bundle (model/) from nothing but this repository: procedural clips from
+# `coamd synth` with a fixed seed, then the autoencoder, the recognizer (text encoder + MAR) and the
+# generator (with its length predictor), each with a fixed seed, packed by `coamd bundle`.
+#
+#   tools/train_default_model.sh [WORK_DIR]      (default WORK_DIR: build/default-model)
+#
+# Every step is deterministic on a given OpenCL device, so the same device type and build give
+# the same bytes; model/README.md states the device, the time it took and the files' digests.
+# COAMD (the coamd binary, default build/coamd) and OUT (the bundle directory, default model/)
+# may be overridden; SCALE=0.1 runs a tenth of every step count, for trying the recipe.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+work=${1:-$root/build/default-model}
+coamd=${COAMD:-$root/build/coamd}
+out=${OUT:-$root/model}
+scale=${SCALE:-1}
+steps() { awk -v n="$1" -v s="$scale" 'BEGIN { v = int(n * s); print (v < 10 ? 10 : v) }'; }
+
+mkdir -p "$work"
+log="$work/train.log"
+: > "$log"
+run() { echo "+ $*" | tee -a "$log"; /usr/bin/time -f "  %e s" -a -o "$log" "$@" 2>&1 | grep -v '^step ' | tee -a "$log"; }
+
+start=$(date +%s)
+rm -rf "$work/synth"
+run "$coamd" synth --out "$work/synth" --clips 2000 --seed 1
+run "$coamd" train ae --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 3000)" --batch 32 --window 64 \
+    --lr 5e-4 --warmup 200 --schedule cosine --ema 0.999 --out "$work/ae.safetensors"
+run "$coamd" train recognizer --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 1500)" --batch 32 \
+    --lr 5e-4 --warmup 100 --schedule cosine --dropout 0 --out "$work/recognizer.safetensors"
+rm -rf "$work/generator.safetensors.cache"
+run "$coamd" train generator --data "$work/synth" --ae "$work/ae.safetensors" --text "$work/recognizer.safetensors" \
+    --preset tiny --seed 1 --steps "$(steps 6000)" --batch 32 --lr 5e-4 --warmup 300 --schedule cosine \
+    --ema-decay 0.999 --eval-every 1000 --eval-samples 64 --out "$work/generator.safetensors"
+run "$coamd" bundle --ae "$work/ae.safetensors" --recognizer "$work/recognizer.safetensors" \
+    --generator "$work/generator.safetensors" --out "$out"
+echo "trained in $(( $(date +%s) - start )) s" | tee -a "$log"
+(cd "$out" && sha256sum ae.safetensors recognizer.safetensors generator.safetensors) | tee -a "$log"
