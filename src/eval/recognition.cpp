@@ -13,6 +13,7 @@
 #include "data/motion_split.h"
 #include "data/npy.h"
 #include "data/skeleton.h"
+#include "generate/bundle.h"
 #include "runtime/error.h"
 
 namespace coamd::eval {
@@ -193,7 +194,7 @@ std::vector<std::string> read_label_file(const std::string& path) {
 
 MarEvalReport evaluate_recognizer(Context& ctx, const MarEvalOptions& o) {
   require(o.batch >= 2, "eval recognizer: retrieval batches need at least 2 clips");
-  const train::MarCheckpoint ckpt = train::read_mar_checkpoint(o.checkpoint);
+  const train::MarCheckpoint ckpt = generate::read_bundle_recognizer(o.checkpoint);
   auto mar = train::load_recognizer(ctx, ckpt, o.ema);
   const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
   require(!dataset.entries.empty(), "eval recognizer: no clips in split '" + o.split + "' of '" + o.data_dir + "'");

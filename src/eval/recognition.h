@@ -63,7 +63,7 @@ std::vector<std::string> parse_label_list(const std::string& list);
 std::vector<std::string> read_label_file(const std::string& path);
 
 struct MarEvalOptions {
-  std::string data_dir, checkpoint;
+  std::string data_dir, checkpoint;  // checkpoint "": the default model's recognizer
   std::string split = "test";
   int limit = 0;
   std::vector<std::string> held_out_styles;  // Bandai-2: the leave-styles-out split

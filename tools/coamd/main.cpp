@@ -348,7 +348,7 @@ int main(int argc, char** argv) {
   bool mar_no_ema = false;
   auto* eval_mar = group("eval", "Evaluate a model")->add_subcommand("recognizer", "Recognition top-1 and retrieval R@k of the recognizer");
   eval_mar->add_option("--data", mar_eval.data_dir, "Dataset directory")->required();
-  eval_mar->add_option("--ckpt", mar_eval.checkpoint, "Recognizer checkpoint")->required();
+  eval_mar->add_option("--ckpt", mar_eval.checkpoint, "Recognizer checkpoint (default: the default model's)");
   eval_mar->add_option("--split", mar_eval.split, "Split to evaluate")->capture_default_str();
   eval_mar->add_option("--limit", mar_eval.limit, "Use only the first N ids of the split (0: all)");
   eval_mar->add_option("--labels", mar_eval.labels, "Class file (default: as for training)");
