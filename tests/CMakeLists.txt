@@ -42,9 +42,65 @@ target_link_libraries(test_io PRIVATE PkgConfig::GIFLIB)
 add_dependencies(test_generate coamd_cli)
 target_link_libraries(test_generate PRIVATE PkgConfig::GIFLIB)
 
-# The C API header compiled as C.
+# The C API header compiled as C89 (pedantic: what an FFI or an old compiler sees).
 add_executable(test_capi_c capi/c_header_check.c)
 target_link_libraries(test_capi_c PRIVATE coamd)
-set_target_properties(test_capi_c PROPERTIES LINKER_LANGUAGE CXX)
+set_target_properties(test_capi_c PROPERTIES LINKER_LANGUAGE CXX C_STANDARD 90 C_EXTENSIONS OFF)
+target_compile_options(test_capi_c PRIVATE -Wall -Wextra -pedantic-errors)
 add_test(NAME capi_c COMMAND test_capi_c)
 set_tests_properties(capi_c PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" RESOURCE_LOCK opencl)
+
+# ---- BEGIN fallback shared library for the C API tests (issue 13) -------------------------------
+# Until the top level builds the shared library `coamd_shared` (libcoamd.so; the install work of
+# issue 13), the C and Python tests get one here: the static library, which is position
+# independent, linked whole into a .so. Delete this block once the top level defines coamd_shared.
+if(NOT TARGET coamd_shared)
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/coamd_shared_empty.c "/* every object comes from libcoamd.a */\n")
+  add_library(coamd_shared SHARED ${CMAKE_CURRENT_BINARY_DIR}/coamd_shared_empty.c)
+  target_link_libraries(coamd_shared PUBLIC "$<LINK_LIBRARY:WHOLE_ARCHIVE,coamd>")
+  set_target_properties(coamd_shared PROPERTIES OUTPUT_NAME coamd LINKER_LANGUAGE CXX)
+endif()
+# ---- END fallback shared library ----------------------------------------------------------------
+
+# The C API's tests, written in C and linked against the shared library. A tiny random model
+# bundle (tests/capi/tiny_bundle) is written first; the tests run generation, editing, recognition,
+# embeddings and file output on it, check every argument's status, and run threads at once.
+set(COAMD_CAPI_BUNDLE ${CMAKE_CURRENT_BINARY_DIR}/capi-tiny-bundle)
+set(COAMD_CAPI_ENV "POCL_CACHE_DIR=${COAMD_POCL_CACHE};OPENBLAS_NUM_THREADS=1;OMP_NUM_THREADS=1")
+add_executable(make_tiny_bundle capi/tiny_bundle/make_tiny_bundle.cpp)
+target_link_libraries(make_tiny_bundle PRIVATE coamd_test_common)
+add_test(NAME capi_tiny_bundle COMMAND make_tiny_bundle ${COAMD_CAPI_BUNDLE} 7)
+set_tests_properties(capi_tiny_bundle PROPERTIES FIXTURES_SETUP capi_bundle ENVIRONMENT "${COAMD_CAPI_ENV}"
+                                                 RESOURCE_LOCK opencl)
+file(GLOB COAMD_CAPI_C_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/capi/test_*.c)
+foreach(source IN LISTS COAMD_CAPI_C_TESTS)
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE coamd_shared Threads::Threads)
+  set_target_properties(${name} PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+  target_compile_options(${name} PRIVATE -Wall -Wextra)
+  add_test(NAME ${name} COMMAND ${name} ${COAMD_CAPI_BUNDLE} ${CMAKE_CURRENT_BINARY_DIR}/${name}-out)
+  set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED capi_bundle ENVIRONMENT "${COAMD_CAPI_ENV}"
+                                          RESOURCE_LOCK opencl SKIP_RETURN_CODE 77 TIMEOUT 600)
+endforeach()
+
+# The Python binding (python/coamd) over the same library, with Debian's python3-numpy. The first
+# interpreter that imports numpy runs it (pyenv's may lack it).
+find_package(Python3 COMPONENTS Interpreter)
+set(COAMD_PYTHON "")
+foreach(candidate ${Python3_EXECUTABLE} /usr/bin/python3)
+  if(NOT COAMD_PYTHON AND EXISTS ${candidate})
+    execute_process(COMMAND ${candidate} -c "import numpy" RESULT_VARIABLE no_numpy OUTPUT_QUIET ERROR_QUIET)
+    if(no_numpy EQUAL 0)
+      set(COAMD_PYTHON ${candidate})
+    endif()
+  endif()
+endforeach()
+if(COAMD_PYTHON)
+  add_test(NAME python COMMAND ${COAMD_PYTHON} -m unittest discover -v -s ${CMAKE_SOURCE_DIR}/python/tests)
+  set_tests_properties(python PROPERTIES FIXTURES_REQUIRED capi_bundle RESOURCE_LOCK opencl TIMEOUT 600
+    ENVIRONMENT "${COAMD_CAPI_ENV};COAMD_LIBRARY=$<TARGET_FILE:coamd_shared>;COAMD_TEST_BUNDLE=${COAMD_CAPI_BUNDLE};PYTHONPATH=${CMAKE_SOURCE_DIR}/python")
+  add_custom_target(python_binding DEPENDS coamd_shared make_tiny_bundle)
+else()
+  message(STATUS "coamd: no Python 3 with numpy (apt-get install python3-numpy): the Python test is off")
+endif()

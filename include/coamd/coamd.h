@@ -1,6 +1,23 @@
-/* coamd C API: the surface for other languages. Opaque handles with _init / _free pairs; every
- * function returns a coamd_status and never aborts. After a failure, coamd_last_error() returns
- * the message of the calling thread's last failed call (file, tensor, OpenCL call, build log). */
+/* coamd C API: the surface for other languages (C89, usable from any FFI). Opaque handles with
+ * _init / _free pairs; every function returns a coamd_status and never aborts or lets an exception
+ * out. After a failure, coamd_last_error() returns the message of the calling thread's last failed
+ * call (file, tensor, OpenCL call, build log), and every output handle is set to NULL.
+ *
+ * Objects: a coamd_context is one OpenCL device; a coamd_model (the autoencoder, recognizer,
+ * generator and length predictor of a model bundle) lives on one context; a coamd_motion is host
+ * data, joint positions [frames][22][3] in metres (Y up, SMPL-22 joint order, 20 frames/s).
+ *
+ * Ownership: every handle an _init or a model call gives out is the caller's, freed with its
+ * _free (NULL is accepted). Every other output goes into buffers the caller provides, with their
+ * size in elements; too small a buffer is COAMD_INVALID_ARGUMENT, and functions with a `needed`
+ * argument report the size to allocate. Input arrays are only read during the call.
+ *
+ * Thread safety: every call on a context or on a model of it takes the context's lock, so one
+ * context may be used from any thread, but its calls run one at a time. For
+ * parallel work give each thread its own context and model; contexts share nothing but the
+ * read-only default model, the OpenCL platform and CLBlast's locked caches. Motions are immutable
+ * once made and may be read by any thread. coamd_last_error() is per thread. Free a context's
+ * models before the context, and free nothing while another thread uses it. */
 #ifndef COAMD_COAMD_H
 #define COAMD_COAMD_H
 
@@ -52,6 +69,131 @@ coamd_status coamd_context_device_name(const coamd_context* ctx, char* buf, size
 
 /* Runs every op on the device against the CPU reference; *passed is 1 when all agree. */
 coamd_status coamd_context_selftest(coamd_context* ctx, int* passed);
+
+/* ---- models ------------------------------------------------------------------------------ */
+
+typedef struct coamd_model coamd_model;
+
+/* 1 in *has when this build of the library carries the default model (model/ in the source tree). */
+coamd_status coamd_has_default_model(int* has);
+
+/* Loads a model bundle onto ctx: the directory `coamd bundle` writes (ae.safetensors,
+ * recognizer.safetensors, generator.safetensors), or the default model for NULL / "" (an
+ * COAMD_IO_ERROR when the build has none). */
+coamd_status coamd_model_init(coamd_context* ctx, const char* bundle_dir, coamd_model** out);
+/* The same from three files; NULL / "" takes that part from the default model. */
+coamd_status coamd_model_init_files(coamd_context* ctx, const char* ae, const char* recognizer,
+                                    const char* generator, coamd_model** out);
+void coamd_model_free(coamd_model* model);
+
+/* 1 when the generator was trained with a length predictor (lengths of 0 frames draw from it). */
+coamd_status coamd_model_has_length_predictor(const coamd_model* model, int* has);
+/* The size E of the recognizer's embeddings (coamd_model_embed_*). */
+coamd_status coamd_model_embedding_size(const coamd_model* model, int* size);
+/* The recognizer's training classes: the default labels of coamd_model_recognize. */
+coamd_status coamd_model_class_count(const coamd_model* model, int* count);
+coamd_status coamd_model_class_name(const coamd_model* model, int index, char* buf, size_t size,
+                                    size_t* needed);
+
+/* ---- motions ----------------------------------------------------------------------------- */
+
+#define COAMD_JOINTS 22
+#define COAMD_FPS 20
+#define COAMD_MAX_FRAMES 196 /* generation's longest: 10 s, 49 latent tokens of 4 frames */
+#define COAMD_MAX_MOTION_FRAMES 1000000
+
+typedef struct coamd_motion coamd_motion;
+
+/* A motion copied from xyz[frames][joints][3] (metres). joints must be COAMD_JOINTS, frames 1 to
+ * COAMD_MAX_MOTION_FRAMES; a NaN or Inf is COAMD_NUMERIC_ERROR naming its frame and joint. */
+coamd_status coamd_motion_init(const float* xyz, int frames, int joints, coamd_motion** out);
+/* A motion read from a .npy (T, 22, 3) in metres, or a .bvh (with a joint map file for a rig other
+ * than coamd's own, else NULL). */
+coamd_status coamd_motion_read(const char* path, const char* bvh_joint_map, coamd_motion** out);
+void coamd_motion_free(coamd_motion* motion);
+
+coamd_status coamd_motion_frames(const coamd_motion* motion, int* frames);
+/* The motion's own values, frames * 22 * 3 floats owned by the motion: valid until it is freed. */
+coamd_status coamd_motion_data(const coamd_motion* motion, const float** xyz);
+/* The values copied into buf of `count` floats; `needed`, if not NULL, receives frames * 22 * 3.
+ * buf may be NULL with count 0 to ask for the size only. */
+coamd_status coamd_motion_copy(const coamd_motion* motion, float* buf, size_t count, size_t* needed);
+
+/* Writes the motion atomically: .npy (frames, 22, 3) float32; BVH joint rotations on an SMPL-22
+ * skeleton; an animated stick-figure GIF with an optional caption (NULL: none). */
+coamd_status coamd_motion_write_npy(const coamd_motion* motion, const char* path);
+coamd_status coamd_motion_write_bvh(const coamd_motion* motion, const char* path);
+coamd_status coamd_motion_write_gif(const coamd_motion* motion, const char* path, const char* caption);
+
+/* ---- generation and editing -------------------------------------------------------------- */
+
+typedef enum coamd_ode_solver { COAMD_ODE_EULER = 0, COAMD_ODE_HEUN = 1 } coamd_ode_solver;
+
+typedef enum coamd_guidance_weights {
+  COAMD_GUIDANCE_JBM = 0,       /* 0.7 fused + 0.1 each stream (the paper's J+B+M) */
+  COAMD_GUIDANCE_JOINT_ONLY = 1 /* the joint stream only (J) */
+} coamd_guidance_weights;
+
+typedef struct coamd_generate_options {
+  unsigned int seed;         /* the same seed gives the same motion (and the CLI's --seed) */
+  int steps;                 /* masked generation steps K, >= 1 (12) */
+  int ode_steps;             /* flow ODE steps per prediction, >= 1 (32) */
+  coamd_ode_solver ode;      /* (euler) */
+  float cfg_scale;           /* classifier-free guidance scale s, finite (4.5) */
+  int guidance;              /* 1: recognizer guidance, 0: none (1) */
+  float gamma;               /* guidance step, finite (1.0) */
+  coamd_guidance_weights weights; /* (JBM) */
+  int guidance_once;         /* 1: guide once after the last step instead of every step (0) */
+} coamd_generate_options;
+
+/* The defaults of `coamd generate`. */
+coamd_generate_options coamd_generate_options_default(void);
+
+/* Generates count motions, one per text. frames[i] is motion i's length: 4 to COAMD_MAX_FRAMES
+ * (rounded down to a multiple of 4), or 0 to draw it from the model's length predictor (6 s for a
+ * model without one); frames NULL: 0 for all. options NULL: the defaults. Sample i's noise
+ * depends on (seed, i). motions is the caller's array of count pointers; each receives a new
+ * motion the caller frees with coamd_motion_free (all NULL on failure). */
+coamd_status coamd_model_generate(coamd_model* model, const char* const* texts, const int* frames, int count,
+                                  const coamd_generate_options* options, coamd_motion** motions);
+
+typedef enum coamd_edit_mode {
+  COAMD_EDIT_INPAINT = 0,  /* the middle half */
+  COAMD_EDIT_OUTPAINT = 1, /* the first and last quarter */
+  COAMD_EDIT_PREFIX = 2,   /* the first half given: the second regenerated */
+  COAMD_EDIT_SUFFIX = 3,   /* the last half given: the first regenerated */
+  COAMD_EDIT_RANGES = 4    /* the time ranges in `ranges`, e.g. "1.5s-3.0s,4s-5s" */
+} coamd_edit_mode;
+
+/* Regenerates part of motion (4 to COAMD_MAX_FRAMES + 3 frames) from text; the kept frames stay
+ * bit-identical. ranges must be NULL unless mode is COAMD_EDIT_RANGES. *out receives a new
+ * motion of the input's length, the caller's to free. */
+coamd_status coamd_model_edit(coamd_model* model, const coamd_motion* motion, const char* text,
+                              coamd_edit_mode mode, const char* ranges,
+                              const coamd_generate_options* options, coamd_motion** out);
+
+/* ---- recognition and embeddings ---------------------------------------------------------- */
+
+/* The top label texts most similar to the motion (2 to the recognizer's longest frames, 196 or
+ * more), best first: labels[label_count], or the model's classes for labels NULL and label_count
+ * 0. indices[top] and scores[top] (caller buffers) receive the labels' indices and cosine
+ * similarities; *found (may be NULL) the number filled, min(top, labels). */
+coamd_status coamd_model_recognize(coamd_model* model, const coamd_motion* motion, const char* const* labels,
+                                   int label_count, int top, int* indices, float* scores, int* found);
+
+typedef enum coamd_embedding {
+  COAMD_EMBEDDING_FUSED = 0, /* what recognition and retrieval use */
+  COAMD_EMBEDDING_JOINT = 1,
+  COAMD_EMBEDDING_BONE = 2,
+  COAMD_EMBEDDING_MOTION = 3
+} coamd_embedding;
+
+/* Unit-length embeddings, row-major into out[count][E] (E: coamd_model_embedding_size); out_count
+ * is out's size in floats, at least count * E. */
+coamd_status coamd_model_embed_texts(coamd_model* model, const char* const* texts, int count, float* out,
+                                     size_t out_count);
+coamd_status coamd_model_embed_motions(coamd_model* model, const coamd_motion* const* motions, int count,
+                                       coamd_embedding which, float* out, size_t out_count);
 
 #ifdef __cplusplus
 }

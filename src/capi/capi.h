@@ -3,11 +3,30 @@
 
 #include <cstring>
 #include <exception>
+#include <memory>
+#include <mutex>
 #include <new>
 #include <string>
 
 #include "coamd/coamd.h"
+#include "data/motion.h"
+#include "generate/bundle.h"
+#include "runtime/context.h"
 #include "runtime/error.h"
+
+// The handles. Every call on a context or a model of it holds the context's lock (coamd.h: thread
+// safety), since a coamd::Context and its models are not safe to share between threads.
+struct coamd_context {
+  std::unique_ptr<coamd::Context> context;
+  mutable std::mutex lock;
+};
+struct coamd_model {
+  coamd_context* owner = nullptr;
+  coamd::generate::LoadedModels loaded;
+};
+struct coamd_motion {
+  coamd::data::Motion motion;  // checked with data::check_motion when made: SMPL-22, finite
+};
 
 namespace coamd::capi {
 
@@ -41,5 +60,8 @@ template <class T>
 void require_not_null(const T* p, const char* what) {
   if (p == nullptr) fail(Status::invalid_argument, std::string(what) + " is NULL");
 }
+
+// A C string argument that must be given and not blank.
+std::string required_text(const char* text, const std::string& what);
 
 }  // namespace coamd::capi

@@ -6,10 +6,6 @@
 #include "ops/selftest.h"
 #include "runtime/context.h"
 
-struct coamd_context {
-  std::unique_ptr<coamd::Context> context;
-};
-
 namespace coamd::capi {
 
 namespace {
@@ -24,6 +20,13 @@ void copy_string(const std::string& text, char* buf, size_t size, size_t* needed
   const size_t n = std::min(size - 1, text.size());
   std::memcpy(buf, text.data(), n);
   buf[n] = '\0';
+}
+
+std::string required_text(const char* text, const std::string& what) {
+  require_not_null(text, what.c_str());
+  const std::string s(text);
+  require(s.find_first_not_of(" \t\r\n") != std::string::npos, what + " is empty");
+  return s;
 }
 
 }  // namespace coamd::capi
@@ -74,6 +77,7 @@ coamd_status coamd_context_device_name(const coamd_context* ctx, char* buf, size
                                        size_t* needed) {
   return guarded([&] {
     require_not_null(ctx, "ctx");
+    std::lock_guard<std::mutex> lock(ctx->lock);
     copy_string(ctx->context->info().name, buf, size, needed);
   });
 }
@@ -82,6 +86,7 @@ coamd_status coamd_context_selftest(coamd_context* ctx, int* passed) {
   return guarded([&] {
     require_not_null(ctx, "ctx");
     require_not_null(passed, "passed");
+    std::lock_guard<std::mutex> lock(ctx->lock);
     std::ostringstream log;
     *passed = ops::selftest(*ctx->context, log) ? 1 : 0;
   });

@@ -87,14 +87,31 @@ data::Motion read_motion_file(const std::string& path, int joints, int max_frame
   } else {
     fail(Status::invalid_argument, "'" + path + "': a motion is a .npy or a .bvh file");
   }
+  check_recognizer_motion(m, joints, max_frames, "'" + path + "'");
+  return m;
+}
+
+void check_recognizer_motion(const data::Motion& m, int joints, int max_frames, const std::string& what) {
+  require(m.joints == joints && m.xyz.size() == size_t(m.frames) * joints * 3,
+          what + " has " + std::to_string(m.joints) + " joints; the recognizer takes " + std::to_string(joints));
   require(m.frames >= kMinFrames && m.frames <= max_frames,
-          "'" + path + "' has " + std::to_string(m.frames) + " frames; the recognizer takes " +
+          what + " has " + std::to_string(m.frames) + " frames; the recognizer takes " +
               std::to_string(kMinFrames) + " to " + std::to_string(max_frames));
   for (size_t i = 0; i < m.xyz.size(); ++i)
-    require(std::isfinite(m.xyz[i]), "'" + path + "': non-finite value at frame " +
+    require(std::isfinite(m.xyz[i]), what + ": non-finite value at frame " +
                                          std::to_string(i / (size_t(joints) * 3)) + ", joint " +
                                          std::to_string(i / 3 % joints));
-  return m;
+}
+
+std::vector<Match> recognize(Context& ctx, models::Recognizer& mar, const train::MarCheckpoint& checkpoint,
+                             const data::Motion& motion, const std::vector<std::string>& labels, int top) {
+  const std::vector<std::string>& names = labels.empty() ? checkpoint.classes : labels;
+  require(!names.empty(), "recognize: '" + checkpoint.file.source() +
+                              "' has no training classes: give label texts");
+  require(top >= 1, "recognize: top must be at least 1, got " + std::to_string(top));
+  check_recognizer_motion(motion, checkpoint.config.joints, recognizer_max_frames(checkpoint), "recognize: the motion");
+  const auto e = embed_motions(ctx, mar, checkpoint.stats, {&motion}, models::kFused);
+  return top_matches(e, 0, embed_texts(ctx, mar, names), top);
 }
 
 std::array<Embeddings, models::kMarEmbeddings> embed_motions_all(Context& ctx, models::Recognizer& mar,

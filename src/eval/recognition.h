@@ -29,6 +29,10 @@ int recognizer_max_frames(const train::MarCheckpoint& checkpoint);
 data::Motion read_motion_file(const std::string& path, int joints, int max_frames,
                               const std::string& joint_map = "");
 
+// Status::invalid_argument naming `what` unless the motion has
+// `joints` joints, kMinFrames to max_frames frames and finite values: what read_motion_file checks.
+void check_recognizer_motion(const data::Motion& motion, int joints, int max_frames, const std::string& what);
+
 // Row-major [n, E] embeddings of unit length.
 struct Embeddings {
   int rows = 0, dims = 0;
@@ -56,6 +60,12 @@ struct Match {
 };
 // The `top` rows of `candidates` most similar to row `i` of `queries`, best first.
 std::vector<Match> top_matches(const Embeddings& queries, int i, const Embeddings& candidates, int top);
+
+// Zero-shot recognition (`coamd recognize`, the C API): the `top` of `labels` (empty: the
+// checkpoint's training classes) whose text embeddings are most similar to the motion's fused one,
+// best first (indices into those labels). The motion is checked as read_motion_file checks it.
+std::vector<Match> recognize(Context& ctx, models::Recognizer& mar, const train::MarCheckpoint& checkpoint,
+                             const data::Motion& motion, const std::vector<std::string>& labels, int top);
 
 // Label texts: a comma-separated list, or a file with one label per line (blank lines and '#'
 // comments skipped). Status::io_error naming a missing file; invalid_argument when none is left.

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "generate/motion_quality.h"
+#include "generate/pipeline.h"
 #include "runtime/error.h"
 
 namespace coamd::generate {
@@ -65,6 +66,15 @@ std::vector<uint8_t> edit_tokens_for_ranges(const std::string& ranges, double fp
   }
   require(std::count(e.begin(), e.end(), 1) > 0, "edit: no range given in '" + ranges + "'");
   return e;
+}
+
+std::vector<uint8_t> edit_region(const data::Motion& motion, const std::string& mode, const std::string& ranges,
+                                 double fps) {
+  require(mode.empty() != ranges.empty(), "edit: give an edit mode or time ranges");
+  const int tokens = motion.frames / 4;
+  require(tokens >= 1 && tokens * 4 <= kMaxFrames, "edit: the motion has " + std::to_string(motion.frames) +
+                                                       " frames; editing takes 4 to " + std::to_string(kMaxFrames));
+  return mode.empty() ? edit_tokens_for_ranges(ranges, fps, tokens) : edit_tokens(edit_mode_by_name(mode), tokens);
 }
 
 EditResult edit_motion(Context& ctx, const Models& m, const data::Motion& motion, const std::string& text,

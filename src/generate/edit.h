@@ -25,6 +25,12 @@ std::vector<uint8_t> edit_tokens(EditMode mode, int tokens);
 // out-of-motion ranges.
 std::vector<uint8_t> edit_tokens_for_ranges(const std::string& ranges, double fps, int tokens);
 
+// The tokens of `motion` to regenerate for a mode name or for time ranges (exactly one of them
+// non-empty), as `coamd edit` takes them. Status::invalid_argument for a motion of fewer than 4
+// or more than kMaxFrames + 3 frames (49 whole tokens), or a bad mode or range.
+std::vector<uint8_t> edit_region(const data::Motion& motion, const std::string& mode, const std::string& ranges,
+                                 double fps);
+
 struct Seam {
   int frame = 0;       // the first frame after the boundary
   double jump = 0;     // mean joint displacement from frame - 1 to frame (m)

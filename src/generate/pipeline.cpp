@@ -34,6 +34,29 @@ std::vector<int> predicted_tokens(Context& ctx, const LoadedModels& m, const std
   return tokens;
 }
 
+std::vector<Request> text_requests(Context& ctx, const LoadedModels& m, const std::vector<std::string>& texts,
+                                   const std::vector<int>& frames, uint64_t seed) {
+  require(!texts.empty(), "generate: give a prompt");
+  require(frames.size() == texts.size(), "generate: " + std::to_string(frames.size()) + " lengths for " +
+                                             std::to_string(texts.size()) + " prompts");
+  std::vector<Request> requests;
+  std::vector<std::string> predicted;  // the prompts whose length the predictor draws
+  for (size_t i = 0; i < texts.size(); ++i) {
+    require(texts[i].find_first_not_of(" \t\r\n") != std::string::npos,
+            "generate: prompt " + std::to_string(i + 1) + " is empty");
+    const bool predict = frames[i] == 0;
+    requests.push_back({texts[i], predict ? tokens_for(kDefaultSeconds * data::smpl22().fps) : tokens_for(frames[i]), {}, {}});
+    if (predict && m.length_predictor) predicted.push_back(texts[i]);
+  }
+  if (!predicted.empty()) {
+    const auto tokens = predicted_tokens(ctx, m, predicted, seed);
+    size_t next = 0;
+    for (size_t i = 0; i < texts.size(); ++i)
+      if (frames[i] == 0) requests[i].tokens = tokens[next++];
+  }
+  return requests;
+}
+
 OutputPaths output_paths(const OutputPaths& p, int index, int count) {
   if (count == 1) return p;
   auto numbered = [&](const std::string& path) {

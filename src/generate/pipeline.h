@@ -26,6 +26,13 @@ int tokens_for(double frames);
 std::vector<int> predicted_tokens(Context& ctx, const LoadedModels& models, const std::vector<std::string>& texts,
                                   uint64_t seed);
 
+// The requests of `texts` with lengths `frames` (one each; 0: drawn by the length predictor on
+// `seed`, or kDefaultSeconds when the generator has none). Status::invalid_argument for an empty
+// prompt, a count mismatch or a length outside tokens_for's range.
+inline constexpr double kDefaultSeconds = 6;
+std::vector<Request> text_requests(Context& ctx, const LoadedModels& models, const std::vector<std::string>& texts,
+                                   const std::vector<int>& frames, uint64_t seed);
+
 struct OutputPaths {
   std::string npy, gif, bvh, json;
 };

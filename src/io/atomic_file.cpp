@@ -26,11 +26,18 @@ std::string directory_of(const std::string& path) {
   return slash == 0 ? "/" : path.substr(0, slash);
 }
 
-// Unique per process and call, so concurrent writers of one path never share a temporary.
+// Unique per process and call, so concurrent writers of one path never share a temporary. The
+// device is shared by every thread (the C API writes from several), so one draws at a time.
 std::string temporary_name(const std::string& path) {
+  static std::mutex mutex;
   static std::random_device device;
+  unsigned draw = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    draw = device();
+  }
   std::ostringstream name;
-  name << path << ".tmp." << ::getpid() << "." << std::hex << device();
+  name << path << ".tmp." << ::getpid() << "." << std::hex << draw;
   return name.str();
 }
 

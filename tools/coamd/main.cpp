@@ -395,9 +395,7 @@ int main(int argc, char** argv) {
     const std::vector<std::string> labels = !mar_labels.empty() ? coamd::eval::parse_label_list(mar_labels)
                                             : !mar_labels_file.empty() ? coamd::eval::read_label_file(mar_labels_file)
                                                                        : checkpoint->classes;
-    coamd::require(!labels.empty(), "recognize: '" + checkpoint->file.source() + "' has no training classes: give --labels or --labels-file");
-    const auto e = coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, {&motion}, coamd::models::kFused);
-    print_matches(coamd::eval::top_matches(e, 0, coamd::eval::embed_texts(ctx, *mar, labels), mar_top), labels);
+    print_matches(coamd::eval::recognize(ctx, *mar, *checkpoint, motion, labels, mar_top), labels);
   }); });
 
   auto* retrieve_cmd = app.add_subcommand("retrieve", "Top-k motions of a split for a text, or top-k captions for a motion");
@@ -580,23 +578,18 @@ int main(int argc, char** argv) {
     coamd::require(!texts.empty(), "generate: give a prompt (text or --prompts-file)");
     const bool by_frames = generate_cmd->count("--frames") > 0, by_seconds = generate_cmd->count("--seconds") > 0;
     coamd::require(!(by_frames && by_seconds), "generate: give --seconds or --frames, not both");
-    const double fps = coamd::data::smpl22().fps;
     const bool predict_length = !by_frames && !by_seconds;
-    const int tokens = coamd::generate::tokens_for(by_frames ? gen.frames : (by_seconds ? gen.seconds : 6.0) * fps);
+    // 0: the length predictor's draw. A fractional frame count rounds down to whole tokens as
+    // tokens_for rounds it.
+    const int frames = predict_length ? 0
+                                      : 4 * coamd::generate::tokens_for(by_frames ? gen.frames
+                                                                                  : gen.seconds * coamd::data::smpl22().fps);
     const auto options = generate_options();
-    std::vector<coamd::generate::Request> requests;
-    for (const auto& t : texts) {
-      coamd::require(t.find_first_not_of(" \t\r\n") != std::string::npos, "generate: a prompt is empty");
-      requests.push_back({t, tokens, {}, {}});
-    }
     with_context([&](coamd::Context& ctx) {
       const auto loaded = coamd::generate::load_bundle(ctx, bundle_files());
-      if (predict_length && loaded.length_predictor) {
-        const auto predicted = coamd::generate::predicted_tokens(ctx, loaded, texts, options.seed);
-        for (size_t i = 0; i < requests.size(); ++i) requests[i].tokens = predicted[i];
-      } else if (predict_length) {
-        std::fprintf(stderr, "generate: the generator has no length predictor; 6 s each\n");
-      }
+      if (predict_length && !loaded.length_predictor)
+        std::fprintf(stderr, "generate: the generator has no length predictor; %g s each\n", coamd::generate::kDefaultSeconds);
+      const auto requests = coamd::generate::text_requests(ctx, loaded, texts, std::vector<int>(texts.size(), frames), options.seed);
       const auto samples = coamd::generate::generate(ctx, loaded.models(), requests, options);
       std::vector<coamd::data::Motion> motions;
       for (size_t i = 0; i < samples.size(); ++i) {
@@ -622,13 +615,7 @@ int main(int argc, char** argv) {
     coamd::require(gen.mode.empty() != gen.regenerate.empty(), "edit: give --mode or --regenerate");
     const auto& skeleton = coamd::data::smpl22();
     const auto motion = coamd::data::read_motion_file(gen.motion, skeleton, gen.map);
-    const int tokens = motion.frames / 4;
-    coamd::require(tokens >= 1 && tokens * 4 <= coamd::generate::kMaxFrames,
-                   "edit: '" + gen.motion + "' has " + std::to_string(motion.frames) + " frames; editing takes 4 to " +
-                       std::to_string(coamd::generate::kMaxFrames));
-    const auto edited = gen.mode.empty()
-                            ? coamd::generate::edit_tokens_for_ranges(gen.regenerate, skeleton.fps, tokens)
-                            : coamd::generate::edit_tokens(coamd::generate::edit_mode_by_name(gen.mode), tokens);
+    const auto edited = coamd::generate::edit_region(motion, gen.mode, gen.regenerate, skeleton.fps);
     coamd::require(gen.texts.front().find_first_not_of(" \t\r\n") != std::string::npos, "edit: the text is empty");
     const auto options = generate_options();
     with_context([&](coamd::Context& ctx) {
