@@ -95,6 +95,11 @@ add_executable(coamd_cli ${COAMD_CLI_SOURCES})
 set_target_properties(coamd_cli PROPERTIES OUTPUT_NAME coamd)
 target_link_libraries(coamd_cli PRIVATE coamd_internal CLI11::CLI11)
 
+# The C API's example program (README: C API).
+add_executable(example_generate tools/example_generate.c)
+target_link_libraries(example_generate PRIVATE coamd)
+set_target_properties(example_generate PROPERTIES C_STANDARD 90 C_EXTENSIONS OFF LINKER_LANGUAGE CXX)
+
 if(COAMD_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

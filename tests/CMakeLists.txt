@@ -73,8 +73,10 @@ add_test(NAME capi_tiny_bundle COMMAND make_tiny_bundle ${COAMD_CAPI_BUNDLE} 7)
 set_tests_properties(capi_tiny_bundle PROPERTIES FIXTURES_SETUP capi_bundle ENVIRONMENT "${COAMD_CAPI_ENV}"
                                                  RESOURCE_LOCK opencl)
 file(GLOB COAMD_CAPI_C_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/capi/test_*.c)
+add_custom_target(capi_tests DEPENDS coamd_shared make_tiny_bundle example_generate test_capi test_capi_c)  # what these tests need
 foreach(source IN LISTS COAMD_CAPI_C_TESTS)
   get_filename_component(name ${source} NAME_WE)
+  add_dependencies(capi_tests ${name})
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE coamd_shared Threads::Threads)
   set_target_properties(${name} PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
@@ -83,6 +85,12 @@ foreach(source IN LISTS COAMD_CAPI_C_TESTS)
   set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED capi_bundle ENVIRONMENT "${COAMD_CAPI_ENV}"
                                           RESOURCE_LOCK opencl SKIP_RETURN_CODE 77 TIMEOUT 600)
 endforeach()
+
+# The example program on the tiny bundle: exit 0 only when every call succeeded.
+add_test(NAME capi_example COMMAND example_generate "a person walks forward"
+                                   ${CMAKE_CURRENT_BINARY_DIR}/capi-example-walk ${COAMD_CAPI_BUNDLE})
+set_tests_properties(capi_example PROPERTIES FIXTURES_REQUIRED capi_bundle ENVIRONMENT "${COAMD_CAPI_ENV}"
+                     RESOURCE_LOCK opencl)
 
 # The Python binding (python/coamd) over the same library, with Debian's python3-numpy. The first
 # interpreter that imports numpy runs it (pyenv's may lack it).
@@ -100,7 +108,6 @@ if(COAMD_PYTHON)
   add_test(NAME python COMMAND ${COAMD_PYTHON} -m unittest discover -v -s ${CMAKE_SOURCE_DIR}/python/tests)
   set_tests_properties(python PROPERTIES FIXTURES_REQUIRED capi_bundle RESOURCE_LOCK opencl TIMEOUT 600
     ENVIRONMENT "${COAMD_CAPI_ENV};COAMD_LIBRARY=$<TARGET_FILE:coamd_shared>;COAMD_TEST_BUNDLE=${COAMD_CAPI_BUNDLE};PYTHONPATH=${CMAKE_SOURCE_DIR}/python")
-  add_custom_target(python_binding DEPENDS coamd_shared make_tiny_bundle)
 else()
   message(STATUS "coamd: no Python 3 with numpy (apt-get install python3-numpy): the Python test is off")
 endif()

@@ -12,4 +12,14 @@ struct ContextDeleter {
 };
 using ContextPtr = std::unique_ptr<coamd_context, ContextDeleter>;
 
+struct ModelDeleter {
+  void operator()(coamd_model* model) const { coamd_model_free(model); }
+};
+using ModelPtr = std::unique_ptr<coamd_model, ModelDeleter>;
+
+struct MotionDeleter {
+  void operator()(coamd_motion* motion) const { coamd_motion_free(motion); }
+};
+using MotionPtr = std::unique_ptr<coamd_motion, MotionDeleter>;
+
 }  // namespace coamd_cpp

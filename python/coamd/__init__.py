@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-__all__ = ["Error", "Model", "devices", "version", "load", "save", "JOINTS", "FPS", "MAX_FRAMES"]
+__all__ = ["Error", "Model", "devices", "version", "has_default_model", "load", "save", "JOINTS", "FPS", "MAX_FRAMES"]
 
 JOINTS = 22
 FPS = 20
@@ -322,7 +322,7 @@ class Model:
                  ode_steps=None, ode=None, weights=None, guidance_once=None):
         """Motions for texts (a str or a list): a list of (frames, 22, 3) arrays. The length of each,
         in seconds or frames (one for all or one per text; 4 to 196 frames, rounded down to a
-        multiple of 4), or None: the model's length predictor draws it. The same seed gives the
+        multiple of 4), or None (for all or in the list): the model's length predictor draws it. The same seed gives the
         same motions. Options left None keep `coamd generate`'s defaults (cfg 4.5, guidance on,
         gamma 1, steps 12, ode_steps 32, ode "euler", weights "jbm")."""
         arr, count = _texts(texts, "a text")
@@ -334,8 +334,10 @@ class Model:
             per = list(given) if np.ndim(given) else [given] * count
             if len(per) != count:
                 raise ValueError(f"generate: {len(per)} lengths for {count} texts")
-            lengths = [int(v) if frames is not None else int(np.floor(float(v) * FPS + 1e-9)) for v in per]
-            if any(v <= 0 for v in lengths):
+            # None: that text's length from the predictor (0 to the library).
+            lengths = [0 if v is None else int(v) if frames is not None else int(np.floor(float(v) * FPS + 1e-9))
+                       for v in per]
+            if any(v <= 0 for v, g in zip(lengths, per) if g is not None):
                 raise ValueError(f"generate: lengths must be positive, got {per}")
         o = self._options(seed, cfg, guidance, gamma, steps, ode_steps, ode, weights, guidance_once)
         out = (_P * count)()
