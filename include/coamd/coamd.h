@@ -8,9 +8,11 @@
  * data, joint positions [frames][22][3] in metres (Y up, SMPL-22 joint order, 20 frames/s).
  *
  * Ownership: every handle an _init or a model call gives out is the caller's, freed with its
- * _free (NULL is accepted). Every other output goes into buffers the caller provides, with their
- * size in elements; too small a buffer is COAMD_INVALID_ARGUMENT, and functions with a `needed`
- * argument report the size to allocate. Input arrays are only read during the call.
+ * _free (NULL is accepted). Every other output goes into buffers the caller provides: numbers
+ * into arrays whose size in elements the call takes (too small is COAMD_INVALID_ARGUMENT);
+ * strings NUL-terminated and truncated to the buffer, with `needed` (if not NULL) receiving the
+ * size to allocate. The only pointer into the library's memory is coamd_motion_data's, valid
+ * while its motion lives. Input arrays and strings are only read during the call.
  *
  * Thread safety: every call on a context or on a model of it takes the context's lock, so one
  * context may be used from any thread, but its calls run one at a time. For

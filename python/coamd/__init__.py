@@ -265,7 +265,10 @@ class Model:
         self.close()
 
     def __del__(self):
-        self.close()
+        try:
+            self.close()
+        except Exception:  # at interpreter exit the library may already be unloaded
+            pass
 
     def _handle(self):
         if not self._model:
