@@ -33,6 +33,8 @@ std::vector<std::string> texts_of(const char* const* texts, int count, const cha
   return out;
 }
 
+// The C options as the loop takes them. Steps are bounded so that a stray value (an uninitialised
+// struct, say) is an error rather than hours of work.
 generate::GenerateOptions options_of(const coamd_generate_options* given) {
   const coamd_generate_options o = given ? *given : coamd_generate_options_default();
   require(o.steps >= 1 && o.steps <= 1000, "options.steps is " + std::to_string(o.steps) + "; give 1 to 1000");

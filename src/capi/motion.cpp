@@ -16,10 +16,13 @@ const coamd_motion& checked(const coamd_motion* motion) {
   return *motion;
 }
 
-// One motion through the CLI's writer (generate/pipeline.h), so the files are the same.
-void write_one(const coamd_motion* motion, const char* path, generate::OutputPaths paths, const char* caption) {
+// One motion through the CLI's writer (generate/pipeline.h), so the files are the same: `format`
+// picks which of its outputs `path` is.
+void write_one(const coamd_motion* motion, const char* path, std::string generate::OutputPaths::*format,
+               const char* caption) {
   const coamd_motion& m = checked(motion);
-  required_text(path, "path");
+  generate::OutputPaths paths;
+  paths.*format = required_text(path, "path");
   generate::write_motions(paths, {m.motion}, {caption ? caption : ""}, nlohmann::json::object());
 }
 
@@ -88,15 +91,15 @@ coamd_status coamd_motion_copy(const coamd_motion* motion, float* buf, size_t co
 }
 
 coamd_status coamd_motion_write_npy(const coamd_motion* motion, const char* path) {
-  return guarded([&] { write_one(motion, path, {path ? path : "", "", "", ""}, nullptr); });
+  return guarded([&] { write_one(motion, path, &generate::OutputPaths::npy, nullptr); });
 }
 
 coamd_status coamd_motion_write_bvh(const coamd_motion* motion, const char* path) {
-  return guarded([&] { write_one(motion, path, {"", "", path ? path : "", ""}, nullptr); });
+  return guarded([&] { write_one(motion, path, &generate::OutputPaths::bvh, nullptr); });
 }
 
 coamd_status coamd_motion_write_gif(const coamd_motion* motion, const char* path, const char* caption) {
-  return guarded([&] { write_one(motion, path, {"", path ? path : "", "", ""}, caption); });
+  return guarded([&] { write_one(motion, path, &generate::OutputPaths::gif, caption); });
 }
 
 }  // extern "C"
