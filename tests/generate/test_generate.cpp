@@ -22,6 +22,7 @@
 #include "generate/generate.h"
 #include "generate/motion_quality.h"
 #include "generate/pipeline.h"
+#include "expect_error.h"
 #include "gif_frames.h"
 #include "io/atomic_file.h"
 #include "op_test.h"
@@ -317,6 +318,18 @@ TEST_F(GenerateLoop, EditKeepsGivenTokensAndFramesBitIdentical) {
   EXPECT_THROW(generate::edit_mode_by_name("middle"), Error);
 }
 
+// What `coamd edit` and the C API take: a mode or ranges of a motion's whole tokens.
+TEST(GenerateEdit, RegionOfAMotionIsItsModeOrRangesOverWholeTokens) {
+  const data::Motion motion = test_motion(42, 3);  // 10 whole tokens
+  EXPECT_EQ(generate::edit_region(motion, "inpaint", "", 20), generate::edit_tokens(generate::EditMode::inpaint, 10));
+  EXPECT_EQ(generate::edit_region(motion, "", "0.5s-1.0s", 20), generate::edit_tokens_for_ranges("0.5s-1.0s", 20, 10));
+  expect_error([&] { generate::edit_region(motion, "inpaint", "0s-1s", 20); }, Status::invalid_argument, {"mode or time ranges"});
+  expect_error([&] { generate::edit_region(motion, "", "", 20); }, Status::invalid_argument, {"mode or time ranges"});
+  expect_error([&] { generate::edit_region(test_motion(3, 3), "inpaint", "", 20); }, Status::invalid_argument, {"3 frames"});
+  expect_error([&] { generate::edit_region(test_motion(200, 3), "suffix", "", 20); }, Status::invalid_argument, {"200 frames"});
+  EXPECT_EQ(generate::edit_region(test_motion(199, 3), "suffix", "", 20).size(), 49u);
+}
+
 TEST(GenerateQuality, RigidMotionHasNoBoneVariationAndSteadySteps) {
   data::Motion m = test_motion(30, 5);
   for (int t = 0; t < m.frames; ++t)  // a rigid translation of the first pose
@@ -428,6 +441,25 @@ TEST_F(GenerateCli, ABundleGeneratesWhatItsCheckpointsDo) {
                 "' --generator '" + path("gen.safetensors") + "' --out '" + path("bad-bundle") + "'"),
             0);
   EXPECT_FALSE(std::filesystem::exists(path("bad-bundle")));
+}
+
+// The lengths `coamd generate` and the C API give each prompt: frames as whole tokens, or for 0
+// the length predictor's draw, here a generator without one: kDefaultSeconds.
+TEST_F(GenerateCli, TextRequestsTakeTheirLengthsOrTheDefault) {
+  const auto loaded =
+      generate::load_bundle(ctx(), {path("ae.safetensors"), path("mar.safetensors"), path("gen.safetensors")});
+  ASSERT_EQ(loaded.length_predictor, nullptr);
+  const auto r = generate::text_requests(ctx(), loaded, {kCaptions[0], kCaptions[1]}, {43, 0}, 1);
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_EQ(r[0].text, kCaptions[0]);
+  EXPECT_EQ(r[0].tokens, 10);
+  EXPECT_EQ(r[1].tokens, int(generate::kDefaultSeconds * 20 / 4));
+  expect_error([&] { generate::text_requests(ctx(), loaded, {kCaptions[0], " "}, {40, 40}, 1); },
+               Status::invalid_argument, {"prompt 2 is empty"});
+  expect_error([&] { generate::text_requests(ctx(), loaded, {kCaptions[0]}, {40, 40}, 1); },
+               Status::invalid_argument, {"2 lengths for 1 prompts"});
+  expect_error([&] { generate::text_requests(ctx(), loaded, {kCaptions[0]}, {3}, 1); }, Status::invalid_argument,
+               {"4 to 196 frames, got 3"});
 }
 
 TEST_F(GenerateCli, BadInputWritesNothing) {
