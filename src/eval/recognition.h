@@ -29,8 +29,8 @@ int recognizer_max_frames(const train::MarCheckpoint& checkpoint);
 data::Motion read_motion_file(const std::string& path, int joints, int max_frames,
                               const std::string& joint_map = "");
 
-// Status::invalid_argument naming `what` unless the motion has
-// `joints` joints, kMinFrames to max_frames frames and finite values: what read_motion_file checks.
+// Status::invalid_argument naming `what` unless the motion has `joints` joints, kMinFrames to
+// max_frames frames and finite values: what read_motion_file checks of a file.
 void check_recognizer_motion(const data::Motion& motion, int joints, int max_frames, const std::string& what);
 
 // Row-major [n, E] embeddings of unit length.

@@ -45,7 +45,8 @@ std::vector<Request> text_requests(Context& ctx, const LoadedModels& m, const st
     require(texts[i].find_first_not_of(" \t\r\n") != std::string::npos,
             "generate: prompt " + std::to_string(i + 1) + " is empty");
     const bool predict = frames[i] == 0;
-    requests.push_back({texts[i], predict ? tokens_for(kDefaultSeconds * data::smpl22().fps) : tokens_for(frames[i]), {}, {}});
+    const int tokens = tokens_for(predict ? kDefaultSeconds * data::smpl22().fps : frames[i]);
+    requests.push_back({texts[i], tokens, {}, {}});
     if (predict && m.length_predictor) predicted.push_back(texts[i]);
   }
   if (!predicted.empty()) {
