@@ -20,19 +20,20 @@ steps() { awk -v n="$1" -v s="$scale" 'BEGIN { v = int(n * s); print (v < 10 ? 1
 mkdir -p "$work"
 log="$work/train.log"
 : > "$log"
-run() { echo "+ $*" | tee -a "$log"; /usr/bin/time -f "  %e s" -a -o "$log" "$@" 2>&1 | grep -v '^step ' | tee -a "$log"; }
+# Each command's summary lines go to the log; per-step progress goes to the CSV logs (--log).
+run() { echo "+ $*" | tee -a "$log"; "$@" 2>&1 | grep -v '^step ' | tee -a "$log"; }
 
 start=$(date +%s)
 rm -rf "$work/synth"
 run "$coamd" synth --out "$work/synth" --clips 2000 --seed 1
 run "$coamd" train ae --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 3000)" --batch 32 --window 64 \
-    --lr 5e-4 --warmup 200 --schedule cosine --ema 0.999 --out "$work/ae.safetensors"
-run "$coamd" train recognizer --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 1500)" --batch 32 \
-    --lr 5e-4 --warmup 100 --schedule cosine --dropout 0 --out "$work/recognizer.safetensors"
+    --lr 5e-4 --warmup 200 --schedule cosine --ema 0.999 --log "$work/ae.csv" --out "$work/ae.safetensors"
+run "$coamd" train recognizer --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 1000)" --batch 32 \
+    --lr 5e-4 --warmup 100 --schedule cosine --dropout 0 --log "$work/recognizer.csv" --out "$work/recognizer.safetensors"
 rm -rf "$work/generator.safetensors.cache"
 run "$coamd" train generator --data "$work/synth" --ae "$work/ae.safetensors" --text "$work/recognizer.safetensors" \
     --preset tiny --seed 1 --steps "$(steps 6000)" --batch 32 --lr 5e-4 --warmup 300 --schedule cosine \
-    --ema-decay 0.999 --eval-every 1000 --eval-samples 64 --out "$work/generator.safetensors"
+    --ema-decay 0.999 --eval-every 1000 --eval-samples 64 --log "$work/generator.csv" --out "$work/generator.safetensors"
 run "$coamd" bundle --ae "$work/ae.safetensors" --recognizer "$work/recognizer.safetensors" \
     --generator "$work/generator.safetensors" --out "$out"
 echo "trained in $(( $(date +%s) - start )) s" | tee -a "$log"
