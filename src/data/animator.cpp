@@ -753,6 +753,8 @@ constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a swing foot's IK reaches exactly
 constexpr double kMinPulledKnee = 0.15; // rad: the least bend a leg pulling its swing foot keeps
+constexpr double kCloseMargin = 0.1;   // s: a stopping run's closing step lands this long before its end
+constexpr double kApart = 0.2;         // m: a foot this far from beside the other takes a closing step
 constexpr double kLandEase = 0.2;      // s: a keyframed action's landing foot settles this long
 
 double smootherstep(double u) {
@@ -1029,7 +1031,11 @@ class Stepper {
     for (int k = k_begin; k <= k_end; ++k) {
       const int f = ((k % 2) + 2) % 2;
       const double t_land = time_of_phase(0.5 * k);
-      if (t_land > t_e_) break;
+      // Past the settle a foot left far from beside the other (a short run's second foot) still
+      // takes one closing step if it lands in time; else the pelvis would drag it.
+      const bool closing = t_land > t_e_;
+      if (closing && t_land > t_b_ - kCloseMargin) break;
+      if (closing && !apart(f)) continue;
       const GaitParams g = params(t_land);
       Stance& prev = steps_[f].back();
       // The stance ends at the shorter duty of the gaits it began and ends in (a walk that
@@ -1052,8 +1058,19 @@ class Stepper {
       s.lift = swing.clearance * (0.4 + 0.6 * intensity(t_swing));
       s.lift_early = swing.lift_early;
       steps_[f].push_back(s);
+      if (closing) break;
     }
     if (stops_) stop_over_last_steps();
+  }
+
+  // Whether foot f's last print is more than kApart from where standing beside the other foot's
+  // last print would put it.
+  bool apart(int f) const {
+    const Stance &own = steps_[f].back(), &other = steps_[1 - f].back();
+    const double h = other.yaw - kToeOut[1 - f];
+    const V3 beside = other.print - turned(h, stand_.ankle[1 - f].x, stand_.ankle[1 - f].z) +
+                      turned(h, stand_.ankle[f].x, stand_.ankle[f].z);
+    return std::hypot(own.print.x - beside.x, own.print.z - beside.z) > kApart;
   }
 
   // A run that stops ends with the pelvis over its last footprints (a foot that had no time to
