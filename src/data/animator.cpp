@@ -313,9 +313,17 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
 void add_jump(Plan& plan, double slot0, double slot, double height, double distance, int stance_only) {
   const Angles stand = stand_pose();
   // A hop's push and landing take at least three frames each (faster, the knee moves in one).
-  const double crouch = stance_only >= 0 ? 0.2 : 0.35, push = stance_only >= 0 ? 0.14 : 0.12;
-  const double land = stance_only >= 0 ? 0.18 : 0.25, recover = stance_only >= 0 ? 0.2 : 0.3;
-  // A hop's slot too short for the whole hop shortens the flight (a lower hop), never the push.
+  double crouch = stance_only >= 0 ? 0.2 : 0.35, recover = stance_only >= 0 ? 0.2 : 0.3;
+  const double push = stance_only >= 0 ? 0.14 : 0.12, land = stance_only >= 0 ? 0.18 : 0.25;
+  // A hop's slot too short for the whole hop shortens the crouch and the recovery (to half), then
+  // the flight (a lower hop), never the push or the landing: a flight of five frames or fewer
+  // leaves the floor or lands in a one-frame jump of the feet.
+  if (stance_only >= 0) {
+    const double spare = slot - push - land - std::sqrt(8 * height / kGravity);
+    const double scale = std::clamp(spare / (crouch + recover), 0.5, 1.0);
+    crouch *= scale;
+    recover *= scale;
+  }
   const double rest = crouch + push + land + recover;
   if (stance_only >= 0) height = std::min(height, kGravity * std::pow(std::max(0.04, slot - rest), 2) / 8);
   const double tf = std::sqrt(8 * height / kGravity);
@@ -523,7 +531,7 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       const double tail = std::clamp(d - 1.4, 0.3, 0.7);
       const int n = std::max(1, static_cast<int>((d - 0.4 - tail) / 1.0));
       const double slot = (d - 0.4 - tail) / n;
-      const double height = 0.04 + 0.04 * v[1];
+      const double height = 0.09 + 0.05 * v[1];  // flights of 0.27-0.34 s
       for (int i = 0; i < n; ++i) add_jump(plan, 0.4 + i * slot, slot, height, 0.3 * v[4], stance);
       plan.track.key(d - tail, up);
       plan.track.key(d - tail + 0.45 * tail / 0.7, stand);
@@ -1394,7 +1402,15 @@ class Animator {
         if (j == kAnkle[f]) {
           // Planted feet stay level with the yaw they landed with; free feet ease towards level.
           const Quat level = axis_angle(1, foot_yaw_[f]);
-          global[j] = planted_[f] ? nlerp(level, land_rot_[f], landing(f)) : nlerp(global[j], level, p.flat[f]);
+          if (planted_[f]) {
+            global[j] = nlerp(level, land_rot_[f], landing(f));
+          } else {
+            global[j] = nlerp(global[j], level, p.flat[f]);
+            // A lifted foot turns from how it stood to its own kinematics over kLandEase (a foot
+            // that a turn or spin left apart from the heading would swing its toe in a frame).
+            if (releasing_[f] && release_age_[f] >= 0)
+              global[j] = nlerp(release_rot_[f], global[j], smootherstep(release_age_[f] / kLandEase));
+          }
           foot_rot_[f] = global[j];
         }
     }
@@ -1467,6 +1483,7 @@ class Animator {
         if (planted_[f]) {
           releasing_[f] = true;
           release_age_[f] = -1;  // the gap to its own kinematics is taken once the pelvis is solved
+          release_rot_[f] = foot_rot_[f];
         }
         planted_[f] = false;
       } else if (!planted_[f]) {
@@ -1562,6 +1579,7 @@ class Animator {
   std::array<V3, 2> lock_;
   std::array<V3, 2> release_gap_{};     // lock minus own ankle at a lift-off
   std::array<double, 2> release_age_{}; // seconds since the lift-off
+  std::array<Quat, 2> release_rot_;     // the foot's rotation at the lift-off
   std::array<V3, 2> lock_shift_{};  // pelvis offset from a lock that a run left apart from standing
   std::array<bool, 2> releasing_{false, false};
   std::array<V3, 2> land_gap_{};        // shown ankle minus its lock at the landing
