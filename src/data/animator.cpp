@@ -315,14 +315,13 @@ void add_jump(Plan& plan, double slot0, double slot, double height, double dista
   // A hop's push and landing take at least three frames each (faster, the knee moves in one).
   double crouch = stance_only >= 0 ? 0.2 : 0.35, recover = stance_only >= 0 ? 0.2 : 0.3;
   const double push = stance_only >= 0 ? 0.14 : 0.12, land = stance_only >= 0 ? 0.18 : 0.25;
-  // A hop's slot too short for the whole hop shortens the crouch and the recovery (to half), then
-  // the flight (a lower hop), never the push or the landing: a flight of five frames or fewer
-  // leaves the floor or lands in a one-frame jump of the feet.
+  // A hop's slot too short for the whole hop shortens the crouch (to 0.15 s), then the recovery
+  // (to 0.15 s), then the flight (a lower hop), never the push or the landing: a flight of five
+  // frames or fewer leaves the floor or lands in a one-frame jump of the feet.
   if (stance_only >= 0) {
     const double spare = slot - push - land - std::sqrt(8 * height / kGravity);
-    const double scale = std::clamp(spare / (crouch + recover), 0.5, 1.0);
-    crouch *= scale;
-    recover *= scale;
+    crouch = std::clamp(spare - recover, 0.15, crouch);
+    recover = std::clamp(spare - crouch, 0.15, recover);
   }
   const double rest = crouch + push + land + recover;
   if (stance_only >= 0) height = std::min(height, kGravity * std::pow(std::max(0.04, slot - rest), 2) / 8);
@@ -467,9 +466,9 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.pelvis_yaw *= 0.3;
       g.twist *= 0.3;
       g.duty = 0.6;
-      g.clearance = 0.04;
+      g.clearance = 0.03;
       g.heel_pitch = 0.05;
-      g.toe_pitch = -0.2;
+      g.toe_pitch = -0.1;
       g.arm = 0.1;
       gait(g);
       turn_by(turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]), 0.7);
