@@ -821,7 +821,8 @@ struct RunFrame {
   Angles pose{};  // spine and arms; the legs follow the feet
   std::array<FootPose, 2> feet;
   std::array<bool, 2> contact{};
-  double extension = 1;  // the gait's longest leg, as a share of the standing one's reach
+  double extension = 1;  // the gait's longest leg, as a share of the leg's length
+  double intensity = 0;  // 0 standing .. 1 in full stride
   bool walking = true;   // a gait with double support (duty >= 0.5)
 };
 
@@ -845,6 +846,13 @@ class Stepper {
     t_e_ = stops_ ? t_b_ - kSettle : 1e30;
     integrate(start);
     place_steps(start);
+    if (stops_ && steps_[0].size() == 1 && steps_[1].size() == 1) {
+      // Too short to take a step: the body stands (a stride that comes in and goes out again
+      // within a few frames would dip the pelvis and bend the knees in one).
+      still_ = true;
+      integrate(start);
+      place_steps(start);
+    }
   }
 
   // A jump plan (plans[index], both feet together) from standing at `start`: the pelvis height
@@ -909,7 +917,10 @@ class Stepper {
         const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
         const V3 to = r.feet[f].ankle - hip;
         const bool pulled = !r.contact[f] && (!r.walking || dot(to, ahead(r.heading)) < 0);
-        const double reach = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
+        // Eased in from the standing leg's reach: from full extension (lerp from 1) the knee
+        // would bend in a frame as the limit came into play.
+        const double longest = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
+        const double reach = lerp(stand_.reach[f], longest, r.intensity);
         const double across2 = to.x * to.x + to.z * to.z, reach2 = reach * reach;
         const double highest = across2 < reach2 ? r.feet[f].ankle.y + std::sqrt(reach2 - across2) : r.feet[f].ankle.y;
         drop[i] = std::max(drop[i], pulled ? std::min(kMaxSwingDrop, hip.y - highest) : hip.y - highest);
@@ -961,6 +972,7 @@ class Stepper {
   }
   // 0 standing, 1 in full stride: ramps in from a standing start and out to a stop.
   double intensity(double t) const {
+    if (still_) return 0;
     double e = ramp_in_ ? smootherstep((t - t_a_) / ramp_in_len_) : 1.0;
     if (stops_) e *= 1 - smootherstep((t - (t_e_ - ramp_)) / ramp_);
     return e;
@@ -1191,7 +1203,8 @@ class Stepper {
     }
     set_spine(r.pose, e * g.lean, e * g.twist * stride);
     for (int f = 0; f < 2; ++f) r.feet[f] = foot(f, t, r.contact[f]);
-    r.extension = lerp(1.0, g.extension, e);
+    r.extension = g.extension;
+    r.intensity = e;
     r.walking = g.duty >= 0.5;
     return r;
   }
@@ -1201,7 +1214,7 @@ class Stepper {
   const std::array<V3, J>& off_;
   const Stand& stand_;
   double t_a_ = 0, t_b_ = 0, t0_ = 0, t_e_ = 0, ramp_ = 0, ramp_in_len_ = 0;
-  bool stops_ = false, ramp_in_ = false;
+  bool stops_ = false, ramp_in_ = false, still_ = false;
   std::vector<double> x_, z_, heading_, phase_;  // at t0_ + i * kSubstep
   std::array<std::vector<Stance>, 2> steps_;
   // A jump: pelvis heights (time, height, vertical velocity) and forward moves.
