@@ -467,11 +467,12 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.twist *= 0.3;
       g.duty = 0.6;
       g.clearance = 0.03;
+      g.lift_early = 0;
       g.heel_pitch = 0.05;
       g.toe_pitch = -0.1;
       g.arm = 0.1;
       gait(g);
-      turn_by(turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]), 0.7);
+      turn_by(turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]), 0.9);
       break;
     }
     case SynthAction::jog:
