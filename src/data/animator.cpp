@@ -482,11 +482,11 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       GaitParams g;
       g.cadence = (run ? 1.16 + 0.18 * v[0] : 1.12 + 0.15 * v[0]) * style.cadence;
       g.speed = 2 * g.cadence * (run ? 0.85 + 0.45 * v[0] : 0.6 + 0.25 * v[0]) * style.stride;
-      g.duty = run ? 0.28 : 0.33;
+      g.duty = run ? 0.26 : 0.33;
       g.width = 0.6;
       // The heel kicks up behind the body and passes under the hip lower, knee forward.
       g.clearance = (run ? 0.1 + 0.08 * v[2] : 0.08 + 0.04 * v[2]) * style.clearance;
-      g.lift_early = 0.9;
+      g.lift_early = 1.0;
       g.heel_pitch = 0.1 * style.roll;
       g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
       g.bob = (run ? -0.055 : -0.04) * style.bob;
@@ -761,6 +761,7 @@ constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a swing foot's IK reaches exactly
 constexpr double kMinPulledKnee = 0.15; // rad: the least bend a leg pulling its swing foot keeps
+constexpr double kFullStrideSpan = 2.5; // s: a run that starts and stops within less keeps its stride lower
 constexpr double kCloseMargin = 0.1;   // s: a stopping run's closing step lands this long before its end
 constexpr double kApart = 0.2;         // m: a foot this far from beside the other takes a closing step
 constexpr double kLandEase = 0.2;      // s: a keyframed action's landing foot settles this long
@@ -845,6 +846,9 @@ class Stepper {
     ramp_in_len_ = std::min(ramp, (stops_ ? 0.45 : 0.7) * span);
     ramp_ = std::min(std::clamp(0.45 * plans[last].gait.speed, 0.6, 1.4), (ramp_in_ ? 0.45 : 0.7) * span);
     t_e_ = stops_ ? t_b_ - kSettle : 1e30;
+    // A run that starts and stops within a short span never reaches its full stride (its first
+    // step would be as long as a full stride's, leaving the other foot dragged behind).
+    if (ramp_in_ && stops_) peak_ = std::min(1.0, span / kFullStrideSpan);
     integrate(start);
     place_steps(start);
     if (stops_ && steps_[0].size() == 1 && steps_[1].size() == 1) {
@@ -976,7 +980,7 @@ class Stepper {
     if (still_) return 0;
     double e = ramp_in_ ? smootherstep((t - t_a_) / ramp_in_len_) : 1.0;
     if (stops_) e *= 1 - smootherstep((t - (t_e_ - ramp_)) / ramp_);
-    return e;
+    return e * peak_;
   }
 
   void integrate(const RunStart* start) {
@@ -1216,6 +1220,7 @@ class Stepper {
   const Stand& stand_;
   double t_a_ = 0, t_b_ = 0, t0_ = 0, t_e_ = 0, ramp_ = 0, ramp_in_len_ = 0;
   bool stops_ = false, ramp_in_ = false, still_ = false;
+  double peak_ = 1;  // the highest intensity the run reaches
   std::vector<double> x_, z_, heading_, phase_;  // at t0_ + i * kSubstep
   std::array<std::vector<Stance>, 2> steps_;
   // A jump: pelvis heights (time, height, vertical velocity) and forward moves.
