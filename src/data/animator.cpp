@@ -291,7 +291,7 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   GaitParams g;
   g.cadence = (0.84 + 0.24 * v[0]) * style.cadence;
   g.speed = 2 * g.cadence * (0.50 + 0.20 * v[0] + 0.06 * (v[1] - 0.5)) * style.stride;
-  g.duty = 0.6 - 0.04 * v[0];
+  g.duty = 0.57 - 0.04 * v[0];
   g.width = 0.75;
   g.clearance = (0.055 + 0.03 * v[2]) * style.clearance;
   g.heel_pitch = 0.3 * style.roll;
