@@ -1204,7 +1204,7 @@ class Stepper {
       // An arm swings forward with the opposite leg (the right leg leads at phase 0.5).
       const double swing = limb == 0 ? -stride : stride;
       set_arm(r.pose, limb, e * g.arm * swing, 0.10 + e * g.arm_out, 0,
-              lerp(0.2, g.elbow, e) + e * g.elbow_swing * std::max(0.0, swing));
+              lerp(0.2, g.elbow, e) + e * g.elbow_swing * 0.25 * (1 + swing) * (1 + swing));
     }
     set_spine(r.pose, e * g.lean, e * g.twist * stride);
     for (int f = 0; f < 2; ++f) r.feet[f] = foot(f, t, r.contact[f]);
