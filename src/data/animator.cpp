@@ -761,6 +761,7 @@ constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a swing foot's IK reaches exactly
 constexpr double kMinPulledKnee = 0.15; // rad: the least bend a leg pulling its swing foot keeps
+constexpr double kReachRelease = 0.6;  // per frame: the share of a released reach drop that remains
 constexpr double kFullStrideSpan = 2.5; // s: a run that starts and stops within less keeps its stride lower
 constexpr double kCloseMargin = 0.1;   // s: a stopping run's closing step lands this long before its end
 constexpr double kApart = 0.2;         // m: a foot this far from beside the other takes a closing step
@@ -1375,6 +1376,7 @@ class Animator {
       if (planted_[f] && std::hypot(lock_shift_[f].x, lock_shift_[f].z) < 1e-3) anchor_ = f;
     }
     velocity_ = {};
+    reach_drop_ = 0;
     for (int j = 0; j < J; ++j) pos_[j] = root_ + rel_[j];
   }
 
@@ -1541,7 +1543,9 @@ class Animator {
                                   1 - 2 * (foot_rot_[f].x * foot_rot_[f].x + foot_rot_[f].y * foot_rot_[f].y));
         if (anchor_ < 0) anchor_ = f;
       }
-    // A leg out of reach of its planted foot lowers the pelvis rather than dragging the foot.
+    // A leg out of reach of its planted foot lowers the pelvis rather than dragging the foot; the
+    // pelvis comes back up over a few frames (a foot that lifts would release it in one).
+    const double free_y = root_.y;
     for (int f = 0; f < 2; ++f)
       if (planted_[f]) {
         const V3 to = planted_target(f) - (root_ + rel_[kHip[f]]);
@@ -1550,6 +1554,9 @@ class Animator {
         if (across2 < reach * reach && dot(to, to) > reach * reach)
           root_.y = lock_[f].y + std::sqrt(reach * reach - across2) - rel_[kHip[f]].y;
       }
+    const double need = free_y - root_.y;
+    reach_drop_ = need >= reach_drop_ || first ? need : need + kReachRelease * (reach_drop_ - need);
+    root_.y = free_y - reach_drop_;
     for (int f = 0; f < 2; ++f) {
       if (planted_[f]) {
         // A landing knee starts from the bend its own kinematics gave it.
@@ -1604,6 +1611,7 @@ class Animator {
   std::array<Quat, 2> land_rot_;        // the foot's rotation at the landing
   std::array<double, 2> land_age_{1e9, 1e9};  // seconds since the landing
   bool airborne_ = false;
+  double reach_drop_ = 0;  // m: the pelvis lowered for planted legs' reach
   double touchdown_gap_ = 0, touchdown_age_ = 1e9;  // pelvis above its standing height at a touchdown
   int anchor_ = -1;
   Stand stand_;
