@@ -291,7 +291,7 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   GaitParams g;
   g.cadence = (0.84 + 0.24 * v[0]) * style.cadence;
   g.speed = 2 * g.cadence * (0.50 + 0.20 * v[0] + 0.06 * (v[1] - 0.5)) * style.stride;
-  g.duty = 0.6 - 0.04 * v[0];
+  g.duty = 0.57 - 0.04 * v[0];
   g.width = 0.75;
   g.clearance = (0.055 + 0.03 * v[2]) * style.clearance;
   g.heel_pitch = 0.3 * style.roll;
@@ -313,9 +313,16 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
 void add_jump(Plan& plan, double slot0, double slot, double height, double distance, int stance_only) {
   const Angles stand = stand_pose();
   // A hop's push and landing take at least three frames each (faster, the knee moves in one).
-  const double crouch = stance_only >= 0 ? 0.2 : 0.35, push = stance_only >= 0 ? 0.14 : 0.12;
-  const double land = stance_only >= 0 ? 0.18 : 0.25, recover = stance_only >= 0 ? 0.2 : 0.3;
-  // A hop's slot too short for the whole hop shortens the flight (a lower hop), never the push.
+  double crouch = stance_only >= 0 ? 0.2 : 0.35, recover = stance_only >= 0 ? 0.2 : 0.3;
+  const double push = stance_only >= 0 ? 0.14 : 0.12, land = stance_only >= 0 ? 0.18 : 0.25;
+  // A hop's slot too short for the whole hop shortens the crouch (to 0.15 s), then the recovery
+  // (to 0.15 s), then the flight (a lower hop), never the push or the landing: a flight of five
+  // frames or fewer leaves the floor or lands in a one-frame jump of the feet.
+  if (stance_only >= 0) {
+    const double spare = slot - push - land - std::sqrt(8 * height / kGravity);
+    crouch = std::clamp(spare - recover, 0.15, crouch);
+    recover = std::clamp(spare - crouch, 0.15, recover);
+  }
   const double rest = crouch + push + land + recover;
   if (stance_only >= 0) height = std::min(height, kGravity * std::pow(std::max(0.04, slot - rest), 2) / 8);
   const double tf = std::sqrt(8 * height / kGravity);
@@ -459,12 +466,13 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.pelvis_yaw *= 0.3;
       g.twist *= 0.3;
       g.duty = 0.6;
-      g.clearance = 0.04;
+      g.clearance = 0.03;
+      g.lift_early = 0;
       g.heel_pitch = 0.05;
-      g.toe_pitch = -0.2;
+      g.toe_pitch = -0.1;
       g.arm = 0.1;
       gait(g);
-      turn_by(turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]), 0.7);
+      turn_by(turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]), 0.9);
       break;
     }
     case SynthAction::jog:
@@ -474,11 +482,11 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       GaitParams g;
       g.cadence = (run ? 1.16 + 0.18 * v[0] : 1.12 + 0.15 * v[0]) * style.cadence;
       g.speed = 2 * g.cadence * (run ? 0.85 + 0.45 * v[0] : 0.6 + 0.25 * v[0]) * style.stride;
-      g.duty = run ? 0.28 : 0.33;
+      g.duty = run ? 0.26 : 0.33;
       g.width = 0.6;
       // The heel kicks up behind the body and passes under the hip lower, knee forward.
       g.clearance = (run ? 0.1 + 0.08 * v[2] : 0.08 + 0.04 * v[2]) * style.clearance;
-      g.lift_early = 0.9;
+      g.lift_early = 1.0;
       g.heel_pitch = 0.1 * style.roll;
       g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
       g.bob = (run ? -0.055 : -0.04) * style.bob;
@@ -523,7 +531,7 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       const double tail = std::clamp(d - 1.4, 0.3, 0.7);
       const int n = std::max(1, static_cast<int>((d - 0.4 - tail) / 1.0));
       const double slot = (d - 0.4 - tail) / n;
-      const double height = 0.04 + 0.04 * v[1];
+      const double height = 0.09 + 0.05 * v[1];  // flights of 0.27-0.34 s
       for (int i = 0; i < n; ++i) add_jump(plan, 0.4 + i * slot, slot, height, 0.3 * v[4], stance);
       plan.track.key(d - tail, up);
       plan.track.key(d - tail + 0.45 * tail / 0.7, stand);
@@ -748,11 +756,15 @@ constexpr double kSettle = 0.35;       // a run that stops stands still this lon
 constexpr double kToeOut[2] = {0.08, -0.08};
 constexpr int kDropRadius = 3;         // frames of the pelvis drop's envelope and smoothing
 constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike
-constexpr double kMaxPushRate = 6.0;   // rad/s at a toe-off
+constexpr double kMaxPushRate = 5.0;   // rad/s at a toe-off
 constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further for a leg's reach
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a swing foot's IK reaches exactly
 constexpr double kMinPulledKnee = 0.15; // rad: the least bend a leg pulling its swing foot keeps
+constexpr double kReachRelease = 0.6;  // per frame: the share of a released reach drop that remains
+constexpr double kFullStrideSpan = 2.5; // s: a run that starts and stops within less keeps its stride lower
+constexpr double kCloseMargin = 0.1;   // s: a stopping run's closing step lands this long before its end
+constexpr double kApart = 0.2;         // m: a foot this far from beside the other takes a closing step
 constexpr double kLandEase = 0.2;      // s: a keyframed action's landing foot settles this long
 
 double smootherstep(double u) {
@@ -812,7 +824,8 @@ struct RunFrame {
   Angles pose{};  // spine and arms; the legs follow the feet
   std::array<FootPose, 2> feet;
   std::array<bool, 2> contact{};
-  double extension = 1;  // the gait's longest leg, as a share of the standing one's reach
+  double extension = 1;  // the gait's longest leg, as a share of the leg's length
+  double intensity = 0;  // 0 standing .. 1 in full stride
   bool walking = true;   // a gait with double support (duty >= 0.5)
 };
 
@@ -834,8 +847,18 @@ class Stepper {
     ramp_in_len_ = std::min(ramp, (stops_ ? 0.45 : 0.7) * span);
     ramp_ = std::min(std::clamp(0.45 * plans[last].gait.speed, 0.6, 1.4), (ramp_in_ ? 0.45 : 0.7) * span);
     t_e_ = stops_ ? t_b_ - kSettle : 1e30;
+    // A run that starts and stops within a short span never reaches its full stride (its first
+    // step would be as long as a full stride's, leaving the other foot dragged behind).
+    if (ramp_in_ && stops_) peak_ = std::min(1.0, span / kFullStrideSpan);
     integrate(start);
     place_steps(start);
+    if (stops_ && steps_[0].size() == 1 && steps_[1].size() == 1) {
+      // Too short to take a step: the body stands (a stride that comes in and goes out again
+      // within a few frames would dip the pelvis and bend the knees in one).
+      still_ = true;
+      integrate(start);
+      place_steps(start);
+    }
   }
 
   // A jump plan (plans[index], both feet together) from standing at `start`: the pelvis height
@@ -900,7 +923,10 @@ class Stepper {
         const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
         const V3 to = r.feet[f].ankle - hip;
         const bool pulled = !r.contact[f] && (!r.walking || dot(to, ahead(r.heading)) < 0);
-        const double reach = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
+        // Eased in from the standing leg's reach: from full extension (lerp from 1) the knee
+        // would bend in a frame as the limit came into play.
+        const double longest = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
+        const double reach = lerp(stand_.reach[f], longest, r.intensity);
         const double across2 = to.x * to.x + to.z * to.z, reach2 = reach * reach;
         const double highest = across2 < reach2 ? r.feet[f].ankle.y + std::sqrt(reach2 - across2) : r.feet[f].ankle.y;
         drop[i] = std::max(drop[i], pulled ? std::min(kMaxSwingDrop, hip.y - highest) : hip.y - highest);
@@ -952,9 +978,10 @@ class Stepper {
   }
   // 0 standing, 1 in full stride: ramps in from a standing start and out to a stop.
   double intensity(double t) const {
+    if (still_) return 0;
     double e = ramp_in_ ? smootherstep((t - t_a_) / ramp_in_len_) : 1.0;
     if (stops_) e *= 1 - smootherstep((t - (t_e_ - ramp_)) / ramp_);
-    return e;
+    return e * peak_;
   }
 
   void integrate(const RunStart* start) {
@@ -1029,7 +1056,11 @@ class Stepper {
     for (int k = k_begin; k <= k_end; ++k) {
       const int f = ((k % 2) + 2) % 2;
       const double t_land = time_of_phase(0.5 * k);
-      if (t_land > t_e_) break;
+      // Past the settle a foot left far from beside the other (a short run's second foot) still
+      // takes one closing step if it lands in time; else the pelvis would drag it.
+      const bool closing = t_land > t_e_;
+      if (closing && t_land > t_b_ - kCloseMargin) break;
+      if (closing && !apart(f)) continue;
       const GaitParams g = params(t_land);
       Stance& prev = steps_[f].back();
       // The stance ends at the shorter duty of the gaits it began and ends in (a walk that
@@ -1052,8 +1083,19 @@ class Stepper {
       s.lift = swing.clearance * (0.4 + 0.6 * intensity(t_swing));
       s.lift_early = swing.lift_early;
       steps_[f].push_back(s);
+      if (closing) break;
     }
     if (stops_) stop_over_last_steps();
+  }
+
+  // Whether foot f's last print is more than kApart from where standing beside the other foot's
+  // last print would put it.
+  bool apart(int f) const {
+    const Stance &own = steps_[f].back(), &other = steps_[1 - f].back();
+    const double h = other.yaw - kToeOut[1 - f];
+    const V3 beside = other.print - turned(h, stand_.ankle[1 - f].x, stand_.ankle[1 - f].z) +
+                      turned(h, stand_.ankle[f].x, stand_.ankle[f].z);
+    return std::hypot(own.print.x - beside.x, own.print.z - beside.z) > kApart;
   }
 
   // A run that stops ends with the pelvis over its last footprints (a foot that had no time to
@@ -1163,11 +1205,12 @@ class Stepper {
       // An arm swings forward with the opposite leg (the right leg leads at phase 0.5).
       const double swing = limb == 0 ? -stride : stride;
       set_arm(r.pose, limb, e * g.arm * swing, 0.10 + e * g.arm_out, 0,
-              lerp(0.2, g.elbow, e) + e * g.elbow_swing * std::max(0.0, swing));
+              lerp(0.2, g.elbow, e) + e * g.elbow_swing * 0.25 * (1 + swing) * (1 + swing));
     }
     set_spine(r.pose, e * g.lean, e * g.twist * stride);
     for (int f = 0; f < 2; ++f) r.feet[f] = foot(f, t, r.contact[f]);
-    r.extension = lerp(1.0, g.extension, e);
+    r.extension = g.extension;
+    r.intensity = e;
     r.walking = g.duty >= 0.5;
     return r;
   }
@@ -1177,7 +1220,8 @@ class Stepper {
   const std::array<V3, J>& off_;
   const Stand& stand_;
   double t_a_ = 0, t_b_ = 0, t0_ = 0, t_e_ = 0, ramp_ = 0, ramp_in_len_ = 0;
-  bool stops_ = false, ramp_in_ = false;
+  bool stops_ = false, ramp_in_ = false, still_ = false;
+  double peak_ = 1;  // the highest intensity the run reaches
   std::vector<double> x_, z_, heading_, phase_;  // at t0_ + i * kSubstep
   std::array<std::vector<Stance>, 2> steps_;
   // A jump: pelvis heights (time, height, vertical velocity) and forward moves.
@@ -1332,6 +1376,7 @@ class Animator {
       if (planted_[f] && std::hypot(lock_shift_[f].x, lock_shift_[f].z) < 1e-3) anchor_ = f;
     }
     velocity_ = {};
+    reach_drop_ = 0;
     for (int j = 0; j < J; ++j) pos_[j] = root_ + rel_[j];
   }
 
@@ -1377,7 +1422,15 @@ class Animator {
         if (j == kAnkle[f]) {
           // Planted feet stay level with the yaw they landed with; free feet ease towards level.
           const Quat level = axis_angle(1, foot_yaw_[f]);
-          global[j] = planted_[f] ? nlerp(level, land_rot_[f], landing(f)) : nlerp(global[j], level, p.flat[f]);
+          if (planted_[f]) {
+            global[j] = nlerp(level, land_rot_[f], landing(f));
+          } else {
+            global[j] = nlerp(global[j], level, p.flat[f]);
+            // A lifted foot turns from how it stood to its own kinematics over kLandEase (a foot
+            // that a turn or spin left apart from the heading would swing its toe in a frame).
+            if (releasing_[f] && release_age_[f] >= 0)
+              global[j] = nlerp(release_rot_[f], global[j], smootherstep(release_age_[f] / kLandEase));
+          }
           foot_rot_[f] = global[j];
         }
     }
@@ -1450,6 +1503,7 @@ class Animator {
         if (planted_[f]) {
           releasing_[f] = true;
           release_age_[f] = -1;  // the gap to its own kinematics is taken once the pelvis is solved
+          release_rot_[f] = foot_rot_[f];
         }
         planted_[f] = false;
       } else if (!planted_[f]) {
@@ -1489,7 +1543,9 @@ class Animator {
                                   1 - 2 * (foot_rot_[f].x * foot_rot_[f].x + foot_rot_[f].y * foot_rot_[f].y));
         if (anchor_ < 0) anchor_ = f;
       }
-    // A leg out of reach of its planted foot lowers the pelvis rather than dragging the foot.
+    // A leg out of reach of its planted foot lowers the pelvis rather than dragging the foot; the
+    // pelvis comes back up over a few frames (a foot that lifts would release it in one).
+    const double free_y = root_.y;
     for (int f = 0; f < 2; ++f)
       if (planted_[f]) {
         const V3 to = planted_target(f) - (root_ + rel_[kHip[f]]);
@@ -1498,6 +1554,9 @@ class Animator {
         if (across2 < reach * reach && dot(to, to) > reach * reach)
           root_.y = lock_[f].y + std::sqrt(reach * reach - across2) - rel_[kHip[f]].y;
       }
+    const double need = free_y - root_.y;
+    reach_drop_ = need >= reach_drop_ || first ? need : need + kReachRelease * (reach_drop_ - need);
+    root_.y = free_y - reach_drop_;
     for (int f = 0; f < 2; ++f) {
       if (planted_[f]) {
         // A landing knee starts from the bend its own kinematics gave it.
@@ -1545,12 +1604,14 @@ class Animator {
   std::array<V3, 2> lock_;
   std::array<V3, 2> release_gap_{};     // lock minus own ankle at a lift-off
   std::array<double, 2> release_age_{}; // seconds since the lift-off
+  std::array<Quat, 2> release_rot_;     // the foot's rotation at the lift-off
   std::array<V3, 2> lock_shift_{};  // pelvis offset from a lock that a run left apart from standing
   std::array<bool, 2> releasing_{false, false};
   std::array<V3, 2> land_gap_{};        // shown ankle minus its lock at the landing
   std::array<Quat, 2> land_rot_;        // the foot's rotation at the landing
   std::array<double, 2> land_age_{1e9, 1e9};  // seconds since the landing
   bool airborne_ = false;
+  double reach_drop_ = 0;  // m: the pelvis lowered for planted legs' reach
   double touchdown_gap_ = 0, touchdown_age_ = 1e9;  // pelvis above its standing height at a touchdown
   int anchor_ = -1;
   Stand stand_;
