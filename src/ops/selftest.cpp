@@ -11,12 +11,14 @@
 #include "ops/activation.h"
 #include "ops/conv1d.h"
 #include "ops/dropout.h"
+#include "ops/gru.h"
 #include "ops/layernorm.h"
 #include "ops/linear.h"
 #include "ops/softmax.h"
 #include "ref/activation.h"
 #include "ref/conv1d.h"
 #include "ref/dropout.h"
+#include "ref/gru.h"
 #include "ref/layernorm.h"
 #include "ref/linear.h"
 #include "ref/softmax.h"
@@ -146,6 +148,35 @@ bool selftest(Context& ctx, std::ostream& out) {
                       dropout_forward(ctx, y, to_device(ctx, x, "in"), 0.2f, 7, 3);
                       return nmse(from_device(ctx, y), ref::dropout_forward(x, 0.2f, 7, 3));
                     }});
+  // One reverse GRU over a batch of three lengths (full, partial, one frame), forward and the
+  // input gradient of its backward.
+  auto gru_check = [&](bool backward) {
+    const ops::GruShape s{3, 17, 33, 65, true};
+    const std::vector<int> lengths = {17, 9, 1};
+    const int frames = s.batch * s.length, H = s.hidden;
+    const Mat x = Eigen::Map<const Mat>(random_vec(frames * s.input, rng).data(), frames, s.input);
+    const Mat h = Eigen::Map<const Mat>(random_vec(s.batch * H, rng).data(), s.batch, H);
+    const Mat w_ih = Eigen::Map<const Mat>(random_vec(3 * H * s.input, rng).data(), 3 * H, s.input) / 8;
+    const Mat w_hh = Eigen::Map<const Mat>(random_vec(3 * H * H, rng).data(), 3 * H, H) / 8;
+    const ref::GruParams p{w_ih, w_hh, random_vec(3 * H, rng) / 8, random_vec(3 * H, rng) / 8};
+    const GruParams dp{to_device(ctx, p.weight_ih, "weight_ih"), to_device(ctx, p.weight_hh, "weight_hh"),
+                       to_device(ctx, p.bias_ih, "bias_ih"), to_device(ctx, p.bias_hh, "bias_hh")};
+    Tensor in = to_device(ctx, x, "in").reshaped({s.batch, s.length, s.input});
+    Tensor h0 = to_device(ctx, h, "h0"), len = make_tensor(ctx, {s.batch}, "lengths", DType::i32);
+    upload(ctx, len, std::vector<int32_t>(lengths.begin(), lengths.end()));
+    Tensor y = make_tensor(ctx, {s.batch, s.length, H}, "out"), final = make_tensor(ctx, {s.batch, H}, "final");
+    Tensor gates = make_tensor(ctx, {s.batch, s.length, 4 * H}, "gates");
+    Tensor ws = make_tensor(ctx, {static_cast<int64_t>(gru_workspace_size(s))}, "workspace");
+    gru_forward(ctx, s, y, final, gates, ws, in, len, h0, dp);
+    if (!backward) return nmse(from_device(ctx, y), flat(ref::gru_forward(x, lengths, h, p, true).out));
+    const Mat g = Eigen::Map<const Mat>(random_vec(frames * H, rng).data(), frames, H);
+    Tensor d_in = make_tensor(ctx, in.shape, "d_in");
+    gru_backward(ctx, s, d_in, Tensor(), GruParams{}, ws, to_device(ctx, g, "d_out").reshaped(y.shape),
+                 Tensor(), in, len, h0, y, gates, dp);
+    return nmse(from_device(ctx, d_in), flat(ref::gru_backward(g, Mat(), x, lengths, h, p, true).d_in));
+  };
+  checks.push_back({"gru_forward", "[3, 17, 33] -> 65, reverse", 1e-10, [&] { return gru_check(false); }});
+  checks.push_back({"gru_backward", "[3, 17, 33] -> 65, d_in", 1e-9, [&] { return gru_check(true); }});
 
   out << "selftest on [" << ctx.info().index << "] " << ctx.info().name << " ("
       << ctx.info().platform << ")\n";

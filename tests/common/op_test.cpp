@@ -21,6 +21,13 @@ uint64_t fresh_seed() {
   return base * 0x9E3779B97F4A7C15ull + (++counter) * 0xBF58476D1CE4E5B9ull + 12345;
 }
 
+std::vector<int> random_lengths(int B, int T, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::vector<int> lengths(B, T);
+  for (int b = 1; b < B; ++b) lengths[b] = int(rng() % (T + 3));
+  return lengths;
+}
+
 ref::Vec random_vec(int64_t n, uint64_t seed, double lo, double hi) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> dist(lo, hi);

@@ -28,6 +28,10 @@ uint64_t fresh_seed();
 ref::Vec random_vec(int64_t n, uint64_t seed, double lo = -1.0, double hi = 1.0);
 ref::Mat random_mat(int64_t rows, int64_t cols, uint64_t seed, double lo = -1.0, double hi = 1.0);
 
+// Per-sample lengths from 0 to beyond T (ops clamp them to [0, T]); sample 0 always has every
+// frame.
+std::vector<int> random_lengths(int B, int T, uint64_t seed);
+
 // A device tensor with kGuard poisoned elements on both sides. Everything starts as the poison
 // (a NaN bit pattern), so an element a kernel fails to write reads back as NaN.
 class Guarded {

@@ -1,19 +1,9 @@
-#include <random>
-
 #include "op_test.h"
 #include "ops/pooling.h"
 #include "ref/pooling.h"
 
 namespace coamd::test {
 namespace {
-
-// Lengths from 0 to beyond T (clamped); sample 0 always has every frame.
-std::vector<int> random_lengths(int B, int T, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::vector<int> lengths(B, T);
-  for (int b = 1; b < B; ++b) lengths[b] = int(rng() % (T + 3));
-  return lengths;
-}
 
 TEST(MaskedMean, ForwardAndBackwardMatchReference) {
   for (int B : {1, 4})
