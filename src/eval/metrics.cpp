@@ -1,5 +1,6 @@
 #include "eval/metrics.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -61,10 +62,16 @@ MatchingScores matching_scores(const Features& text, const Features& motion, int
     const int first = b * batch;
     for (int i = first; i < first + batch; ++i) {
       const double own = (text.row(i) - motion.row(i)).norm();
-      int rank = 0;
-      for (int j = first; j < first + batch; ++j)
-        rank += j != i && (text.row(i) - motion.row(j)).norm() < own;
-      for (int k = 0; k < 3; ++k) s.r_precision[k] += rank < k + 1;
+      int nearer = 0, tied = 0;
+      for (int j = first; j < first + batch; ++j) {
+        if (j == i) continue;
+        const double d = (text.row(i) - motion.row(j)).norm();
+        nearer += d < own;
+        tied += d == own;
+      }
+      // The true pair's position is uniform over nearer .. nearer + tied.
+      for (int k = 0; k < 3; ++k)
+        s.r_precision[k] += std::clamp(k + 1 - nearer, 0, tied + 1) / double(tied + 1);
       s.mm_dist += own;
     }
   }

@@ -24,9 +24,11 @@ struct MatchingScores {
 
 // Text row i is paired with motion row i. Consecutive rows form batches of `batch` (the caller
 // shuffles; a last partial batch is dropped, as the protocol's drop_last). Within a batch,
-// d(i, j) = ||text_i - motion_j||_2 and the rank of text i is #{j != i : d(i, j) < d(i, i)} (ties
-// count for the true pair); R-precision top-k = #{rank < k} / samples and
-// MM-Dist = sum_i d(i, i) / samples. Needs at least one full batch.
+// d(i, j) = ||text_i - motion_j||_2 and the rank of text i is #{j != i : d(i, j) < d(i, i)};
+// R-precision top-k = #{rank < k} / samples and MM-Dist = sum_i d(i, i) / samples. Ties are
+// broken at random in expectation: with t motions as far as the true one, a text counts
+// clamp(k - rank, 0, t + 1) / (t + 1) towards top-k, so a collapsed set of identical motions
+// scores chance (k / batch), not 1. Needs at least one full batch.
 MatchingScores matching_scores(const Features& text, const Features& motion, int batch = 32);
 
 struct GaussianFit {

@@ -56,6 +56,23 @@ TEST(Metrics, MatchingScoresByHand) {
   EXPECT_NEAR(s.mm_dist, (1.0 + 5 + 8) / 3, 1e-13);
 }
 
+TEST(Metrics, TiesScoreChanceNotAHit) {
+  // Identical motions (a collapsed generator): every distance ties, so top-k = k / 32 exactly.
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed=" + std::to_string(seed));
+  const Features text = gaussian_rows(64, 8, seed);
+  const Features same = Features::Ones(64, 8);
+  const MatchingScores s = matching_scores(text, same);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(s.r_precision[k], (k + 1) / 32.0, 1e-15) << k;
+  // By hand, batch of 4 (1-D): text 0 ties its own motion (distance 1) with motion 1, so it
+  // counts 1/2 towards top-1; text 1 (own distance 101) has motions 0 and 2 nearer (99, 50);
+  // texts 2 and 3 are nearest their own.
+  const MatchingScores h = matching_scores(column({0, 100, 200, 300}), column({1, -1, 150, 305}), 4);
+  EXPECT_NEAR(h.r_precision[0], (0.5 + 0 + 1 + 1) / 4, 1e-15);
+  EXPECT_NEAR(h.r_precision[1], (1 + 0 + 1 + 1) / 4.0, 1e-15);
+  EXPECT_NEAR(h.r_precision[2], 1.0, 1e-15);
+}
+
 TEST(Metrics, PerfectEvaluatorScoresOne) {
   const uint64_t seed = fresh_seed();
   SCOPED_TRACE("seed=" + std::to_string(seed));
