@@ -202,6 +202,11 @@ int batch_of(const char* what, size_t values, int64_t per_sample) {
 
 uint64_t dropout_offset(int site) { return static_cast<uint64_t>(site) << 40; }
 
+// The movement encoder's convolutions: kernel 4, stride 2, padding 1 (halving the frames).
+ops::Conv1dShape movement_conv(int batch, int frames, int in, int out) {
+  return {batch, frames, in, out, 4, 2, 1, 1};
+}
+
 }  // namespace
 
 void EvaluatorConfig::check() const {
@@ -265,14 +270,6 @@ Evaluator::Evaluator(Context& ctx, const EvaluatorConfig& config, uint64_t seed)
 
 Evaluator::~Evaluator() = default;
 
-namespace {
-
-ops::Conv1dShape movement_conv(int batch, int frames, int in, int out) {
-  return {batch, frames, in, out, 4, 2, 1, 1};
-}
-
-}  // namespace
-
 const Tensor& Evaluator::encode_motion(const std::vector<float>& motion, int frames,
                                        const std::vector<int>& lengths, bool train, uint64_t seed) {
   require(frames > 0 && frames % kUnit == 0, "evaluator: motion frames " + std::to_string(frames) +
@@ -289,13 +286,12 @@ const Tensor& Evaluator::encode_motion(const std::vector<float>& motion, int fra
     const Shape half{B, frames / 2, M}, quarter{B, frames / 4, M};
     std::vector<Slot<S>> slots = head_slots(d, gru_shape(d, 0));
     const int64_t conv_ws = int64_t(std::max(ops::conv1d_workspace_size(c1), ops::conv1d_workspace_size(c2)));
-    for (Slot<S> s : std::vector<Slot<S>>{{&S::motion, "motion", {B, frames, C}}, {&S::conv1, "conv1", half},
-                                          {&S::drop1, "drop1", half}, {&S::act1, "act1", half},
-                                          {&S::conv2, "conv2", quarter}, {&S::drop2, "drop2", quarter},
-                                          {&S::act2, "act2", quarter}, {&S::conv_ws, "conv workspace", {conv_ws}},
-                                          {&S::d_act1, "d_act1", half}, {&S::d_conv1, "d_conv1", half},
-                                          {&S::d_act2, "d_act2", quarter}, {&S::d_conv2, "d_conv2", quarter}})
-      slots.push_back(s);
+    slots.insert(slots.end(), {{&S::motion, "motion", {B, frames, C}}, {&S::conv1, "conv1", half},
+                               {&S::drop1, "drop1", half}, {&S::act1, "act1", half},
+                               {&S::conv2, "conv2", quarter}, {&S::drop2, "drop2", quarter},
+                               {&S::act2, "act2", quarter}, {&S::conv_ws, "conv workspace", {conv_ws}},
+                               {&S::d_act1, "d_act1", half}, {&S::d_conv1, "d_conv1", half},
+                               {&S::d_act2, "d_act2", quarter}, {&S::d_conv2, "d_conv2", quarter}});
     t.arena.reset();
     t.arena = std::make_unique<Arena>(ctx_, slots_size(slots), "evaluator motion");
     t.buf = slots_alloc(*t.arena, slots, "evaluator motion");
@@ -352,9 +348,8 @@ const Tensor& Evaluator::encode_text(const std::vector<float>& words, const std:
   if (!t.arena || t.dims.B != B || t.dims.T != tokens) {
     using S = Buffers;
     std::vector<Slot<S>> slots = head_slots(d, gru_shape(d, 0));
-    slots.push_back({&S::words, "words", {B, tokens, W}});
-    slots.push_back({&S::pos, "pos", {B, tokens, P}});
-    slots.push_back({&S::pos_emb, "pos_emb", {B, tokens, W}});
+    slots.insert(slots.end(), {{&S::words, "words", {B, tokens, W}}, {&S::pos, "pos", {B, tokens, P}},
+                               {&S::pos_emb, "pos_emb", {B, tokens, W}}});
     t.arena.reset();
     t.arena = std::make_unique<Arena>(ctx_, slots_size(slots), "evaluator text");
     t.buf = slots_alloc(*t.arena, slots, "evaluator text");

@@ -132,6 +132,22 @@ TEST(Evaluator, ReferenceGradientsMatchFiniteDifferences) {
   expect_gradient(loss, P, pack_params(store, grads), 1e-6, "parameters");
 }
 
+TEST(Evaluator, DropoutIsSeededAndOffInEvaluation) {
+  const EvaluatorConfig c = small_config();
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed=" + std::to_string(seed));
+  Evaluator ev(ctx(), c, seed);
+  const MotionBatch m = motion_batch(c, seed + 1);
+  const std::vector<float> motion = to_floats(flat(m.motion));
+  auto embed = [&](bool train, uint64_t s) {
+    return download(ctx(), ev.encode_motion(motion, m.frames, m.lengths, train, s));
+  };
+  const std::vector<float> a = embed(true, seed);
+  EXPECT_EQ(embed(true, seed), a);
+  EXPECT_NE(embed(true, seed + 1), a);
+  EXPECT_EQ(embed(false, seed), embed(false, seed + 1));
+}
+
 TEST(Evaluator, InitialisationIsDeterministicAndScaled) {
   const EvaluatorConfig c = small_config();
   const uint64_t seed = fresh_seed();
