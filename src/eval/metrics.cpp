@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -194,6 +195,59 @@ MeanInterval mean_ci95(const std::vector<double>& values) {
   for (double v : values) var += (v - m.mean) * (v - m.mean);
   m.ci95 = 1.96 * std::sqrt(var / m.n) / std::sqrt(double(m.n));
   return m;
+}
+
+GenerationScores generation_scores(const Features& text, const Features& motion,
+                                   const Features& real, int batch, uint64_t seed) {
+  require_paired("generation_scores", text, motion);
+  const int n = static_cast<int>(text.rows());
+  const std::vector<int> order = draw_pairs(n, n, seed).first;
+  Features text_shuffled(n, text.cols()), motion_shuffled(n, motion.cols());
+  for (int i = 0; i < n; ++i) {
+    text_shuffled.row(i) = text.row(order[i]);
+    motion_shuffled.row(i) = motion.row(order[i]);
+  }
+  GenerationScores s;
+  s.matching = matching_scores(text_shuffled, motion_shuffled, batch);
+  s.fid = fid(real, motion);
+  s.diversity = diversity(motion, diversity_pairs(n), ops::philox::derive_seed(seed, 1));
+  s.clip_score = clip_score(text, motion);
+  return s;
+}
+
+ScoreSummary summarise(const std::vector<GenerationScores>& repetitions) {
+  auto over = [&](auto score) {
+    std::vector<double> values;
+    for (const GenerationScores& r : repetitions) values.push_back(score(r));
+    return mean_ci95(values);
+  };
+  ScoreSummary s;
+  for (int k = 0; k < 3; ++k)
+    s.r_precision[k] = over([k](const GenerationScores& r) { return r.matching.r_precision[k]; });
+  s.fid = over([](const GenerationScores& r) { return r.fid; });
+  s.mm_dist = over([](const GenerationScores& r) { return r.matching.mm_dist; });
+  s.diversity = over([](const GenerationScores& r) { return r.diversity; });
+  s.clip_score = over([](const GenerationScores& r) { return r.clip_score; });
+  return s;
+}
+
+std::string markdown_table(const std::vector<std::pair<std::string, ScoreSummary>>& rows) {
+  std::string out =
+      "| | R-precision top-1 | top-2 | top-3 | FID | MM-Dist | Diversity | CLIP-score |\n"
+      "|---|---|---|---|---|---|---|---|\n";
+  auto cell = [](const MeanInterval& m) {
+    char text[64];
+    std::snprintf(text, sizeof text, " %.3f ± %.3f |", m.mean, m.ci95);
+    return std::string(text);
+  };
+  for (const auto& [name, s] : rows) {
+    out += "| " + name + " |";
+    for (const MeanInterval* m : {&s.r_precision[0], &s.r_precision[1], &s.r_precision[2], &s.fid,
+                                  &s.mm_dist, &s.diversity, &s.clip_score})
+      out += cell(*m);
+    out += "\n";
+  }
+  return out;
 }
 
 }  // namespace coamd::eval

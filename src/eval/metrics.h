@@ -7,6 +7,8 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -79,5 +81,28 @@ struct MeanInterval {
   int n = 0;
 };
 MeanInterval mean_ci95(const std::vector<double>& values);
+
+// One repetition of the generation protocol for paired text and motion embeddings (row i of
+// motion generated from, or captioned by, row i of text) against the real test motions: the pairs
+// shuffled by `seed` (a permutation from draw_pairs) and scored in batches of `batch`
+// (R-precision, MM-Dist), FID(real, motion), Diversity of motion (diversity_pairs(n) pairs, a seed
+// derived from `seed`) and the CLIP-score analogue. The "Real" row passes real as motion.
+struct GenerationScores {
+  MatchingScores matching;
+  double fid = 0, diversity = 0, clip_score = 0;
+};
+GenerationScores generation_scores(const Features& text, const Features& motion,
+                                   const Features& real, int batch, uint64_t seed);
+
+// Mean and 95 % interval of every score over repetitions.
+struct ScoreSummary {
+  std::array<MeanInterval, 3> r_precision;
+  MeanInterval fid, mm_dist, diversity, clip_score;
+};
+ScoreSummary summarise(const std::vector<GenerationScores>& repetitions);
+
+// The rows (name, summary) as a Markdown table in the layout of the paper's table 1:
+// R-precision top-1/2/3, FID, MM-Dist, Diversity, CLIP-score, each "mean ± ci95" to 3 decimals.
+std::string markdown_table(const std::vector<std::pair<std::string, ScoreSummary>>& rows);
 
 }  // namespace coamd::eval

@@ -273,6 +273,52 @@ TEST(Metrics, MeanAndConfidenceInterval) {
   EXPECT_EQ(mean_ci95(std::vector<double>(20, 0.25)).ci95, 0.0);
 }
 
+TEST(Metrics, GenerationScoresComposeTheMetrics) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed=" + std::to_string(seed));
+  const int n = 100, d = 12;
+  const Features text = gaussian_rows(n, d, seed), real = gaussian_rows(n, d, seed + 1);
+  const Features motion = text + 0.7 * gaussian_rows(n, d, seed + 2);
+  const GenerationScores s = generation_scores(text, motion, real, 32, seed);
+  const std::vector<int> order = draw_pairs(n, n, seed).first;
+  Features t(n, d), m(n, d);
+  for (int i = 0; i < n; ++i) t.row(i) = text.row(order[i]), m.row(i) = motion.row(order[i]);
+  const MatchingScores want = matching_scores(t, m, 32);
+  EXPECT_EQ(s.matching.samples, 96);
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(s.matching.r_precision[k], want.r_precision[k]);
+  EXPECT_EQ(s.matching.mm_dist, want.mm_dist);
+  EXPECT_EQ(s.fid, fid(real, motion));
+  EXPECT_EQ(s.diversity, diversity(motion, 100, ops::philox::derive_seed(seed, 1)));
+  EXPECT_EQ(s.clip_score, clip_score(text, motion));
+  // The shuffle changes which pairs share a batch, not the pairing.
+  EXPECT_NE(generation_scores(text, motion, real, 32, seed + 1).matching.mm_dist, want.mm_dist);
+  EXPECT_NEAR(generation_scores(text, real, real, 32, seed).fid, 0.0, 1e-9);
+}
+
+TEST(Metrics, SummaryAndMarkdownTable) {
+  // Two repetitions 0.1 apart on every score: mean in the middle, 1.96 * 0.05 / sqrt(2) = 0.069.
+  std::vector<GenerationScores> reps(2);
+  for (int r = 0; r < 2; ++r) {
+    reps[r].matching.r_precision = {0.5 + 0.1 * r, 0.7 + 0.1 * r, 0.8 + 0.1 * r};
+    reps[r].matching.mm_dist = 3 + 0.1 * r;
+    reps[r].fid = 0.2 + 0.1 * r;
+    reps[r].diversity = 9 + 0.1 * r;
+    reps[r].clip_score = 0.6 + 0.1 * r;
+  }
+  const ScoreSummary s = summarise(reps);
+  EXPECT_NEAR(s.r_precision[0].mean, 0.55, 1e-15);
+  EXPECT_NEAR(s.r_precision[2].mean, 0.85, 1e-15);
+  EXPECT_NEAR(s.fid.mean, 0.25, 1e-15);
+  EXPECT_NEAR(s.diversity.ci95, 1.96 * 0.05 / std::sqrt(2.0), 1e-12);
+  EXPECT_EQ(s.mm_dist.n, 2);
+  const std::string table = markdown_table({{"Real", s}});
+  EXPECT_EQ(table,
+            "| | R-precision top-1 | top-2 | top-3 | FID | MM-Dist | Diversity | CLIP-score |\n"
+            "|---|---|---|---|---|---|---|---|\n"
+            "| Real | 0.550 ± 0.069 | 0.750 ± 0.069 | 0.850 ± 0.069 | 0.250 ± 0.069 | 3.050 ± 0.069 |"
+            " 9.050 ± 0.069 | 0.650 ± 0.069 |\n");
+}
+
 TEST(Metrics, BadInputsAreClearErrors) {
   const Features a = gaussian_rows(40, 4, 1), b = gaussian_rows(40, 5, 2);
   Features nan = a;
