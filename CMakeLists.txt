@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
 project(coamd VERSION 0.1.0 LANGUAGES C CXX)
+include(GNUInstallDirs)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -65,29 +66,54 @@ else()
   message(STATUS "coamd: no default model (model/*.safetensors missing or COAMD_EMBED_MODEL=OFF)")
 endif()
 
-# --- the library: every src/**/*.cpp -------------------------------------------------------------
+# --- the library: every src/**/*.cpp, compiled once into objects that make two libraries: `coamd`
+# (static: what the CLI, tests and benchmarks link) and `coamd_shared` (libcoamd.so: what FFI,
+# Python and the installed package's coamd::coamd use). Symbols are hidden (-fvisibility=hidden and
+# cmake/coamd.map) unless include/coamd/coamd.h marks them COAMD_API: the shared library exports the
+# C API and nothing else.
 file(GLOB_RECURSE COAMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(coamd ${COAMD_SOURCES} ${COAMD_EMBEDDED_KERNELS} ${COAMD_MODEL_SOURCES})
+add_library(coamd_objects OBJECT ${COAMD_SOURCES} ${COAMD_EMBEDDED_KERNELS} ${COAMD_MODEL_SOURCES})
 if(COAMD_HAS_MODEL)
   set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/generate/bundle.cpp PROPERTIES
                               COMPILE_DEFINITIONS COAMD_DEFAULT_MODEL=1)
 endif()
-target_include_directories(coamd
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/capi/context.cpp PROPERTIES
+                            COMPILE_DEFINITIONS COAMD_PROJECT_VERSION="${PROJECT_VERSION}")
+target_include_directories(coamd_objects
+  PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_compile_definitions(coamd PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
-                                        CL_HPP_MINIMUM_OPENCL_VERSION=120
-                                        CL_TARGET_OPENCL_VERSION=120)
-target_link_libraries(coamd PUBLIC OpenCL::Headers OpenCL::HeadersCpp OpenCL::OpenCL clblast
-                                    Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
-target_link_libraries(coamd PRIVATE PkgConfig::CAIRO PkgConfig::GIFLIB)
-target_compile_options(coamd PRIVATE -Wall -Wextra -Wno-ignored-attributes)
-set_target_properties(coamd PROPERTIES OUTPUT_NAME coamd)
+target_compile_definitions(coamd_objects PUBLIC CL_HPP_TARGET_OPENCL_VERSION=120
+                                                CL_HPP_MINIMUM_OPENCL_VERSION=120
+                                                CL_TARGET_OPENCL_VERSION=120)
+target_link_libraries(coamd_objects PUBLIC OpenCL::Headers OpenCL::HeadersCpp OpenCL::OpenCL clblast
+                                           Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(coamd_objects PRIVATE PkgConfig::CAIRO PkgConfig::GIFLIB)
+target_compile_options(coamd_objects PRIVATE -Wall -Wextra -Wno-ignored-attributes)
+set_target_properties(coamd_objects PROPERTIES C_VISIBILITY_PRESET hidden CXX_VISIBILITY_PRESET hidden
+                                               VISIBILITY_INLINES_HIDDEN ON)
+
+add_library(coamd STATIC $<TARGET_OBJECTS:coamd_objects>)
+add_library(coamd_shared SHARED $<TARGET_OBJECTS:coamd_objects>)
+foreach(lib coamd coamd_shared)
+  # Only the C API header is public; the C++ internals' header-only dependencies stay in the build.
+  target_include_directories(${lib} INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(${lib} PRIVATE OpenCL::OpenCL clblast Threads::Threads PkgConfig::CAIRO
+                                       PkgConfig::GIFLIB)
+  set_target_properties(${lib} PROPERTIES OUTPUT_NAME coamd LINKER_LANGUAGE CXX)
+endforeach()
+set_target_properties(coamd_shared PROPERTIES VERSION ${PROJECT_VERSION}
+                                              SOVERSION ${PROJECT_VERSION_MAJOR})
+target_link_options(coamd_shared PRIVATE -Wl,--no-undefined
+                    -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/cmake/coamd.map)
+set_target_properties(coamd_shared PROPERTIES LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmake/coamd.map)
 
 # Internal headers (src/) are visible to the CLI, tests and benchmarks, which exercise internals.
+# The object library is an interface here: its compile usage (OpenCL C++ bindings, Eigen, JSON),
+# not its objects, which come through the static library.
 add_library(coamd_internal INTERFACE)
 target_include_directories(coamd_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(coamd_internal INTERFACE coamd)
+target_link_libraries(coamd_internal INTERFACE coamd coamd_objects)
 
 # --- the command-line tool: CLI11 is included by main.cpp only (it is slow to compile) ------------
 file(GLOB COAMD_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tools/coamd/*.cpp)
@@ -106,5 +132,33 @@ if(COAMD_FUZZ)
   add_subdirectory(fuzz)
 endif()
 
-install(TARGETS coamd coamd_cli)
-install(DIRECTORY include/ DESTINATION include)
+# --- install: both libraries, the C API headers, the CLI, the default model's files, a CMake package
+# (find_package(coamd): coamd::coamd is the shared library, coamd::coamd_static the static one) and
+# a pkg-config file (coamd.pc; `pkg-config --static` lists what the static library needs).
+include(CMakePackageConfigHelpers)
+set(COAMD_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/coamd)
+set_target_properties(coamd PROPERTIES EXPORT_NAME coamd_static)
+set_target_properties(coamd_shared PROPERTIES EXPORT_NAME coamd)
+install(TARGETS coamd coamd_shared EXPORT coamdTargets)
+install(TARGETS coamd_cli)
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+file(GLOB COAMD_MODEL_INSTALL_FILES ${COAMD_MODEL_DIR}/*.safetensors)
+if(COAMD_MODEL_INSTALL_FILES)
+  install(FILES ${COAMD_MODEL_INSTALL_FILES} DESTINATION ${CMAKE_INSTALL_DATADIR}/coamd/model)
+endif()
+install(EXPORT coamdTargets NAMESPACE coamd:: DESTINATION ${COAMD_CMAKE_DIR})
+configure_package_config_file(cmake/coamdConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/coamdConfig.cmake INSTALL_DESTINATION ${COAMD_CMAKE_DIR}
+  PATH_VARS CMAKE_INSTALL_INCLUDEDIR CMAKE_INSTALL_DATADIR)
+# 0.x: a minor version may change the C API.
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/generated/coamdConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/generated/coamdConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/generated/coamdConfigVersion.cmake
+        DESTINATION ${COAMD_CMAKE_DIR})
+# The .pc file finds its prefix from its own place, so `cmake --install --prefix` may move it.
+file(RELATIVE_PATH COAMD_PC_TO_PREFIX /prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig /prefix)
+string(REGEX REPLACE "/$" "" COAMD_PC_TO_PREFIX ${COAMD_PC_TO_PREFIX})
+configure_file(cmake/coamd.pc.in ${CMAKE_CURRENT_BINARY_DIR}/generated/coamd.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/generated/coamd.pc
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

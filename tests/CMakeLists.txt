@@ -48,3 +48,12 @@ target_link_libraries(test_capi_c PRIVATE coamd)
 set_target_properties(test_capi_c PROPERTIES LINKER_LANGUAGE CXX)
 add_test(NAME capi_c COMMAND test_capi_c)
 set_tests_properties(capi_c PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" RESOURCE_LOCK opencl)
+
+# The installed package: install into a fresh prefix and build consumers against it (C and C++,
+# find_package and pkg-config). Needs the libraries and the CLI built (the default build).
+add_test(NAME install COMMAND ${CMAKE_COMMAND}
+  -DBUILD_DIR=${CMAKE_BINARY_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
+  -DVERSION=${PROJECT_VERSION} -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+  -DPKG_CONFIG=${PKG_CONFIG_EXECUTABLE} -DNM=${CMAKE_NM} -DMODEL_DIR=${COAMD_MODEL_DIR}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
+set_tests_properties(install PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" TIMEOUT 300)

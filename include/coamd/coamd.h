@@ -6,6 +6,13 @@
 
 #include <stddef.h>
 
+/* Marks what the shared library exports; everything else in it is hidden. */
+#if defined(__GNUC__)
+#define COAMD_API __attribute__((visibility("default")))
+#else
+#define COAMD_API
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -26,32 +33,33 @@ typedef enum coamd_status {
 typedef struct coamd_context coamd_context;
 
 /* A short name for a status, e.g. "device not found". */
-const char* coamd_status_name(coamd_status status);
+COAMD_API const char* coamd_status_name(coamd_status status);
 
 /* The message of the calling thread's last failed call; "" if none. Valid until the next call. */
-const char* coamd_last_error(void);
+COAMD_API const char* coamd_last_error(void);
 
 /* The library version, "MAJOR.MINOR.PATCH". */
-const char* coamd_version(void);
+COAMD_API const char* coamd_version(void);
 
 /* Number of OpenCL devices over all platforms. */
-coamd_status coamd_device_count(int* count);
+COAMD_API coamd_status coamd_device_count(int* count);
 
 /* A description of device `index` (name, platform, type, memory...) copied into buf (NUL-terminated,
  * truncated to size). `needed`, if not NULL, receives the full length plus one. */
-coamd_status coamd_device_describe(int index, char* buf, size_t size, size_t* needed);
+COAMD_API coamd_status coamd_device_describe(int index, char* buf, size_t size,
+                                             size_t* needed);
 
 /* Opens a context on a device: `device` is an index ("0"), a part of the device name, or NULL / ""
  * for the default (COAMD_DEVICE, else the first GPU, else the first device). */
-coamd_status coamd_context_init(const char* device, coamd_context** out);
-void coamd_context_free(coamd_context* ctx);
+COAMD_API coamd_status coamd_context_init(const char* device, coamd_context** out);
+COAMD_API void coamd_context_free(coamd_context* ctx);
 
 /* The name of the context's device, copied into buf as coamd_device_describe does. */
-coamd_status coamd_context_device_name(const coamd_context* ctx, char* buf, size_t size,
-                                       size_t* needed);
+COAMD_API coamd_status coamd_context_device_name(const coamd_context* ctx, char* buf,
+                                                 size_t size, size_t* needed);
 
 /* Runs every op on the device against the CPU reference; *passed is 1 when all agree. */
-coamd_status coamd_context_selftest(coamd_context* ctx, int* passed);
+COAMD_API coamd_status coamd_context_selftest(coamd_context* ctx, int* passed);
 
 #ifdef __cplusplus
 }

@@ -39,7 +39,7 @@ const char* coamd_status_name(coamd_status status) {
 
 const char* coamd_last_error(void) { return last_error.c_str(); }
 
-const char* coamd_version(void) { return "0.1.0"; }
+const char* coamd_version(void) { return COAMD_PROJECT_VERSION; }
 
 coamd_status coamd_device_count(int* count) {
   return guarded([&] {
