@@ -72,6 +72,11 @@ ClipKinematics clip_kinematics(const data::Motion& m, double fps) {
     k.accel[j] = joint_derivative(m, j, 2, fps);
     k.jerk[j] = joint_derivative(m, j, 3, fps);
   }
+  k.mean_joint_speed.assign(k.speed[0].size(), 0.0);
+  for (size_t t = 0; t < k.mean_joint_speed.size(); ++t) {
+    for (int j = 0; j < kJoints; ++j) k.mean_joint_speed[t] += k.speed[j][t];
+    k.mean_joint_speed[t] /= kJoints;
+  }
   k.contact = foot_contacts(m, fps);
 
   // Strikes of both feet in time order; steps between strikes of opposite feet.
@@ -145,6 +150,20 @@ double percentile(std::vector<double> values, double q) {
   const size_t lo = static_cast<size_t>(std::floor(pos));
   const size_t hi = std::min(lo + 1, values.size() - 1);
   return values[lo] + (pos - lo) * (values[hi] - values[lo]);
+}
+
+double mean_of(const std::vector<double>& values) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  double sum = 0;
+  for (double v : values) sum += v;
+  return sum / values.size();
+}
+
+double share_above(const std::vector<double>& values, double threshold) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  return static_cast<double>(std::count_if(values.begin(), values.end(),
+                                           [&](double v) { return v > threshold; })) /
+         values.size();
 }
 
 void KinematicsPool::add(const ClipKinematics& k) {

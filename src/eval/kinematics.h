@@ -1,9 +1,12 @@
 // Kinematic statistics of motion clips: joint positions (T, 22, 3) in metres, Y up, the floor at
 // y = 0, in the HumanML3D SMPL-22 joint order, at `fps` frames per second. Used to compare
-// procedural motion with motion capture (`coamd synth-report`) and to judge generated motion.
+// procedural motion with motion capture (`coamd synth-report`) and to judge generated motion
+// (`coamd generate` / `coamd edit` print these measures of what they write, and `coamd edit`
+// compares the mean joint speed at its seams): one definition of each measure for all of them.
 //
 // Definitions (differences along time, magnitudes of 3-D vectors, in SI units):
 //   speed        |p[t+1] - p[t]| * fps                      (T-1 values per joint)
+//   mean joint speed  per frame step t -> t+1, the mean of speed over the joints (T-1 values)
 //   acceleration |p[t+1] - 2 p[t] + p[t-1]| * fps^2         (T-2 values per joint)
 //   jerk         |p[t+2] - 3 p[t+1] + 3 p[t] - p[t-1]| * fps^3   (T-3 values per joint)
 //   foot contact a foot is planted at frame t when its toe (or its ankle) is below
@@ -55,6 +58,7 @@ std::vector<std::array<bool, 2>> foot_contacts(const data::Motion& m, double fps
 struct ClipKinematics {
   int frames = 0;
   std::vector<std::vector<double>> speed, accel, jerk;  // [joint][sample]
+  std::vector<double> mean_joint_speed;                 // m/s, [frame step]
   std::vector<std::array<bool, 2>> contact;             // [frame]
   std::vector<double> step_lengths;                     // m, one per step
   double cadence = -1;                                  // steps/min, -1 with fewer than 2 strikes
@@ -72,6 +76,9 @@ ClipKinematics clip_kinematics(const data::Motion& m, double fps = 20.0);
 
 // Linear-interpolation percentile (q in [0, 100]) of the values; NaN when empty.
 double percentile(std::vector<double> values, double q);
+// The mean of the values, and the share of them above `threshold`; NaN when empty.
+double mean_of(const std::vector<double>& values);
+double share_above(const std::vector<double>& values, double threshold);
 
 // Several clips pooled: per joint, the samples of every clip together.
 struct KinematicsPool {

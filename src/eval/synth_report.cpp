@@ -140,16 +140,9 @@ std::string synth_report(const SynthReportOptions& options) {
       both(std::string("cadence ") + label + " (steps/min)", [q = q](const KinematicsPool& p) { return percentile(p.cadences, q); });
       both(std::string("swing ankle peak ") + label + " (m)", [q = q](const KinematicsPool& p) { return percentile(p.clearances, q); });
     }
-    both("skating: low foot joint speed mean (m/s)", [](const KinematicsPool& p) {
-      double sum = 0;
-      for (double v : p.skate_speeds) sum += v;
-      return p.skate_speeds.empty() ? NAN : sum / p.skate_speeds.size();
-    });
-    both("skating: low foot joint steps > 0.2 m/s (share)", [](const KinematicsPool& p) {
-      double n = 0;
-      for (double v : p.skate_speeds) n += v > kSkateSpeed;
-      return p.skate_speeds.empty() ? NAN : n / p.skate_speeds.size();
-    });
+    both("skating: low foot joint speed mean (m/s)", [](const KinematicsPool& p) { return mean_of(p.skate_speeds); });
+    both("skating: low foot joint steps > 0.2 m/s (share)",
+         [](const KinematicsPool& p) { return share_above(p.skate_speeds, kSkateSpeed); });
     both("frames below the floor (share)", [](const KinematicsPool& p) { return p.frames ? double(p.penetrating_frames) / p.frames : NAN; });
     both("frames floating > 5 cm (share)", [](const KinematicsPool& p) { return p.frames ? double(p.floating_frames) / p.frames : NAN; });
     both("bone length variation max (mm)", [](const KinematicsPool& p) { return 1000 * percentile(p.bone_variations, 100); });

@@ -5,7 +5,8 @@
 #include <cstdio>
 #include <sstream>
 
-#include "generate/motion_quality.h"
+#include "data/skeleton.h"
+#include "eval/kinematics.h"
 #include "runtime/error.h"
 
 namespace coamd::generate {
@@ -97,14 +98,13 @@ EditResult edit_motion(Context& ctx, const Models& m, const data::Motion& motion
     if (edited[l])
       std::copy_n(sample.motion.xyz.begin() + size_t(4 * l) * dims, size_t(4) * dims,
                   r.motion.xyz.begin() + size_t(4 * l) * dims);
-  const std::vector<double> steps = frame_steps(r.motion), input_steps = frame_steps(motion);
-  std::vector<double> sorted = input_steps;
-  std::sort(sorted.begin(), sorted.end());
-  r.typical_step = sorted.empty() ? 0 : sorted[sorted.size() / 2];
+  const double fps = data::smpl22().fps;
+  const std::vector<double> speeds = eval::clip_kinematics(r.motion, fps).mean_joint_speed;
+  r.typical_speed = eval::percentile(eval::clip_kinematics(motion, fps).mean_joint_speed, 50);
   for (int l = 1; l < L; ++l)
-    if (edited[l] != edited[l - 1]) r.seams.push_back({4 * l, steps[4 * l - 1]});
+    if (edited[l] != edited[l - 1]) r.seams.push_back({4 * l, speeds[4 * l - 1]});
   // The first frame past the last whole token is kept too.
-  if (edited[L - 1] && frames < motion.frames) r.seams.push_back({frames, steps[frames - 1]});
+  if (edited[L - 1] && frames < motion.frames) r.seams.push_back({frames, speeds[frames - 1]});
   return r;
 }
 

@@ -27,7 +27,7 @@ std::vector<uint8_t> edit_tokens_for_ranges(const std::string& ranges, double fp
 
 struct Seam {
   int frame = 0;       // the first frame after the boundary
-  double jump = 0;     // mean joint displacement from frame - 1 to frame (m)
+  double speed = 0;    // mean joint speed from frame - 1 to frame (m/s, eval/kinematics.h)
 };
 struct EditResult {
   data::Motion motion;           // metres, the input's frames
@@ -35,7 +35,7 @@ struct EditResult {
   std::vector<float> given;      // [l, D]: the encoded input
   std::vector<uint8_t> edited;   // [l]
   std::vector<Seam> seams;
-  double typical_step = 0;       // median one-frame step of the input (m)
+  double typical_speed = 0;      // median mean joint speed of the input (m/s)
   std::vector<float> scores;     // S at each guidance update, before it is applied
 };
 

@@ -40,6 +40,21 @@ TEST(Kinematics, DerivativesOfACubicPath) {
   EXPECT_TRUE(joint_derivative(standing(3), 0, 3, kFps).empty());
 }
 
+TEST(Kinematics, MeanJointSpeedAveragesTheJoints) {
+  // The pelvis moves 10 cm a frame along x, the left wrist 5 cm along z from frame 2 on; the other
+  // 20 joints stand still.
+  data::Motion m = standing(6);
+  for (int t = 0; t < m.frames; ++t) {
+    m.at(t, 0)[0] += 0.1f * t;
+    m.at(t, 20)[2] += 0.05f * std::max(0, t - 2);
+  }
+  const ClipKinematics k = clip_kinematics(m, kFps);
+  ASSERT_EQ(k.mean_joint_speed.size(), 5u);
+  for (int t = 0; t < 5; ++t)
+    EXPECT_NEAR(k.mean_joint_speed[t], (0.1 + (t >= 2 ? 0.05 : 0.0)) * kFps / 22, 1e-5) << t;
+  EXPECT_TRUE(clip_kinematics(standing(1), kFps).mean_joint_speed.empty());
+}
+
 TEST(Kinematics, ContactsStepsCadenceClearanceAndSkating) {
   const data::Motion m = two_feet();
   const ClipKinematics k = clip_kinematics(m, kFps);
@@ -106,6 +121,11 @@ TEST(Kinematics, PercentileAndPooling) {
   EXPECT_DOUBLE_EQ(percentile({4, 1, 3, 2}, 0), 1);
   EXPECT_DOUBLE_EQ(percentile({4, 1, 3, 2}, 100), 4);
   EXPECT_TRUE(std::isnan(percentile({}, 50)));
+  EXPECT_DOUBLE_EQ(mean_of({4, 1, 3, 2}), 2.5);
+  EXPECT_DOUBLE_EQ(share_above({4, 1, 3, 2}, 2), 0.5);
+  EXPECT_DOUBLE_EQ(share_above({4, 1, 3, 2}, 4), 0.0);
+  EXPECT_TRUE(std::isnan(mean_of({})));
+  EXPECT_TRUE(std::isnan(share_above({}, 0)));
   KinematicsPool pool;
   pool.add(clip_kinematics(two_feet(), kFps));
   pool.add(clip_kinematics(standing(5), kFps));

@@ -7,6 +7,7 @@
 // quality of the motion.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -18,9 +19,9 @@
 #include "data/bvh.h"
 #include "data/npy.h"
 #include "data/skeleton.h"
+#include "eval/kinematics.h"
 #include "generate/edit.h"
 #include "generate/generate.h"
-#include "generate/motion_quality.h"
 #include "generate/pipeline.h"
 #include "gif_frames.h"
 #include "io/atomic_file.h"
@@ -306,7 +307,16 @@ TEST_F(GenerateLoop, EditKeepsGivenTokensAndFramesBitIdentical) {
     }
     for (size_t i = size_t(4 * L) * 66; i < motion.xyz.size(); ++i) ASSERT_EQ(r.motion.xyz[i], motion.xyz[i]);
     EXPECT_EQ(r.seams.size(), size_t(boundaries + (edited[L - 1] ? 1 : 0)));
-    EXPECT_GT(r.typical_step, 0.0);
+    // A seam's speed is the mean over joints of |p[f] - p[f - 1]| at 20 fps.
+    for (const auto& seam : r.seams) {
+      double sum = 0;
+      for (int j = 0; j < 22; ++j) {
+        const float *a = r.motion.at(seam.frame, j), *b = r.motion.at(seam.frame - 1, j);
+        sum += std::hypot(double(a[0]) - b[0], double(a[1]) - b[1], double(a[2]) - b[2]);
+      }
+      EXPECT_NEAR(seam.speed, sum / 22 * 20, 1e-5 * (1 + seam.speed)) << "seam at " << seam.frame;
+    }
+    EXPECT_GT(r.typical_speed, 0.0);
     EXPECT_GT(max_abs_diff(r.latents, r.given), 1e-3);
   }
   // Seconds to tokens: 0.5 s - 1.0 s at 20 fps are frames [10, 20), tokens 2, 3 and 4.
@@ -317,16 +327,30 @@ TEST_F(GenerateLoop, EditKeepsGivenTokensAndFramesBitIdentical) {
   EXPECT_THROW(generate::edit_mode_by_name("middle"), Error);
 }
 
-TEST(GenerateQuality, RigidMotionHasNoBoneVariationAndSteadySteps) {
-  data::Motion m = test_motion(30, 5);
-  for (int t = 0; t < m.frames; ++t)  // a rigid translation of the first pose
-    for (int d = 0; d < 66; ++d) m.xyz[t * 66 + d] = m.xyz[d] + (d % 3 == 0 ? 0.02f * t : 0.0f);
-  const auto q = generate::motion_quality(m, data::smpl22());
-  EXPECT_LT(q.bone_cv_max, 1e-5);
-  EXPECT_NEAR(q.step_median, 0.02, 1e-5);
-  EXPECT_NEAR(q.step_max, 0.02, 1e-5);
-  EXPECT_NEAR(q.foot_height, 0.0, 1e-6);  // the lowest foot joint stays at the clip's floor
-  EXPECT_NEAR(q.foot_skate, 0.4, 1e-4);   // 2 cm a frame at 20 fps
+// The measures `coamd generate` and `coamd edit` print (eval/kinematics.h) on a rigid translation of
+// a random pose that stands on the floor.
+TEST(GenerateQuality, RigidMotionHasNoBoneVariationAndSteadySpeed) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  const data::Motion random = test_motion(30, seed);
+  std::vector<float> pose(random.xyz.begin(), random.xyz.begin() + 66);
+  float lowest = pose[1];
+  for (int d = 1; d < 66; d += 3) lowest = std::min(lowest, pose[d]);
+  for (int d = 1; d < 66; d += 3) pose[d] -= lowest;
+  data::Motion m = random;
+  for (int t = 0; t < m.frames; ++t)
+    for (int d = 0; d < 66; ++d) m.xyz[t * 66 + d] = pose[d] + (d % 3 == 0 ? 0.02f * t : 0.0f);
+  const auto k = eval::clip_kinematics(m, data::smpl22().fps);
+  EXPECT_LT(k.bone_variation, 1e-5);
+  ASSERT_EQ(k.mean_joint_speed.size(), 29u);
+  for (double v : k.mean_joint_speed) EXPECT_NEAR(v, 0.4, 1e-4);  // 2 cm a frame at 20 fps
+  EXPECT_EQ(k.penetrating_frames, 0);
+  EXPECT_EQ(k.floating_frames, 0);
+  EXPECT_EQ(k.spike_frames, 0);
+  // Toes and ankles keep their heights, so each of their 29 steps is low, and slides at 0.4 m/s.
+  EXPECT_EQ(k.skate_speeds.size(), 4u * 29);
+  EXPECT_NEAR(eval::mean_of(k.skate_speeds), 0.4, 1e-4);
+  EXPECT_DOUBLE_EQ(eval::share_above(k.skate_speeds, eval::kSkateSpeed), 1.0);
 }
 
 // --- the CLI end to end ---------------------------------------------------------------------------

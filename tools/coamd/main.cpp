@@ -28,12 +28,12 @@
 #include "train/ae_trainer.h"
 #include "data/motion_split.h"
 #include "data/npy.h"
+#include "eval/kinematics.h"
 #include "eval/recognition.h"
 #include "train/mar_trainer.h"
 #include "train/gen_trainer.h"
 #include "blas/clblast_tuning.h"
 #include "generate/edit.h"
-#include "generate/motion_quality.h"
 #include "generate/pipeline.h"
 
 namespace {
@@ -559,12 +559,17 @@ int main(int argc, char** argv) {
                           {"weights", gen.weights}, {"seed", o.seed}, {"model", gen.model.empty() ? "default" : gen.model},
                           {"ae", gen.ae}, {"recognizer", gen.recognizer}, {"generator", gen.generator}};
   };
+  // eval/kinematics.h's measures, the ones synth-report prints for datasets.
   auto print_quality = [](const std::string& what, const coamd::data::Motion& m) {
-    const auto q = coamd::generate::motion_quality(m, coamd::data::smpl22());
-    std::printf("%s: %d frames; bone length cv mean %.4f max %.4f; foot height %.3f m, skate %.3f m/s; "
-                "one-frame step median %.4f m, max %.4f m\n",
-                what.c_str(), m.frames, q.bone_cv_mean, q.bone_cv_max, q.foot_height, q.foot_skate, q.step_median,
-                q.step_max);
+    namespace ev = coamd::eval;
+    const auto k = ev::clip_kinematics(m, coamd::data::smpl22().fps);
+    std::printf("%s: %d frames; bone length variation max %.1f mm; frames below the floor %d, floating %d; "
+                "skating %.3f m/s mean, %.0f%% of low foot steps over %.1f m/s; one-frame spikes %d of %d; "
+                "mean joint speed median %.3f m/s, max %.3f m/s\n",
+                what.c_str(), m.frames, 1000 * k.bone_variation, k.penetrating_frames, k.floating_frames,
+                ev::mean_of(k.skate_speeds), 100 * ev::share_above(k.skate_speeds, ev::kSkateSpeed), ev::kSkateSpeed,
+                k.spike_frames, k.spike_candidates, ev::percentile(k.mean_joint_speed, 50),
+                ev::percentile(k.mean_joint_speed, 100));
   };
 
   auto* generate_cmd = app.add_subcommand("generate", "Generate motions from texts (guided masked autoregression)");
@@ -636,8 +641,8 @@ int main(int argc, char** argv) {
       const auto r = coamd::generate::edit_motion(ctx, loaded.models(), motion, gen.texts.front(), edited, options);
       print_quality("edited", r.motion);
       for (const auto& s : r.seams)
-        std::printf("  seam at frame %d: jump %.4f m (%.2fx the input's median step %.4f m)\n", s.frame, s.jump,
-                    r.typical_step > 0 ? s.jump / r.typical_step : 0.0, r.typical_step);
+        std::printf("  seam at frame %d: mean joint speed %.3f m/s (%.2fx the input's median %.3f m/s)\n", s.frame,
+                    s.speed, r.typical_speed > 0 ? s.speed / r.typical_speed : 0.0, r.typical_speed);
       auto settings = settings_json(options);
       settings["input"] = gen.motion;
       settings["edited_tokens"] = r.edited;
