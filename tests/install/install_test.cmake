@@ -2,7 +2,8 @@
 # runs the consumer project against it twice: with find_package(coamd), and by hand with the flags
 # pkg-config gives (shared, and static with --static). Run as
 #   cmake -DBUILD_DIR=... -DWORK_DIR=... -DVERSION=... -DC_COMPILER=... -DCXX_COMPILER=...
-#         -DPKG_CONFIG=... -DNM=... -DMODEL_DIR=... -P install_test.cmake
+#         -DPKG_CONFIG=... -DNM=... -DMODEL_DIR=... -DBINDIR=bin -DLIBDIR=lib -DINCLUDEDIR=include
+#         -DDATADIR=share -P install_test.cmake   (the last four: the build's GNUInstallDirs)
 cmake_minimum_required(VERSION 3.16)
 set(consumer_source ${CMAKE_CURRENT_LIST_DIR}/consumer)
 set(prefix ${WORK_DIR}/prefix)
@@ -21,15 +22,16 @@ endfunction()
 file(REMOVE_RECURSE ${WORK_DIR})
 run(out ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix})
 
-# What the install promises (lib and include as GNUInstallDirs names them outside /usr).
-set(expected include/coamd/coamd.h include/coamd/coamd.hpp bin/coamd lib/libcoamd.a
-    lib/libcoamd.so lib/libcoamd.so.${major} lib/libcoamd.so.${VERSION} lib/cmake/coamd/coamdConfig.cmake
-    lib/cmake/coamd/coamdConfigVersion.cmake lib/cmake/coamd/coamdTargets.cmake
-    lib/pkgconfig/coamd.pc)
+# What the install promises.
+set(expected ${INCLUDEDIR}/coamd/coamd.h ${INCLUDEDIR}/coamd/coamd.hpp ${BINDIR}/coamd
+    ${LIBDIR}/libcoamd.a ${LIBDIR}/libcoamd.so ${LIBDIR}/libcoamd.so.${major}
+    ${LIBDIR}/libcoamd.so.${VERSION} ${LIBDIR}/cmake/coamd/coamdConfig.cmake
+    ${LIBDIR}/cmake/coamd/coamdConfigVersion.cmake ${LIBDIR}/cmake/coamd/coamdTargets.cmake
+    ${LIBDIR}/pkgconfig/coamd.pc)
 file(GLOB model_files ${MODEL_DIR}/*.safetensors)
 foreach(model_file IN LISTS model_files)
   get_filename_component(name ${model_file} NAME)
-  list(APPEND expected share/coamd/model/${name})
+  list(APPEND expected ${DATADIR}/coamd/model/${name})
 endforeach()
 foreach(path IN LISTS expected)
   if(NOT EXISTS ${prefix}/${path})
@@ -38,7 +40,7 @@ foreach(path IN LISTS expected)
 endforeach()
 
 # The shared library exports the C API only.
-run(symbols ${NM} -D --defined-only --format=posix ${prefix}/lib/libcoamd.so)
+run(symbols ${NM} -D --defined-only --format=posix ${prefix}/${LIBDIR}/libcoamd.so)
 string(REGEX MATCHALL "[^\n]+" symbols "${symbols}")
 set(api_count 0)
 foreach(line IN LISTS symbols)
@@ -49,7 +51,7 @@ foreach(line IN LISTS symbols)
   math(EXPR api_count "${api_count} + 1")
 endforeach()
 # ... and every function coamd.h declares (one without COAMD_API would be hidden).
-file(READ ${prefix}/include/coamd/coamd.h header)
+file(READ ${prefix}/${INCLUDEDIR}/coamd/coamd.h header)
 string(REGEX MATCHALL "coamd_[a-z0-9_]+\\(" declared "${header}")
 list(REMOVE_DUPLICATES declared)
 foreach(function IN LISTS declared)
@@ -64,7 +66,7 @@ if(declared_count EQUAL 0 OR NOT declared_count EQUAL api_count)
 endif()
 message(STATUS "libcoamd.so exports the ${api_count} functions of coamd.h and nothing else")
 
-run(out ${prefix}/bin/coamd devices)
+run(out ${prefix}/${BINDIR}/coamd devices)
 
 # find_package(coamd) from the prefix only.
 run(out ${CMAKE_COMMAND} -S ${consumer_source} -B ${WORK_DIR}/consumer -DCMAKE_BUILD_TYPE=Release
@@ -77,7 +79,7 @@ foreach(exe consumer_c consumer_c_static consumer_cpp)
 endforeach()
 
 # pkg-config, by hand as a Makefile would.
-set(ENV{PKG_CONFIG_PATH} ${prefix}/lib/pkgconfig)
+set(ENV{PKG_CONFIG_PATH} ${prefix}/${LIBDIR}/pkgconfig)
 run(pc_version ${PKG_CONFIG} --modversion coamd)
 string(STRIP "${pc_version}" pc_version)
 if(NOT pc_version STREQUAL VERSION)
@@ -96,7 +98,7 @@ run(out ${C_COMPILER} ${define} ${pc_cflags} ${consumer_source}/consumer.c -o
     ${WORK_DIR}/pc_consumer_c ${pc_libs})
 run(out ${C_COMPILER} ${define} ${pc_cflags} ${consumer_source}/consumer.c -o
     ${WORK_DIR}/pc_consumer_c_static ${pc_static_libs})
-run(out ${CMAKE_COMMAND} -E env LD_LIBRARY_PATH=${prefix}/lib ${WORK_DIR}/pc_consumer_c)
+run(out ${CMAKE_COMMAND} -E env LD_LIBRARY_PATH=${prefix}/${LIBDIR} ${WORK_DIR}/pc_consumer_c)
 message(STATUS "pc_consumer_c: ${out}")
 run(out ${WORK_DIR}/pc_consumer_c_static)
 message(STATUS "pc_consumer_c_static: ${out}")
