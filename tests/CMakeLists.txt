@@ -50,18 +50,6 @@ target_compile_options(test_capi_c PRIVATE -Wall -Wextra -pedantic-errors)
 add_test(NAME capi_c COMMAND test_capi_c)
 set_tests_properties(capi_c PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" RESOURCE_LOCK opencl)
 
-# ---- BEGIN fallback shared library for the C API tests (issue 13) -------------------------------
-# Until the top level builds the shared library `coamd_shared` (libcoamd.so; the install work of
-# issue 13), the C and Python tests get one here: the static library, which is position
-# independent, linked whole into a .so. Delete this block once the top level defines coamd_shared.
-if(NOT TARGET coamd_shared)
-  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/coamd_shared_empty.c "/* every object comes from libcoamd.a */\n")
-  add_library(coamd_shared SHARED ${CMAKE_CURRENT_BINARY_DIR}/coamd_shared_empty.c)
-  target_link_libraries(coamd_shared PUBLIC "$<LINK_LIBRARY:WHOLE_ARCHIVE,coamd>")
-  set_target_properties(coamd_shared PROPERTIES OUTPUT_NAME coamd LINKER_LANGUAGE CXX)
-endif()
-# ---- END fallback shared library ----------------------------------------------------------------
-
 # The C API's tests, written in C and linked against the shared library. A tiny random model
 # bundle (tests/capi/tiny_bundle) is written first; the tests run generation, editing, recognition,
 # embeddings and file output on it, check every argument's status, and run threads at once.
@@ -111,3 +99,14 @@ if(COAMD_PYTHON)
 else()
   message(STATUS "coamd: no Python 3 with numpy (apt-get install python3-numpy): the Python test is off")
 endif()
+
+# The installed package: install into a fresh prefix and build consumers against it (C and C++,
+# find_package and pkg-config). Needs the libraries and the CLI built (the default build).
+add_test(NAME install COMMAND ${CMAKE_COMMAND}
+  -DBUILD_DIR=${CMAKE_BINARY_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
+  -DVERSION=${PROJECT_VERSION} -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
+  -DPKG_CONFIG=${PKG_CONFIG_EXECUTABLE} -DNM=${CMAKE_NM} -DMODEL_DIR=${COAMD_MODEL_DIR}
+  -DBINDIR=${CMAKE_INSTALL_BINDIR} -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
+  -DINCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR} -DDATADIR=${CMAKE_INSTALL_DATADIR}
+  -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
+set_tests_properties(install PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" TIMEOUT 300)

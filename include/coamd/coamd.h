@@ -25,6 +25,13 @@
 
 #include <stddef.h>
 
+/* Marks what the shared library exports; everything else in it is hidden. */
+#if defined(__GNUC__)
+#define COAMD_API __attribute__((visibility("default")))
+#else
+#define COAMD_API
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -45,56 +52,57 @@ typedef enum coamd_status {
 typedef struct coamd_context coamd_context;
 
 /* A short name for a status, e.g. "device not found". */
-const char* coamd_status_name(coamd_status status);
+COAMD_API const char* coamd_status_name(coamd_status status);
 
 /* The message of the calling thread's last failed call; "" if none. Valid until the next call. */
-const char* coamd_last_error(void);
+COAMD_API const char* coamd_last_error(void);
 
 /* The library version, "MAJOR.MINOR.PATCH". */
-const char* coamd_version(void);
+COAMD_API const char* coamd_version(void);
 
 /* Number of OpenCL devices over all platforms. */
-coamd_status coamd_device_count(int* count);
+COAMD_API coamd_status coamd_device_count(int* count);
 
 /* A description of device `index` (name, platform, type, memory...) copied into buf (NUL-terminated,
  * truncated to size). `needed`, if not NULL, receives the full length plus one. */
-coamd_status coamd_device_describe(int index, char* buf, size_t size, size_t* needed);
+COAMD_API coamd_status coamd_device_describe(int index, char* buf, size_t size,
+                                             size_t* needed);
 
 /* Opens a context on a device: `device` is an index ("0"), a part of the device name, or NULL / ""
  * for the default (COAMD_DEVICE, else the first GPU, else the first device). */
-coamd_status coamd_context_init(const char* device, coamd_context** out);
-void coamd_context_free(coamd_context* ctx);
+COAMD_API coamd_status coamd_context_init(const char* device, coamd_context** out);
+COAMD_API void coamd_context_free(coamd_context* ctx);
 
 /* The name of the context's device, copied into buf as coamd_device_describe does. */
-coamd_status coamd_context_device_name(const coamd_context* ctx, char* buf, size_t size,
-                                       size_t* needed);
+COAMD_API coamd_status coamd_context_device_name(const coamd_context* ctx, char* buf,
+                                                 size_t size, size_t* needed);
 
 /* Runs every op on the device against the CPU reference; *passed is 1 when all agree. */
-coamd_status coamd_context_selftest(coamd_context* ctx, int* passed);
+COAMD_API coamd_status coamd_context_selftest(coamd_context* ctx, int* passed);
 
 /* ---- models ------------------------------------------------------------------------------ */
 
 typedef struct coamd_model coamd_model;
 
 /* 1 in *has when this build of the library carries the default model (model/ in the source tree). */
-coamd_status coamd_has_default_model(int* has);
+COAMD_API coamd_status coamd_has_default_model(int* has);
 
 /* Loads a model bundle onto ctx: the directory `coamd bundle` writes (ae.safetensors,
  * recognizer.safetensors, generator.safetensors), or the default model for NULL / "" (an
  * COAMD_IO_ERROR when the build has none). */
-coamd_status coamd_model_init(coamd_context* ctx, const char* bundle_dir, coamd_model** out);
+COAMD_API coamd_status coamd_model_init(coamd_context* ctx, const char* bundle_dir, coamd_model** out);
 /* The same from three files; NULL / "" takes that part from the default model. */
-coamd_status coamd_model_init_files(coamd_context* ctx, const char* ae, const char* recognizer,
+COAMD_API coamd_status coamd_model_init_files(coamd_context* ctx, const char* ae, const char* recognizer,
                                     const char* generator, coamd_model** out);
-void coamd_model_free(coamd_model* model);
+COAMD_API void coamd_model_free(coamd_model* model);
 
 /* 1 when the generator was trained with a length predictor (lengths of 0 frames draw from it). */
-coamd_status coamd_model_has_length_predictor(const coamd_model* model, int* has);
+COAMD_API coamd_status coamd_model_has_length_predictor(const coamd_model* model, int* has);
 /* The size E of the recognizer's embeddings (coamd_model_embed_*). */
-coamd_status coamd_model_embedding_size(const coamd_model* model, int* size);
+COAMD_API coamd_status coamd_model_embedding_size(const coamd_model* model, int* size);
 /* The recognizer's training classes: the default labels of coamd_model_recognize. */
-coamd_status coamd_model_class_count(const coamd_model* model, int* count);
-coamd_status coamd_model_class_name(const coamd_model* model, int index, char* buf, size_t size,
+COAMD_API coamd_status coamd_model_class_count(const coamd_model* model, int* count);
+COAMD_API coamd_status coamd_model_class_name(const coamd_model* model, int index, char* buf, size_t size,
                                     size_t* needed);
 
 /* ---- motions ----------------------------------------------------------------------------- */
@@ -108,24 +116,24 @@ typedef struct coamd_motion coamd_motion;
 
 /* A motion copied from xyz[frames][joints][3] (metres). joints must be COAMD_JOINTS, frames 1 to
  * COAMD_MAX_MOTION_FRAMES; a NaN or Inf is COAMD_NUMERIC_ERROR naming its frame and joint. */
-coamd_status coamd_motion_init(const float* xyz, int frames, int joints, coamd_motion** out);
+COAMD_API coamd_status coamd_motion_init(const float* xyz, int frames, int joints, coamd_motion** out);
 /* A motion read from a .npy (T, 22, 3) in metres, or a .bvh (with a joint map file for a rig other
  * than coamd's own, else NULL). */
-coamd_status coamd_motion_read(const char* path, const char* bvh_joint_map, coamd_motion** out);
-void coamd_motion_free(coamd_motion* motion);
+COAMD_API coamd_status coamd_motion_read(const char* path, const char* bvh_joint_map, coamd_motion** out);
+COAMD_API void coamd_motion_free(coamd_motion* motion);
 
-coamd_status coamd_motion_frames(const coamd_motion* motion, int* frames);
+COAMD_API coamd_status coamd_motion_frames(const coamd_motion* motion, int* frames);
 /* The motion's own values, frames * 22 * 3 floats owned by the motion: valid until it is freed. */
-coamd_status coamd_motion_data(const coamd_motion* motion, const float** xyz);
+COAMD_API coamd_status coamd_motion_data(const coamd_motion* motion, const float** xyz);
 /* The values copied into buf of `count` floats; `needed`, if not NULL, receives frames * 22 * 3.
  * buf may be NULL with count 0 to ask for the size only. */
-coamd_status coamd_motion_copy(const coamd_motion* motion, float* buf, size_t count, size_t* needed);
+COAMD_API coamd_status coamd_motion_copy(const coamd_motion* motion, float* buf, size_t count, size_t* needed);
 
 /* Writes the motion atomically: .npy (frames, 22, 3) float32; BVH joint rotations on an SMPL-22
  * skeleton; an animated stick-figure GIF with an optional caption (NULL: none). */
-coamd_status coamd_motion_write_npy(const coamd_motion* motion, const char* path);
-coamd_status coamd_motion_write_bvh(const coamd_motion* motion, const char* path);
-coamd_status coamd_motion_write_gif(const coamd_motion* motion, const char* path, const char* caption);
+COAMD_API coamd_status coamd_motion_write_npy(const coamd_motion* motion, const char* path);
+COAMD_API coamd_status coamd_motion_write_bvh(const coamd_motion* motion, const char* path);
+COAMD_API coamd_status coamd_motion_write_gif(const coamd_motion* motion, const char* path, const char* caption);
 
 /* ---- generation and editing -------------------------------------------------------------- */
 
@@ -149,14 +157,14 @@ typedef struct coamd_generate_options {
 } coamd_generate_options;
 
 /* The defaults of `coamd generate`. */
-coamd_generate_options coamd_generate_options_default(void);
+COAMD_API coamd_generate_options coamd_generate_options_default(void);
 
 /* Generates count motions, one per text. frames[i] is motion i's length: 4 to COAMD_MAX_FRAMES
  * (rounded down to a multiple of 4), or 0 to draw it from the model's length predictor (6 s for a
  * model without one); frames NULL: 0 for all. options NULL: the defaults. Sample i's noise
  * depends on (seed, i). motions is the caller's array of count pointers; each receives a new
  * motion the caller frees with coamd_motion_free (all NULL on failure). */
-coamd_status coamd_model_generate(coamd_model* model, const char* const* texts, const int* frames, int count,
+COAMD_API coamd_status coamd_model_generate(coamd_model* model, const char* const* texts, const int* frames, int count,
                                   const coamd_generate_options* options, coamd_motion** motions);
 
 typedef enum coamd_edit_mode {
@@ -170,7 +178,7 @@ typedef enum coamd_edit_mode {
 /* Regenerates part of motion (4 to COAMD_MAX_FRAMES + 3 frames) from text; the kept frames stay
  * bit-identical. ranges must be NULL unless mode is COAMD_EDIT_RANGES. *out receives a new
  * motion of the input's length, the caller's to free. */
-coamd_status coamd_model_edit(coamd_model* model, const coamd_motion* motion, const char* text,
+COAMD_API coamd_status coamd_model_edit(coamd_model* model, const coamd_motion* motion, const char* text,
                               coamd_edit_mode mode, const char* ranges,
                               const coamd_generate_options* options, coamd_motion** out);
 
@@ -180,7 +188,7 @@ coamd_status coamd_model_edit(coamd_model* model, const coamd_motion* motion, co
  * more), best first: labels[label_count], or the model's classes for labels NULL and label_count
  * 0. indices[top] and scores[top] (caller buffers) receive the labels' indices and cosine
  * similarities; *found (may be NULL) the number filled, min(top, labels). */
-coamd_status coamd_model_recognize(coamd_model* model, const coamd_motion* motion, const char* const* labels,
+COAMD_API coamd_status coamd_model_recognize(coamd_model* model, const coamd_motion* motion, const char* const* labels,
                                    int label_count, int top, int* indices, float* scores, int* found);
 
 typedef enum coamd_embedding {
@@ -192,9 +200,9 @@ typedef enum coamd_embedding {
 
 /* Unit-length embeddings, row-major into out[count][E] (E: coamd_model_embedding_size); out_count
  * is out's size in floats, at least count * E. */
-coamd_status coamd_model_embed_texts(coamd_model* model, const char* const* texts, int count, float* out,
+COAMD_API coamd_status coamd_model_embed_texts(coamd_model* model, const char* const* texts, int count, float* out,
                                      size_t out_count);
-coamd_status coamd_model_embed_motions(coamd_model* model, const coamd_motion* const* motions, int count,
+COAMD_API coamd_status coamd_model_embed_motions(coamd_model* model, const coamd_motion* const* motions, int count,
                                        coamd_embedding which, float* out, size_t out_count);
 
 #ifdef __cplusplus
