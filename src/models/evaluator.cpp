@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "models/slots.h"
@@ -214,6 +215,46 @@ void EvaluatorConfig::check() const {
               text_hidden > 0 && embedding > 0,
           "evaluator: every width must be positive");
   require(dropout >= 0 && dropout < 1, "evaluator: dropout must be in [0, 1)");
+}
+
+EvaluatorConfig EvaluatorConfig::preset(const std::string& name) {
+  EvaluatorConfig c;
+  const int width = name == "tiny" ? 64 : name == "small" ? 256 : 0;
+  if (width > 0) {
+    c.movement = c.motion_hidden = c.text_hidden = c.embedding = width;
+  } else if (name != "paper") {
+    fail(Status::invalid_argument, "evaluator: unknown preset '" + name + "' (tiny, small, paper)");
+  }
+  return c;
+}
+
+std::string EvaluatorConfig::to_json() const {
+  return nlohmann::json{{"motion_dim", motion_dim}, {"movement", movement}, {"motion_hidden", motion_hidden},
+                        {"word", word},         {"pos", pos},           {"text_hidden", text_hidden},
+                        {"embedding", embedding}, {"dropout", dropout},  {"slope", slope},
+                        {"eps", eps}}
+      .dump();
+}
+
+EvaluatorConfig EvaluatorConfig::from_json(const std::string& text) {
+  EvaluatorConfig c;
+  try {
+    const auto j = nlohmann::json::parse(text);
+    c.motion_dim = j.value("motion_dim", c.motion_dim);
+    c.movement = j.value("movement", c.movement);
+    c.motion_hidden = j.value("motion_hidden", c.motion_hidden);
+    c.word = j.value("word", c.word);
+    c.pos = j.value("pos", c.pos);
+    c.text_hidden = j.value("text_hidden", c.text_hidden);
+    c.embedding = j.value("embedding", c.embedding);
+    c.dropout = j.value("dropout", c.dropout);
+    c.slope = j.value("slope", c.slope);
+    c.eps = j.value("eps", c.eps);
+  } catch (const nlohmann::json::exception& e) {
+    fail(Status::format_error, std::string("evaluator config JSON: ") + e.what());
+  }
+  c.check();
+  return c;
 }
 
 struct Evaluator::Tower {

@@ -19,6 +19,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "runtime/context.h"
@@ -37,6 +38,10 @@ struct EvaluatorConfig {
   float eps = 1e-5f;         // LayerNorm
   static constexpr int kUnitLength = 4;  // frames per movement step (two stride-2 convolutions)
   void check() const;
+  // tiny (every width 64: tests, the procedural data), small (256) or paper (the widths above).
+  static EvaluatorConfig preset(const std::string& name);
+  std::string to_json() const;
+  static EvaluatorConfig from_json(const std::string& json);  // missing keys keep their defaults
 };
 
 class Evaluator {

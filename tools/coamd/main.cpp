@@ -35,6 +35,7 @@
 #include "generate/edit.h"
 #include "generate/motion_quality.h"
 #include "generate/pipeline.h"
+#include "train/evaluator_trainer.h"
 
 namespace {
 
@@ -632,6 +633,20 @@ int main(int argc, char** argv) {
         std::printf("wrote %s\n", path.c_str());
     });
   });
+
+  // --- the evaluation suite (issue 12): train evaluator, eval generation ---
+  coamd::train::EvaluatorTrainOptions evaluator_train;
+  auto* train_evaluator = group("train", "Train a model")->add_subcommand("evaluator", "Train the text-motion evaluator of `coamd eval generation` (contrastive, training split only)");
+  add_train_options(train_evaluator, evaluator_train);
+  train_evaluator->add_option("--word-vectors", evaluator_train.word_vectors, "GloVe text file (default: a fixed hashed vector per word)");
+  train_evaluator->add_option("--max-frames", evaluator_train.max_frames, "Longest clip (longer ones are cropped; a multiple of 4)")->capture_default_str();
+  train_evaluator->add_option("--margin", evaluator_train.margin, "Margin of the mismatched pairs' hinge")->capture_default_str();
+  train_evaluator->callback([&] { with_context([&](coamd::Context& ctx) {
+    const auto report = coamd::train::train_evaluator(ctx, evaluator_train, &std::cout);
+    std::printf("trained steps %lld..%lld on %d clips (%d GloVe words) in %.1f s (%.2f steps/s); wrote %s\n",
+                static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
+                report.table_words, report.seconds, report.steps_per_second, evaluator_train.out.c_str());
+  }); });
 
   // `bundle`: the three training checkpoints as one model directory of inference weights (what
   // --model takes, and what model/ holds for the default model).
