@@ -9,6 +9,7 @@
 #include "data/npy.h"
 #include "io/atomic_file.h"
 #include "runtime/error.h"
+#include "runtime/splitmix.h"
 
 namespace coamd::data {
 namespace {
@@ -19,12 +20,6 @@ int find_label(const std::vector<std::string>& labels, const std::string& name) 
 }
 
 // FNV-1a: a fixed, platform-independent order within each group.
-uint64_t fnv1a(const std::string& text) {
-  uint64_t h = 1469598103934665603ull;
-  for (const unsigned char c : text) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
-
 int64_t parse_int(const std::string& field, const std::string& where, const char* column) {
   char* end = nullptr;
   const long long value = std::strtoll(field.c_str(), &end, 10);

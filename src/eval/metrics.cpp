@@ -105,7 +105,8 @@ double frechet_distance(const GaussianFit& a, const GaussianFit& b) {
   Eigen::MatrixXd product = root * b.cov * root;
   product = 0.5 * (product + product.transpose());  // symmetric up to rounding: make it exactly so
   const double trace_sqrt = psd_eigenvalues(product).cwiseSqrt().sum();
-  return (a.mean - b.mean).squaredNorm() + a.cov.trace() + b.cov.trace() - 2.0 * trace_sqrt;
+  // Non-negative in exact arithmetic; rounding leaves about -1e-12 for identical fits.
+  return std::max(0.0, (a.mean - b.mean).squaredNorm() + a.cov.trace() + b.cov.trace() - 2.0 * trace_sqrt);
 }
 
 double fid(const Features& real, const Features& generated) {
@@ -133,7 +134,7 @@ IndexPairs draw_pairs(int n, int pairs, uint64_t seed) {
   return p;
 }
 
-int diversity_pairs(int n) { return n > 300 ? 300 : 100; }
+int diversity_pairs(int n) { return n > 300 ? 300 : std::min(n, 100); }
 
 namespace {
 

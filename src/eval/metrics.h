@@ -58,7 +58,8 @@ struct IndexPairs {
 };
 IndexPairs draw_pairs(int n, int pairs, uint64_t seed);
 
-// The protocol's pair count for n generated samples: 300, or 100 when n <= 300.
+// The protocol's pair count for n generated samples: 300, or 100 when n <= 300; a set smaller than
+// 100 (a tiny test set, where the protocol's script fails) uses all its n rows.
 int diversity_pairs(int n);
 
 // Diversity: mean_k ||x_first[k] - x_second[k]||_2 over draw_pairs(n, pairs, seed).

@@ -39,8 +39,7 @@ std::string lower(std::string s) {
 // FNV-1a of the word's bytes, then one SplitMix64 stream per pair of values (Box-Muller):
 // fixed arithmetic, the same vectors on every platform.
 void hashed_vector(const std::string& word, int dim, float* out) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (unsigned char c : word) h = (h ^ c) * 0x100000001b3ull;
+  const uint64_t h = fnv1a(word);
   for (int i = 0; i < dim; i += 2) {
     const uint64_t a = splitmix64(h + 2 * uint64_t(i)), b = splitmix64(h + 2 * uint64_t(i) + 1);
     const double u1 = (double(a >> 11) + 1.0) * 0x1.0p-53, u2 = double(b >> 11) * 0x1.0p-53;

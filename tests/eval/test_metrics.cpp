@@ -201,6 +201,8 @@ TEST(Metrics, DrawPairsWithoutReplacementAndBySeed) {
   EXPECT_EQ(std::set<int>(all.first.begin(), all.first.end()).size(), 5u);
   EXPECT_EQ(diversity_pairs(300), 100);
   EXPECT_EQ(diversity_pairs(301), 300);
+  EXPECT_EQ(diversity_pairs(100), 100);
+  EXPECT_EQ(diversity_pairs(7), 7);
 }
 
 TEST(Metrics, DiversityIsTheMeanDistanceOfItsPairs) {

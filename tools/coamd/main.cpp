@@ -36,6 +36,8 @@
 #include "generate/motion_quality.h"
 #include "generate/pipeline.h"
 #include "train/evaluator_trainer.h"
+#include "eval/generation_eval.h"
+#include "runtime/splitmix.h"
 
 namespace {
 
@@ -647,6 +649,55 @@ int main(int argc, char** argv) {
                 static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
                 report.table_words, report.seconds, report.steps_per_second, evaluator_train.out.c_str());
   }); });
+
+  struct GenerationEvalCli {
+    coamd::eval::GenerationEvalOptions options;
+    std::string model, json;
+    bool no_guidance = false;
+  } gen_eval;
+  auto* eval_generation = group("eval", "Evaluate a model")->add_subcommand("generation", "Table 1: R-precision, FID, MM-Dist, Diversity, CLIP-score and physical plausibility of generated vs real test motions");
+  eval_generation->add_option("--data", gen_eval.options.data_dir, "Dataset directory")->required();
+  eval_generation->add_option("--evaluator", gen_eval.options.evaluator, "Evaluator checkpoint (coamd train evaluator)")->required();
+  eval_generation->add_option("--model", gen_eval.model, "Model bundle directory (default: the model built into coamd)");
+  eval_generation->add_option("--split", gen_eval.options.split, "Split to evaluate")->capture_default_str();
+  eval_generation->add_option("--limit", gen_eval.options.limit, "Use only the first N ids of the split (0: all)");
+  eval_generation->add_option("--held-out-styles", gen_eval.options.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
+  eval_generation->add_option("--repeats", gen_eval.options.repeats, "Repetitions (mean and 95 % CI over them)")->capture_default_str();
+  eval_generation->add_option("--batch", gen_eval.options.batch, "R-precision batch size")->capture_default_str();
+  eval_generation->add_option("--seed", gen_eval.options.seed, "Seed of captions, shuffles and generation")->capture_default_str();
+  eval_generation->add_option("--steps", gen_eval.options.generation.steps, "Masked generation steps K")->capture_default_str();
+  eval_generation->add_option("--ode-steps", gen_eval.options.generation.flow.steps, "ODE steps per prediction")->capture_default_str();
+  eval_generation->add_option("--cfg", gen_eval.options.generation.flow.guidance_scale, "Classifier-free guidance scale s")->capture_default_str();
+  eval_generation->add_option("--gamma", gen_eval.options.generation.gamma, "Recognizer guidance step gamma")->capture_default_str();
+  eval_generation->add_flag("--no-guidance", gen_eval.no_guidance, "No recognizer guidance (the w/o MAR row)");
+  eval_generation->add_flag("--guidance-once", gen_eval.options.generation.guidance_at_end, "Guide once after the last step (w/o autoregression)");
+  eval_generation->add_option("--json", gen_eval.json, "Also write the results as JSON (with the command line and the checkpoints' hashes)");
+  eval_generation->callback([&] {
+    gen_eval.options.generation.guidance = !gen_eval.no_guidance;
+    if (!gen_eval.model.empty()) gen_eval.options.bundle = coamd::generate::bundle_in(gen_eval.model);
+    gen_eval.options.progress = &std::cerr;
+    with_context([&](coamd::Context& ctx) {
+      const auto report = coamd::eval::evaluate_generation(ctx, gen_eval.options);
+      std::cout << coamd::eval::markdown_report(report);
+      if (gen_eval.json.empty()) return;
+      const auto hash = [](const std::string& path) {
+        if (path.empty()) return std::string("default");
+        char hex[17];
+        std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(coamd::fnv1a(coamd::io::read_file(path))));
+        return std::string("fnv1a64:") + hex;
+      };
+      const auto& b = gen_eval.options.bundle;
+      nlohmann::json j = coamd::eval::json_report(report);
+      std::string command;
+      for (int i = 0; i < argc; ++i) command += (i ? " " : "") + std::string(argv[i]);
+      j["command"] = command;
+      j["evaluator"] = {{"path", gen_eval.options.evaluator}, {"hash", hash(gen_eval.options.evaluator)}};
+      j["model"] = {{"path", gen_eval.model.empty() ? "default" : gen_eval.model},
+                    {"ae", hash(b.ae)}, {"recognizer", hash(b.recognizer)}, {"generator", hash(b.generator)}};
+      coamd::io::write_file_atomic(gen_eval.json, j.dump(2) + "\n");
+      std::printf("wrote %s\n", gen_eval.json.c_str());
+    });
+  });
 
   // `bundle`: the three training checkpoints as one model directory of inference weights (what
   // --model takes, and what model/ holds for the default model).

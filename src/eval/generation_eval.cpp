@@ -1,0 +1,238 @@
+#include "eval/generation_eval.h"
+
+#include <algorithm>
+#include <chrono>
+#include <ostream>
+#include <random>
+
+#include "data/motion_split.h"
+#include "eval/kinematics.h"
+#include "ops/philox.h"
+#include "runtime/error.h"
+#include "train/evaluator_checkpoint.h"
+
+namespace coamd::eval {
+namespace {
+
+constexpr int kUnit = models::EvaluatorConfig::kUnitLength;
+constexpr int kMaxFrames = 196;
+
+Features to_features(const std::vector<float>& values, int rows, int cols) {
+  return Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(values.data(), rows,
+                                                                                                 cols)
+      .cast<double>();
+}
+
+// Rows [begin, end) of the batches of `batch` over n items.
+template <class F>
+Features in_batches(int n, int batch, int cols, F&& embed) {
+  require(batch >= 1, "evaluator embeddings: the batch must be positive");
+  Features out(n, cols);
+  for (int begin = 0; begin < n; begin += batch) {
+    const int end = std::min(n, begin + batch);
+    out.middleRows(begin, end - begin) = to_features(embed(begin, end), end - begin, cols);
+  }
+  return out;
+}
+
+MeanInterval over(const std::vector<Plausibility>& reps, double Plausibility::*field) {
+  std::vector<double> values;
+  for (const Plausibility& p : reps) values.push_back(p.*field);
+  return mean_ci95(values);
+}
+
+nlohmann::json interval_json(const MeanInterval& m) { return {{"mean", m.mean}, {"ci95", m.ci95}}; }
+
+}  // namespace
+
+Features embed_evaluator_motions(Context& ctx, models::Evaluator& evaluator, const data::NormStats& stats,
+                                 const std::vector<const data::Motion*>& motions, int batch) {
+  const int C = evaluator.config().motion_dim;
+  return in_batches(static_cast<int>(motions.size()), batch, evaluator.config().embedding, [&](int begin, int end) {
+    std::vector<int> lengths;
+    for (int i = begin; i < end; ++i) {
+      const data::Motion& m = *motions[size_t(i)];
+      require(m.joints * 3 == C, "evaluator embeddings: motion " + std::to_string(i) + " has " +
+                                     std::to_string(m.joints) + " joints, the evaluator " + std::to_string(C / 3));
+      require(m.frames >= kUnit, "evaluator embeddings: motion " + std::to_string(i) + " has " +
+                                     std::to_string(m.frames) + " frames, fewer than " + std::to_string(kUnit));
+      lengths.push_back(m.frames - m.frames % kUnit);
+    }
+    const int frames = *std::max_element(lengths.begin(), lengths.end());
+    std::vector<float> x(size_t(end - begin) * frames * C, 0.0f);
+    for (int i = begin; i < end; ++i) {
+      float* row = x.data() + size_t(i - begin) * frames * C;
+      std::copy_n(motions[size_t(i)]->xyz.begin(), size_t(lengths[size_t(i - begin)]) * C, row);
+      data::normalize(stats, row, lengths[size_t(i - begin)]);
+    }
+    return download(ctx, evaluator.encode_motion(x, frames, lengths, false, 0));
+  });
+}
+
+Features embed_evaluator_captions(Context& ctx, models::Evaluator& evaluator, const text::WordVectors& words,
+                                  const std::vector<const data::Caption*>& captions, int batch) {
+  return in_batches(static_cast<int>(captions.size()), batch, evaluator.config().embedding, [&](int begin, int end) {
+    const text::CaptionFeatures f =
+        text::caption_features(words, {captions.begin() + begin, captions.begin() + end});
+    return download(ctx, evaluator.encode_text(f.words, f.pos, f.tokens, f.lengths));
+  });
+}
+
+Plausibility plausibility(const std::vector<const data::Motion*>& motions, double fps) {
+  KinematicsPool pool;
+  for (const data::Motion* m : motions) pool.add(clip_kinematics(*m, fps));
+  Plausibility p;
+  const auto share = [](double part, double whole) { return whole > 0 ? part / whole : 0.0; };
+  p.skating = share(double(std::count_if(pool.skate_speeds.begin(), pool.skate_speeds.end(),
+                                         [](double v) { return v > kSkateSpeed; })),
+                    double(pool.skate_speeds.size()));
+  p.penetration = share(double(pool.penetrating_frames), double(pool.frames));
+  p.floating = share(double(pool.floating_frames), double(pool.frames));
+  double jerk = 0;
+  size_t samples = 0;
+  for (const std::vector<double>& joint : pool.jerk) {
+    for (double v : joint) jerk += v;
+    samples += joint.size();
+  }
+  p.jerk = share(jerk, double(samples));
+  for (double v : pool.bone_variations) p.bone_variation += v;
+  p.bone_variation = share(p.bone_variation, double(pool.bone_variations.size()));
+  return p;
+}
+
+PlausibilitySummary summarise(const std::vector<Plausibility>& reps) {
+  return {over(reps, &Plausibility::skating), over(reps, &Plausibility::penetration),
+          over(reps, &Plausibility::floating), over(reps, &Plausibility::jerk),
+          over(reps, &Plausibility::bone_variation)};
+}
+
+GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptions& o) {
+  const std::string name = "eval generation";
+  const auto start = std::chrono::steady_clock::now();
+  require(o.repeats >= 1, name + ": --repeats must be at least 1");
+  require(o.batch >= 2, name + ": the R-precision batch must hold at least 2 samples");
+  const train::EvaluatorCheckpoint checkpoint = train::read_evaluator_checkpoint(o.evaluator);
+  const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
+  require(dataset.skeleton && dataset.skeleton->num_joints() * 3 == checkpoint.config.motion_dim,
+          name + ": the skeleton of '" + o.data_dir + "' does not have the evaluator's joints");
+  // The real motions and their lengths, fixed over the repetitions.
+  std::vector<data::Motion> real;
+  std::vector<const data::Entry*> entries;
+  for (const data::Entry& e : dataset.entries) {
+    const int frames = std::min(e.frames, kMaxFrames);
+    if (e.captions.empty() || frames < kUnit) continue;
+    data::Motion m;
+    m.frames = frames - frames % kUnit;
+    m.joints = dataset.skeleton->num_joints();
+    const data::Motion& clip = dataset.clips[size_t(e.clip)];
+    m.xyz.assign(clip.at(e.start, 0), clip.at(e.start, 0) + size_t(m.frames) * m.joints * 3);
+    real.push_back(std::move(m));
+    entries.push_back(&e);
+  }
+  const int n = static_cast<int>(real.size());
+  require(n >= o.batch, name + ": split '" + o.split + "' of '" + o.data_dir + "' has " + std::to_string(n) +
+                            " captioned clips, fewer than one R-precision batch of " + std::to_string(o.batch));
+
+  auto evaluator = train::load_evaluator(ctx, checkpoint);
+  generate::LoadedModels models = generate::load_bundle(ctx, o.bundle);
+  std::vector<const data::Motion*> real_ptrs;
+  for (const data::Motion& m : real) real_ptrs.push_back(&m);
+  const Features real_embedding = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, real_ptrs);
+  const double fps = dataset.skeleton->fps;
+  const Plausibility real_plausibility = plausibility(real_ptrs, fps);
+
+  GenerationEvalReport report;
+  report.clips = n;
+  report.repeats = o.repeats;
+  report.batch = o.batch;
+  report.rows = {{"Real", {}, {}, {}, {}}, {o.generation.guidance ? "CoAMD" : "w/o MAR", {}, {}, {}, {}}};
+  constexpr int kGenerateBatch = 32;
+  for (int r = 0; r < o.repeats; ++r) {
+    if (o.progress) *o.progress << name << ": repetition " << r + 1 << "/" << o.repeats << std::endl;
+    const uint64_t seed = ops::philox::derive_seed(o.seed, uint64_t(r));
+    std::mt19937_64 rng(seed);
+    std::vector<const data::Caption*> captions;
+    for (const data::Entry* e : entries) captions.push_back(&e->captions[rng() % e->captions.size()]);
+    std::vector<data::Motion> generated;
+    for (int begin = 0; begin < n; begin += kGenerateBatch) {
+      std::vector<generate::Request> requests;
+      for (int i = begin; i < std::min(n, begin + kGenerateBatch); ++i)
+        requests.push_back({captions[size_t(i)]->text, real[size_t(i)].frames / kUnit, {}, {}});
+      generate::GenerateOptions g = o.generation;
+      g.seed = ops::philox::derive_seed(seed, uint64_t(1 + begin / kGenerateBatch));
+      for (generate::Sample& s : generate::generate(ctx, models.models(), requests, g))
+        generated.push_back(std::move(s.motion));
+    }
+    std::vector<const data::Motion*> generated_ptrs;
+    for (const data::Motion& m : generated) generated_ptrs.push_back(&m);
+    const Features text = embed_evaluator_captions(ctx, *evaluator, checkpoint.words, captions);
+    const Features motion = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, generated_ptrs);
+    report.rows[0].scores.push_back(generation_scores(text, real_embedding, real_embedding, o.batch, seed));
+    report.rows[0].plausibility.push_back(real_plausibility);
+    report.rows[1].scores.push_back(generation_scores(text, motion, real_embedding, o.batch, seed));
+    report.rows[1].plausibility.push_back(plausibility(generated_ptrs, fps));
+  }
+  for (GenerationEvalRow& row : report.rows) {
+    row.summary = summarise(row.scores);
+    row.plausibility_summary = summarise(row.plausibility);
+  }
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return report;
+}
+
+std::string markdown_report(const GenerationEvalReport& report) {
+  std::vector<std::pair<std::string, ScoreSummary>> rows;
+  for (const GenerationEvalRow& row : report.rows) rows.emplace_back(row.name, row.summary);
+  std::string out = markdown_table(rows);
+  out += "\n| | Foot skating | Penetration | Floating | Jerk (m/s³) | Bone-length variation (m) |\n"
+         "|---|---|---|---|---|---|\n";
+  for (const GenerationEvalRow& row : report.rows) {
+    const PlausibilitySummary& p = row.plausibility_summary;
+    out += "| " + row.name + " |";
+    for (const MeanInterval* m : {&p.skating, &p.penetration, &p.floating, &p.jerk, &p.bone_variation}) {
+      char cell[64];
+      std::snprintf(cell, sizeof cell, " %.3f ± %.3f |", m->mean, m->ci95);
+      out += cell;
+    }
+    out += "\n";
+  }
+  char footer[160];
+  std::snprintf(footer, sizeof footer, "\n%d clips, %d repetitions (mean ± 95 %% CI), R-precision batches of %d; %.1f s\n",
+                report.clips, report.repeats, report.batch, report.seconds);
+  return out + footer;
+}
+
+nlohmann::json json_report(const GenerationEvalReport& report) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const GenerationEvalRow& row : report.rows) {
+    const ScoreSummary& s = row.summary;
+    const PlausibilitySummary& p = row.plausibility_summary;
+    nlohmann::json reps = nlohmann::json::array();
+    for (size_t r = 0; r < row.scores.size(); ++r) {
+      const GenerationScores& g = row.scores[r];
+      const Plausibility& q = row.plausibility[r];
+      reps.push_back({{"r_precision", g.matching.r_precision}, {"fid", g.fid}, {"mm_dist", g.matching.mm_dist},
+                      {"diversity", g.diversity}, {"clip_score", g.clip_score}, {"skating", q.skating},
+                      {"penetration", q.penetration}, {"floating", q.floating}, {"jerk", q.jerk},
+                      {"bone_variation", q.bone_variation}});
+    }
+    rows.push_back({{"name", row.name},
+                    {"r_precision_top1", interval_json(s.r_precision[0])},
+                    {"r_precision_top2", interval_json(s.r_precision[1])},
+                    {"r_precision_top3", interval_json(s.r_precision[2])},
+                    {"fid", interval_json(s.fid)},
+                    {"mm_dist", interval_json(s.mm_dist)},
+                    {"diversity", interval_json(s.diversity)},
+                    {"clip_score", interval_json(s.clip_score)},
+                    {"skating", interval_json(p.skating)},
+                    {"penetration", interval_json(p.penetration)},
+                    {"floating", interval_json(p.floating)},
+                    {"jerk", interval_json(p.jerk)},
+                    {"bone_variation", interval_json(p.bone_variation)},
+                    {"repetitions", reps}});
+  }
+  return {{"clips", report.clips}, {"repeats", report.repeats}, {"batch", report.batch},
+          {"seconds", report.seconds}, {"rows", rows}};
+}
+
+}  // namespace coamd::eval

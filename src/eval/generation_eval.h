@@ -1,0 +1,93 @@
+// `coamd eval generation` (issue 12; paper section 4, table 1; model-spec 6.1): the T2M protocol on
+// a split's captions and lengths with the evaluator of train/evaluator_trainer.h, independent of
+// the recognizer that guides generation.
+//
+// Every entry of the split is one sample: its motion from its first frame, at most 196 frames,
+// rounded down to whole tokens of 4 frames, and that length given to the generator. Repetition r
+// (of `repeats`, seeds derived from `seed` and r): one random caption per entry; the bundle
+// generates a motion for each (generation seeds derived from r and the batch); the evaluator
+// embeds captions, real and generated motions (normalised with the evaluator's own statistics);
+// eval::generation_scores scores the generated row and the "Real" row (the real motions paired
+// with the same captions), and the physical plausibility of both sets is measured. The report is
+// the mean and 95 % interval of every score over the repetitions.
+//
+// Physical plausibility (eval/kinematics.h's definitions, 20 fps, metres, floor y = 0):
+//   skating       share of low foot-joint frame steps (toe or ankle within kSkateHeight = 2 cm of
+//                 its lowest height in the clip) sliding faster than kSkateSpeed = 0.2 m/s
+//   penetration   share of frames with a joint below -kFloorTolerance = -1 cm
+//   floating      share of frames whose lowest joint is above kFloatHeight = 5 cm
+//   jerk          mean over joints and frames of |third difference of positions| * fps^3, m/s^3
+//   bone variation mean over clips of the largest (max - min) length of a bone within the clip, m
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "data/dataset.h"
+#include "data/normalization.h"
+#include "eval/metrics.h"
+#include "generate/bundle.h"
+#include "generate/generate.h"
+#include "models/evaluator.h"
+#include "runtime/context.h"
+#include "text/caption_features.h"
+
+namespace coamd::eval {
+
+// Evaluator embeddings, in batches of `batch` zero-padded to their longest member: motions
+// (joint positions in metres; each cut to a whole number of 4-frame steps, at least one) and
+// captions.
+Features embed_evaluator_motions(Context& ctx, models::Evaluator& evaluator, const data::NormStats& stats,
+                                 const std::vector<const data::Motion*>& motions, int batch = 32);
+Features embed_evaluator_captions(Context& ctx, models::Evaluator& evaluator, const text::WordVectors& words,
+                                  const std::vector<const data::Caption*>& captions, int batch = 32);
+
+struct Plausibility {
+  double skating = 0, penetration = 0, floating = 0, jerk = 0, bone_variation = 0;
+};
+// The measures above over a set of motions at `fps`.
+Plausibility plausibility(const std::vector<const data::Motion*>& motions, double fps);
+
+struct PlausibilitySummary {
+  MeanInterval skating, penetration, floating, jerk, bone_variation;
+};
+PlausibilitySummary summarise(const std::vector<Plausibility>& repetitions);
+
+struct GenerationEvalOptions {
+  std::string data_dir, evaluator;  // evaluator: a checkpoint of `coamd train evaluator`
+  generate::BundleFiles bundle;     // empty paths: the default model's parts
+  std::string split = "test";
+  int limit = 0;
+  std::vector<std::string> held_out_styles;
+  int repeats = 20;
+  int batch = 32;  // R-precision batches (a smaller split needs a smaller one)
+  uint64_t seed = 0;
+  generate::GenerateOptions generation;  // guidance on or off, K, CFG...; its seed is ignored
+  std::ostream* progress = nullptr;
+};
+
+struct GenerationEvalRow {
+  std::string name;
+  std::vector<GenerationScores> scores;    // per repetition
+  std::vector<Plausibility> plausibility;  // per repetition
+  ScoreSummary summary;
+  PlausibilitySummary plausibility_summary;
+};
+
+struct GenerationEvalReport {
+  int clips = 0, repeats = 0, batch = 0;
+  std::vector<GenerationEvalRow> rows;  // "Real", then the generated one
+  double seconds = 0;
+};
+
+GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptions& options);
+
+// The paper's table-1 layout (metrics.h's markdown_table) and a table of the plausibility measures.
+std::string markdown_report(const GenerationEvalReport& report);
+// Every row's summary ({"mean", "ci95"} per score) and per-repetition values, and the run's facts.
+nlohmann::json json_report(const GenerationEvalReport& report);
+
+}  // namespace coamd::eval

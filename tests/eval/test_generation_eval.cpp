@@ -1,0 +1,200 @@
+// `coamd eval generation` (eval/generation_eval.h) on tiny random models and a tiny procedural
+// set: the evaluator's embeddings of padded batches against its double reference, the
+// plausibility measures on constructed clips, the Real row (FID 0 against itself, independent of
+// the generator and of guidance), determinism by seed, and the CLI's table and JSON.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "../models/model_test.h"
+#include "constructed_clips.h"
+#include "data/motion_split.h"
+#include "data/synth.h"
+#include "eval/generation_eval.h"
+#include "io/atomic_file.h"
+#include "op_test.h"
+#include "ref/evaluator.h"
+#include "scratch.h"
+#include "train/ae_checkpoint.h"
+#include "train/evaluator_checkpoint.h"
+#include "train/gen_checkpoint.h"
+#include "train/mar_checkpoint.h"
+
+namespace coamd::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The synth set (test split: 9 clips of 40-48 frames), a bundle of tiny random networks
+// (the generator's parameters random, so that its velocity is not its init's zero) and a tiny
+// random evaluator, all sharing the dataset's statistics.
+struct Fixture {
+  ScratchDir dir{"generation-eval"};
+  std::string data, bundle, evaluator;
+  Fixture() {
+    data::SynthDatasetOptions o;
+    o.out = data = (dir.path() / "synth").string();
+    o.clips = 60;
+    o.seed = 4;
+    o.clip.min_frames = 40;
+    o.clip.max_frames = 48;
+    data::write_synth_dataset(o);
+    const data::NormStats stats = data::dataset_stats(data::load_motion_split(data, "train", 0));
+    bundle = (dir.path() / "bundle").string();
+    fs::create_directories(bundle);
+    const uint64_t seed = 77;
+    models::Autoencoder ae(ctx(), models::AeConfig::preset("tiny"), seed);
+    models::Recognizer mar(ctx(), models::MarConfig::preset("tiny"),
+                           text::Vocabulary::build({"a person walks forward", "a person jumps"}, nullptr), seed + 1);
+    models::Generator generator(ctx(), models::GeneratorConfig::preset("tiny"), seed + 2);
+    upload(ctx(), generator.params().flat_params(), to_floats(random_params(generator.params(), seed + 3)));
+    train::save_autoencoder(ctx(), bundle + "/ae.safetensors", ae, stats);
+    train::save_recognizer(ctx(), bundle + "/recognizer.safetensors", mar, stats, {});
+    train::GenCheckpoint parts;
+    parts.ae = {"ae.safetensors", "", generator.config().transformer.channels};
+    parts.text_encoder = {"recognizer.safetensors", "", generator.config().transformer.condition};
+    train::save_generator(ctx(), bundle + "/generator.safetensors", generator, parts);
+    const models::Evaluator e(ctx(), models::EvaluatorConfig::preset("tiny"), seed + 4);
+    evaluator = (dir.path() / "evaluator.safetensors").string();
+    train::save_evaluator(ctx(), evaluator, e, stats, text::WordVectors(e.config().word));
+  }
+};
+
+Fixture& fixture() {
+  static Fixture f;
+  return f;
+}
+
+eval::GenerationEvalOptions fast_options() {
+  eval::GenerationEvalOptions o;
+  o.data_dir = fixture().data;
+  o.evaluator = fixture().evaluator;
+  o.bundle = generate::bundle_in(fixture().bundle);
+  o.repeats = 2;
+  o.batch = 4;
+  o.seed = 5;
+  o.generation.steps = 2;
+  o.generation.flow.steps = 2;
+  return o;
+}
+
+TEST(GenerationEval, MotionEmbeddingsOfPaddedBatchesMatchReference) {
+  const train::EvaluatorCheckpoint c = train::read_evaluator_checkpoint(fixture().evaluator);
+  auto evaluator = train::load_evaluator(ctx(), c);
+  const data::Motion a = eval::test::standing(13), b = eval::test::two_feet();  // 13: one frame cut
+  const eval::Features got = eval::embed_evaluator_motions(ctx(), *evaluator, c.stats, {&a, &b}, 2);
+  ref::Mat x = ref::Mat::Zero(2 * 40, 66);
+  for (int i = 0; i < 2; ++i) {
+    const data::Motion& m = i == 0 ? a : b;
+    const int frames = m.frames - m.frames % 4;
+    for (int t = 0; t < frames; ++t)
+      for (int d = 0; d < 66; ++d) x(i * 40 + t, d) = (m.xyz[size_t(t) * 66 + d] - c.stats.mean[d]) / c.stats.std[d];
+  }
+  const ref::ParamMap params =
+      unpack_params(evaluator->params(), to_doubles(download(ctx(), evaluator->params().flat_params())));
+  const ref::Mat want = ref::evaluator_motion(c.config, params, x, 40, {12, 40}, false, 0);
+  expect_nmse(flat(ref::Mat(got)), flat(want), 1e-9, "motion embeddings");
+}
+
+TEST(GenerationEval, PlausibilityOfConstructedClips) {
+  const data::Motion still = eval::test::standing(20);
+  const eval::Plausibility p = eval::plausibility({&still}, eval::test::kFps);
+  EXPECT_EQ(p.skating, 0.0);
+  EXPECT_EQ(p.penetration, 0.0);
+  EXPECT_EQ(p.floating, 0.0);
+  EXPECT_NEAR(p.jerk, 0.0, 1e-9);
+  EXPECT_NEAR(p.bone_variation, 0.0, 1e-9);
+  data::Motion sunk = still, lifted = still;
+  for (size_t i = 1; i < still.xyz.size(); i += 3) sunk.xyz[i] -= 0.1f, lifted.xyz[i] += 0.2f;
+  EXPECT_EQ(eval::plausibility({&sunk}, eval::test::kFps).penetration, 1.0);
+  EXPECT_EQ(eval::plausibility({&lifted}, eval::test::kFps).floating, 1.0);
+  EXPECT_EQ(eval::plausibility({&still, &lifted}, eval::test::kFps).floating, 0.5);  // pooled over frames
+  const data::Motion sliding = eval::test::two_feet();  // the right foot slides 0.4 m/s for 5 frames
+  EXPECT_GT(eval::plausibility({&sliding}, eval::test::kFps).skating, 0.0);
+}
+
+TEST(GenerationEval, RealRowScoresTheTestSetAgainstItself) {
+  const eval::GenerationEvalOptions o = fast_options();
+  const eval::GenerationEvalReport guided = eval::evaluate_generation(ctx(), o);
+  ASSERT_EQ(guided.rows.size(), 2u);
+  EXPECT_EQ(guided.rows[0].name, "Real");
+  EXPECT_EQ(guided.rows[1].name, "CoAMD");
+  EXPECT_GE(guided.clips, 4);
+  for (const eval::GenerationEvalRow& row : guided.rows) {
+    ASSERT_EQ(row.scores.size(), 2u);
+    for (const eval::GenerationScores& s : row.scores) {
+      EXPECT_EQ(s.matching.samples, guided.clips - guided.clips % 4);
+      EXPECT_LE(s.matching.r_precision[0], s.matching.r_precision[1]);
+      EXPECT_LE(s.matching.r_precision[1], s.matching.r_precision[2]);
+      EXPECT_LE(s.matching.r_precision[2], 1.0);
+      EXPECT_GT(s.diversity, 0.0);
+    }
+  }
+  for (const eval::GenerationScores& s : guided.rows[0].scores) EXPECT_NEAR(s.fid, 0.0, 1e-6);
+  EXPECT_GT(guided.rows[1].summary.fid.mean, 1e-3);  // random networks do not reproduce the test set
+  EXPECT_EQ(guided.rows[0].plausibility_summary.skating.ci95, 0.0);  // the same real clips each time
+
+  // The Real row depends on the captions, the evaluator and the seed only: the same without
+  // guidance; the generated row changes, and the whole report repeats with the seed.
+  eval::GenerationEvalOptions plain = o;
+  plain.generation.guidance = false;
+  const eval::GenerationEvalReport unguided = eval::evaluate_generation(ctx(), plain);
+  EXPECT_EQ(unguided.rows[1].name, "w/o MAR");
+  const auto same_scores = [](const eval::GenerationScores& a, const eval::GenerationScores& b) {
+    return a.matching.r_precision == b.matching.r_precision && a.matching.mm_dist == b.matching.mm_dist &&
+           a.fid == b.fid && a.diversity == b.diversity && a.clip_score == b.clip_score;
+  };
+  for (int r = 0; r < 2; ++r) {
+    EXPECT_TRUE(same_scores(guided.rows[0].scores[r], unguided.rows[0].scores[r])) << r;
+    EXPECT_FALSE(same_scores(guided.rows[1].scores[r], unguided.rows[1].scores[r])) << r;
+  }
+  std::printf("eval generation: %.1f s guided, %.1f s unguided\n", guided.seconds, unguided.seconds);
+  const eval::GenerationEvalReport again = eval::evaluate_generation(ctx(), plain);
+  for (int row = 0; row < 2; ++row)
+    for (int r = 0; r < 2; ++r) EXPECT_TRUE(same_scores(again.rows[row].scores[r], unguided.rows[row].scores[r]));
+}
+
+TEST(GenerationEval, BadInputIsAClearError) {
+  eval::GenerationEvalOptions o = fast_options();
+  o.batch = 64;  // more than the test split holds
+  EXPECT_THROW(eval::evaluate_generation(ctx(), o), Error);
+  o = fast_options();
+  o.evaluator = fixture().bundle + "/ae.safetensors";
+  try {
+    eval::evaluate_generation(ctx(), o);
+    ADD_FAILURE() << "an autoencoder is no evaluator";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.status(), Status::format_error);
+    EXPECT_NE(std::string(e.what()).find("ae.safetensors"), std::string::npos) << e.what();
+  }
+}
+
+TEST(GenerationEval, CliPrintsTheTablesAndWritesJson) {
+  const std::string coamd = std::string(COAMD_BINARY_DIR) + "/coamd";
+  if (!fs::exists(coamd)) GTEST_SKIP() << "no CLI at " << coamd;
+  const std::string out = (fixture().dir.path() / "table.md").string(), json = (fixture().dir.path() / "r.json").string();
+  const std::string command = "'" + coamd + "' eval generation --data '" + fixture().data + "' --evaluator '" +
+                              fixture().evaluator + "' --model '" + fixture().bundle +
+                              "' --repeats 2 --batch 4 --steps 2 --ode-steps 2 --no-guidance --json '" + json + "' > '" +
+                              out + "' 2>/dev/null";
+  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+  const std::string table = io::read_file(out);
+  EXPECT_NE(table.find("| | R-precision top-1 | top-2 | top-3 | FID | MM-Dist | Diversity | CLIP-score |"), std::string::npos)
+      << table;
+  EXPECT_NE(table.find("| Real |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| w/o MAR |"), std::string::npos) << table;
+  EXPECT_NE(table.find("Foot skating"), std::string::npos) << table;
+  const auto j = nlohmann::json::parse(io::read_file(json));
+  ASSERT_EQ(j.at("rows").size(), 2u);
+  EXPECT_EQ(j.at("rows")[0].at("name"), "Real");
+  EXPECT_EQ(j.at("rows")[0].at("repetitions").size(), 2u);
+  EXPECT_NEAR(j.at("rows")[0].at("fid").at("mean").get<double>(), 0.0, 1e-6);
+  EXPECT_EQ(j.at("repeats"), 2);
+  EXPECT_NE(j.at("command").get<std::string>().find("--no-guidance"), std::string::npos);
+  EXPECT_EQ(j.at("evaluator").at("hash").get<std::string>().rfind("fnv1a64:", 0), 0u);
+}
+
+}  // namespace
+}  // namespace coamd::test
