@@ -146,23 +146,32 @@ GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptio
   report.repeats = o.repeats;
   report.batch = o.batch;
   report.rows = {{"Real", {}, {}, {}, {}}, {o.generation.guidance ? "CoAMD" : "w/o MAR", {}, {}, {}, {}}};
+  require(o.multimodality_prompts >= 0 && o.multimodality_prompts <= n,
+          name + ": MultiModality prompts must be in [0, " + std::to_string(n) + "], got " +
+              std::to_string(o.multimodality_prompts));
+  report.multimodality_prompts = o.multimodality_prompts;
   constexpr int kGenerateBatch = 32;
+  // Generations of the requests in batches, each batch's seed derived from `seed` and its index.
+  const auto generate_all = [&](const std::vector<generate::Request>& requests, uint64_t seed) {
+    std::vector<data::Motion> motions;
+    for (size_t begin = 0; begin < requests.size(); begin += kGenerateBatch) {
+      generate::GenerateOptions g = o.generation;
+      g.seed = ops::philox::derive_seed(seed, 1 + begin / kGenerateBatch);
+      const std::vector<generate::Request> part(requests.begin() + long(begin),
+                                                requests.begin() + long(std::min(requests.size(), begin + kGenerateBatch)));
+      for (generate::Sample& s : generate::generate(ctx, models.models(), part, g)) motions.push_back(std::move(s.motion));
+    }
+    return motions;
+  };
   for (int r = 0; r < o.repeats; ++r) {
     if (o.progress) *o.progress << name << ": repetition " << r + 1 << "/" << o.repeats << std::endl;
     const uint64_t seed = ops::philox::derive_seed(o.seed, uint64_t(r));
     std::mt19937_64 rng(seed);
     std::vector<const data::Caption*> captions;
     for (const data::Entry* e : entries) captions.push_back(&e->captions[rng() % e->captions.size()]);
-    std::vector<data::Motion> generated;
-    for (int begin = 0; begin < n; begin += kGenerateBatch) {
-      std::vector<generate::Request> requests;
-      for (int i = begin; i < std::min(n, begin + kGenerateBatch); ++i)
-        requests.push_back({captions[size_t(i)]->text, real[size_t(i)].frames / kUnit, {}, {}});
-      generate::GenerateOptions g = o.generation;
-      g.seed = ops::philox::derive_seed(seed, uint64_t(1 + begin / kGenerateBatch));
-      for (generate::Sample& s : generate::generate(ctx, models.models(), requests, g))
-        generated.push_back(std::move(s.motion));
-    }
+    std::vector<generate::Request> requests, repeated;
+    for (int i = 0; i < n; ++i) requests.push_back({captions[size_t(i)]->text, real[size_t(i)].frames / kUnit, {}, {}});
+    const std::vector<data::Motion> generated = generate_all(requests, seed);
     std::vector<const data::Motion*> generated_ptrs;
     for (const data::Motion& m : generated) generated_ptrs.push_back(&m);
     const Features text = embed_evaluator_captions(ctx, *evaluator, checkpoint.words, captions);
@@ -171,7 +180,16 @@ GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptio
     report.rows[0].plausibility.push_back(real_plausibility);
     report.rows[1].scores.push_back(generation_scores(text, motion, real_embedding, o.batch, seed));
     report.rows[1].plausibility.push_back(plausibility(generated_ptrs, fps));
+    if (o.multimodality_prompts == 0) continue;
+    for (int p = 0; p < o.multimodality_prompts; ++p) repeated.insert(repeated.end(), kMultimodalityGenerations, requests[size_t(p)]);
+    const std::vector<data::Motion> spread = generate_all(repeated, ops::philox::derive_seed(seed, 1u << 20));
+    std::vector<const data::Motion*> spread_ptrs;
+    for (const data::Motion& m : spread) spread_ptrs.push_back(&m);
+    report.multimodality.push_back(multimodality(embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, spread_ptrs),
+                                                 kMultimodalityGenerations, kMultimodalityPairs,
+                                                 ops::philox::derive_seed(seed, 2)));
   }
+  if (!report.multimodality.empty()) report.multimodality_summary = mean_ci95(report.multimodality);
   for (GenerationEvalRow& row : report.rows) {
     row.summary = summarise(row.scores);
     row.plausibility_summary = summarise(row.plausibility);
@@ -195,6 +213,13 @@ std::string markdown_report(const GenerationEvalReport& report) {
       out += cell;
     }
     out += "\n";
+  }
+  if (report.multimodality_prompts > 0) {
+    char line[160];
+    std::snprintf(line, sizeof line, "\nMultiModality (%s, %d prompts x %d generations): %.3f ± %.3f\n",
+                  report.rows[1].name.c_str(), report.multimodality_prompts, kMultimodalityGenerations,
+                  report.multimodality_summary.mean, report.multimodality_summary.ci95);
+    out += line;
   }
   char footer[160];
   std::snprintf(footer, sizeof footer, "\n%d clips, %d repetitions (mean ± 95 %% CI), R-precision batches of %d; %.1f s\n",
@@ -231,8 +256,14 @@ nlohmann::json json_report(const GenerationEvalReport& report) {
                     {"bone_variation", interval_json(p.bone_variation)},
                     {"repetitions", reps}});
   }
-  return {{"clips", report.clips}, {"repeats", report.repeats}, {"batch", report.batch},
-          {"seconds", report.seconds}, {"rows", rows}};
+  nlohmann::json j = {{"clips", report.clips}, {"repeats", report.repeats}, {"batch", report.batch},
+                       {"seconds", report.seconds}, {"rows", rows}};
+  if (report.multimodality_prompts > 0)
+    j["multimodality"] = {{"prompts", report.multimodality_prompts},
+                          {"generations", kMultimodalityGenerations},
+                          {"summary", interval_json(report.multimodality_summary)},
+                          {"repetitions", report.multimodality}};
+  return j;
 }
 
 }  // namespace coamd::eval

@@ -9,7 +9,10 @@
 // embeds captions, real and generated motions (normalised with the evaluator's own statistics);
 // eval::generation_scores scores the generated row and the "Real" row (the real motions paired
 // with the same captions), and the physical plausibility of both sets is measured. The report is
-// the mean and 95 % interval of every score over the repetitions.
+// the mean and 95 % interval of every score over the repetitions. MultiModality (off by default,
+// as in CoAMD's config): with multimodality_prompts = P > 0, each repetition also generates
+// kMultimodalityGenerations for each of its first P captions and scores their spread
+// (eval::multimodality, kMultimodalityPairs pairs per prompt).
 //
 // Physical plausibility (eval/kinematics.h's definitions, 20 fps, metres, floor y = 0):
 //   skating       share of low foot-joint frame steps (toe or ankle within kSkateHeight = 2 cm of
@@ -56,6 +59,8 @@ struct PlausibilitySummary {
 };
 PlausibilitySummary summarise(const std::vector<Plausibility>& repetitions);
 
+inline constexpr int kMultimodalityGenerations = 30, kMultimodalityPairs = 10;
+
 struct GenerationEvalOptions {
   std::string data_dir, evaluator;  // evaluator: a checkpoint of `coamd train evaluator`
   generate::BundleFiles bundle;     // empty paths: the default model's parts
@@ -64,6 +69,7 @@ struct GenerationEvalOptions {
   std::vector<std::string> held_out_styles;
   int repeats = 20;
   int batch = 32;  // R-precision batches (a smaller split needs a smaller one)
+  int multimodality_prompts = 0;  // 0: no MultiModality (the protocol's: 96)
   uint64_t seed = 0;
   generate::GenerateOptions generation;  // guidance on or off, K, CFG...; its seed is ignored
   std::ostream* progress = nullptr;
@@ -80,6 +86,9 @@ struct GenerationEvalRow {
 struct GenerationEvalReport {
   int clips = 0, repeats = 0, batch = 0;
   std::vector<GenerationEvalRow> rows;  // "Real", then the generated one
+  int multimodality_prompts = 0;
+  std::vector<double> multimodality;     // of the generated row, per repetition (when prompts > 0)
+  MeanInterval multimodality_summary;
   double seconds = 0;
 };
 

@@ -140,8 +140,12 @@ TEST(GenerationEval, RealRowScoresTheTestSetAgainstItself) {
   // guidance; the generated row changes, and the whole report repeats with the seed.
   eval::GenerationEvalOptions plain = o;
   plain.generation.guidance = false;
+  plain.multimodality_prompts = 2;
   const eval::GenerationEvalReport unguided = eval::evaluate_generation(ctx(), plain);
   EXPECT_EQ(unguided.rows[1].name, "w/o MAR");
+  EXPECT_TRUE(guided.multimodality.empty());
+  ASSERT_EQ(unguided.multimodality.size(), 2u);
+  for (double mm : unguided.multimodality) EXPECT_GT(mm, 0.0);  // 30 seeds, 30 different motions
   const auto same_scores = [](const eval::GenerationScores& a, const eval::GenerationScores& b) {
     return a.matching.r_precision == b.matching.r_precision && a.matching.mm_dist == b.matching.mm_dist &&
            a.fid == b.fid && a.diversity == b.diversity && a.clip_score == b.clip_score;
@@ -154,11 +158,15 @@ TEST(GenerationEval, RealRowScoresTheTestSetAgainstItself) {
   const eval::GenerationEvalReport again = eval::evaluate_generation(ctx(), plain);
   for (int row = 0; row < 2; ++row)
     for (int r = 0; r < 2; ++r) EXPECT_TRUE(same_scores(again.rows[row].scores[r], unguided.rows[row].scores[r]));
+  EXPECT_EQ(again.multimodality, unguided.multimodality);
 }
 
 TEST(GenerationEval, BadInputIsAClearError) {
   eval::GenerationEvalOptions o = fast_options();
   o.batch = 64;  // more than the test split holds
+  EXPECT_THROW(eval::evaluate_generation(ctx(), o), Error);
+  o = fast_options();
+  o.multimodality_prompts = 1000;  // more prompts than clips
   EXPECT_THROW(eval::evaluate_generation(ctx(), o), Error);
   o = fast_options();
   o.evaluator = fixture().bundle + "/ae.safetensors";
@@ -177,7 +185,7 @@ TEST(GenerationEval, CliPrintsTheTablesAndWritesJson) {
   const std::string out = (fixture().dir.path() / "table.md").string(), json = (fixture().dir.path() / "r.json").string();
   const std::string command = "'" + coamd + "' eval generation --data '" + fixture().data + "' --evaluator '" +
                               fixture().evaluator + "' --model '" + fixture().bundle +
-                              "' --repeats 2 --batch 4 --steps 2 --ode-steps 2 --no-guidance --json '" + json + "' > '" +
+                              "' --repeats 2 --batch 4 --steps 2 --ode-steps 2 --no-guidance --multimodality 1 --json '" + json + "' > '" +
                               out + "' 2>/dev/null";
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
   const std::string table = io::read_file(out);
@@ -192,6 +200,8 @@ TEST(GenerationEval, CliPrintsTheTablesAndWritesJson) {
   EXPECT_EQ(j.at("rows")[0].at("repetitions").size(), 2u);
   EXPECT_NEAR(j.at("rows")[0].at("fid").at("mean").get<double>(), 0.0, 1e-6);
   EXPECT_EQ(j.at("repeats"), 2);
+  EXPECT_EQ(j.at("multimodality").at("repetitions").size(), 2u);
+  EXPECT_NE(table.find("MultiModality (w/o MAR, 1 prompts x 30 generations)"), std::string::npos) << table;
   EXPECT_NE(j.at("command").get<std::string>().find("--no-guidance"), std::string::npos);
   EXPECT_EQ(j.at("evaluator").at("hash").get<std::string>().rfind("fnv1a64:", 0), 0u);
 }

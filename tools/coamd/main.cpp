@@ -664,6 +664,7 @@ int main(int argc, char** argv) {
   eval_generation->add_option("--held-out-styles", gen_eval.options.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
   eval_generation->add_option("--repeats", gen_eval.options.repeats, "Repetitions (mean and 95 % CI over them)")->capture_default_str();
   eval_generation->add_option("--batch", gen_eval.options.batch, "R-precision batch size")->capture_default_str();
+  eval_generation->add_option("--multimodality", gen_eval.options.multimodality_prompts, "MultiModality over the first N captions, 30 generations each (0: off; the protocol: 96)")->capture_default_str();
   eval_generation->add_option("--seed", gen_eval.options.seed, "Seed of captions, shuffles and generation")->capture_default_str();
   eval_generation->add_option("--steps", gen_eval.options.generation.steps, "Masked generation steps K")->capture_default_str();
   eval_generation->add_option("--ode-steps", gen_eval.options.generation.flow.steps, "ODE steps per prediction")->capture_default_str();
