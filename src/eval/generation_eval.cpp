@@ -46,8 +46,10 @@ nlohmann::json interval_json(const MeanInterval& m) { return {{"mean", m.mean}, 
 }  // namespace
 
 Features embed_evaluator_motions(Context& ctx, models::Evaluator& evaluator, const data::NormStats& stats,
-                                 const std::vector<const data::Motion*>& motions, int batch) {
-  const int C = evaluator.config().motion_dim;
+                                 const std::vector<const data::Motion*>& motions, int pad_to, int batch) {
+  const int C = evaluator.config().motion_dim, frames = pad_to;
+  require(frames >= kUnit && frames % kUnit == 0,
+          "evaluator embeddings: padding to " + std::to_string(frames) + " frames, not a positive multiple of 4");
   return in_batches(static_cast<int>(motions.size()), batch, evaluator.config().embedding, [&](int begin, int end) {
     std::vector<int> lengths;
     for (int i = begin; i < end; ++i) {
@@ -56,9 +58,11 @@ Features embed_evaluator_motions(Context& ctx, models::Evaluator& evaluator, con
                                      std::to_string(m.joints) + " joints, the evaluator " + std::to_string(C / 3));
       require(m.frames >= kUnit, "evaluator embeddings: motion " + std::to_string(i) + " has " +
                                      std::to_string(m.frames) + " frames, fewer than " + std::to_string(kUnit));
-      lengths.push_back(m.frames - m.frames % kUnit);
+      lengths.push_back(std::min(m.frames - m.frames % kUnit, frames));
+      require(m.frames < frames + kUnit, "evaluator embeddings: motion " + std::to_string(i) + " has " +
+                                             std::to_string(m.frames) + " frames, more than the padding's " +
+                                             std::to_string(frames));
     }
-    const int frames = *std::max_element(lengths.begin(), lengths.end());
     std::vector<float> x(size_t(end - begin) * frames * C, 0.0f);
     for (int i = begin; i < end; ++i) {
       float* row = x.data() + size_t(i - begin) * frames * C;
@@ -137,7 +141,9 @@ GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptio
   generate::LoadedModels models = generate::load_bundle(ctx, o.bundle);
   std::vector<const data::Motion*> real_ptrs;
   for (const data::Motion& m : real) real_ptrs.push_back(&m);
-  const Features real_embedding = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, real_ptrs);
+  int pad_to = checkpoint.max_frames;
+  for (const data::Motion& m : real) pad_to = std::max(pad_to, m.frames);
+  const Features real_embedding = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, real_ptrs, pad_to);
   const double fps = dataset.skeleton->fps;
   const Plausibility real_plausibility = plausibility(real_ptrs, fps);
 
@@ -175,7 +181,7 @@ GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptio
     std::vector<const data::Motion*> generated_ptrs;
     for (const data::Motion& m : generated) generated_ptrs.push_back(&m);
     const Features text = embed_evaluator_captions(ctx, *evaluator, checkpoint.words, captions);
-    const Features motion = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, generated_ptrs);
+    const Features motion = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, generated_ptrs, pad_to);
     report.rows[0].scores.push_back(generation_scores(text, real_embedding, real_embedding, o.batch, seed));
     report.rows[0].plausibility.push_back(real_plausibility);
     report.rows[1].scores.push_back(generation_scores(text, motion, real_embedding, o.batch, seed));
@@ -185,7 +191,7 @@ GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptio
     const std::vector<data::Motion> spread = generate_all(repeated, ops::philox::derive_seed(seed, 1u << 20));
     std::vector<const data::Motion*> spread_ptrs;
     for (const data::Motion& m : spread) spread_ptrs.push_back(&m);
-    report.multimodality.push_back(multimodality(embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, spread_ptrs),
+    report.multimodality.push_back(multimodality(embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, spread_ptrs, pad_to),
                                                  kMultimodalityGenerations, kMultimodalityPairs,
                                                  ops::philox::derive_seed(seed, 2)));
   }

@@ -3,7 +3,8 @@
 // the recognizer that guides generation.
 //
 // Every entry of the split is one sample: its motion from its first frame, at most 196 frames,
-// rounded down to whole tokens of 4 frames, and that length given to the generator. Repetition r
+// rounded down to whole tokens of 4 frames, and that length given to the generator. Motions are
+// padded to the longer of the evaluator's training length and the longest sample. Repetition r
 // (of `repeats`, seeds derived from `seed` and r): one random caption per entry; the bundle
 // generates a motion for each (generation seeds derived from r and the batch); the evaluator
 // embeds captions, real and generated motions (normalised with the evaluator's own statistics);
@@ -40,11 +41,12 @@
 
 namespace coamd::eval {
 
-// Evaluator embeddings, in batches of `batch` zero-padded to their longest member: motions
-// (joint positions in metres; each cut to a whole number of 4-frame steps, at least one) and
-// captions.
+// Evaluator embeddings in batches of `batch`: motions (joint positions in metres; each cut to a
+// whole number of 4-frame steps, at least one, at most pad_to frames) zero-padded to pad_to frames
+// (a multiple of 4; train::EvaluatorCheckpoint::max_frames: the padding is seen by the movement
+// encoder, so it must not vary with a batch's members), and captions.
 Features embed_evaluator_motions(Context& ctx, models::Evaluator& evaluator, const data::NormStats& stats,
-                                 const std::vector<const data::Motion*>& motions, int batch = 32);
+                                 const std::vector<const data::Motion*>& motions, int pad_to, int batch = 32);
 Features embed_evaluator_captions(Context& ctx, models::Evaluator& evaluator, const text::WordVectors& words,
                                   const std::vector<const data::Caption*>& captions, int batch = 32);
 

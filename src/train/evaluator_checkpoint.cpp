@@ -1,5 +1,7 @@
 #include "train/evaluator_checkpoint.h"
 
+#include <nlohmann/json.hpp>
+
 #include "runtime/error.h"
 #include "train/checkpoint.h"
 
@@ -14,18 +16,31 @@ void describe_evaluator(io::Safetensors& f, const models::Evaluator& evaluator, 
 }
 
 void save_evaluator(Context& ctx, const std::string& path, const models::Evaluator& evaluator,
-                    const data::NormStats& stats, const text::WordVectors& words) {
-  save_model(ctx, path, evaluator.params(), [&](io::Safetensors& f) { describe_evaluator(f, evaluator, stats, words); });
+                    const data::NormStats& stats, const text::WordVectors& words, int max_frames) {
+  save_model(ctx, path, evaluator.params(), [&](io::Safetensors& f) {
+    describe_evaluator(f, evaluator, stats, words);
+    f.metadata["train.options"] = nlohmann::json{{"max_frames", max_frames}}.dump();
+  });
 }
 
 EvaluatorCheckpoint read_evaluator_checkpoint(const std::string& path) {
-  io::Safetensors file = check_checkpoint(io::read_safetensors(path), kEvaluatorFormat, "an evaluator checkpoint");
-  EvaluatorCheckpoint c{models::EvaluatorConfig::from_json(file.meta("config")), read_stats(file),
-                        text::WordVectors::read(file), std::move(file)};
+  EvaluatorCheckpoint c;
+  c.file = check_checkpoint(io::read_safetensors(path), kEvaluatorFormat, "an evaluator checkpoint");
+  c.config = models::EvaluatorConfig::from_json(c.file.meta("config"));
+  c.stats = read_stats(c.file);
+  c.words = text::WordVectors::read(c.file);
   const auto mismatch = [&](const std::string& what, int have, int want) {
     fail(Status::format_error, "'" + path + "': " + what + " has " + std::to_string(have) + " dims, the model " +
                                    std::to_string(want));
   };
+  try {
+    c.max_frames = nlohmann::json::parse(c.file.meta("train.options")).value("max_frames", c.max_frames);
+  } catch (const nlohmann::json::exception& e) {
+    fail(Status::format_error, "'" + path + "': train.options: " + e.what());
+  }
+  if (c.max_frames < 1 || c.max_frames % models::EvaluatorConfig::kUnitLength != 0)
+    fail(Status::format_error, "'" + path + "': train.options' max_frames " + std::to_string(c.max_frames) +
+                                   " is not a positive multiple of 4");
   if (c.stats.dims() != c.config.motion_dim) mismatch("normalization", c.stats.dims(), c.config.motion_dim);
   if (c.words.dim() != c.config.word) mismatch("word_vectors", c.words.dim(), c.config.word);
   if (c.config.pos != text::kPosClasses) mismatch("the POS one-hot", text::kPosClasses, c.config.pos);

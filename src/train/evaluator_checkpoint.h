@@ -20,15 +20,19 @@ struct EvaluatorCheckpoint {
   models::EvaluatorConfig config;
   data::NormStats stats;
   text::WordVectors words;
+  // The frames every training batch was padded to (train.options' max_frames). The movement
+  // encoder's convolutions see the padding past a clip's end, so the embeddings of one clip
+  // depend on it: evaluation pads to the same length (as T2M pads every motion to 196).
+  int max_frames = 196;
   io::Safetensors file;
 };
 
 void describe_evaluator(io::Safetensors& file, const models::Evaluator& evaluator, const data::NormStats& stats,
                         const text::WordVectors& words);
-// describe_evaluator plus the parameters, written atomically: a model saved outside the training
-// loop (tests).
+// describe_evaluator plus the parameters and train.options' max_frames, written atomically: a
+// model saved outside the training loop (tests).
 void save_evaluator(Context& ctx, const std::string& path, const models::Evaluator& evaluator,
-                    const data::NormStats& stats, const text::WordVectors& words);
+                    const data::NormStats& stats, const text::WordVectors& words, int max_frames = 196);
 
 // Status::format_error naming the file when it is not an evaluator checkpoint or its parts disagree.
 EvaluatorCheckpoint read_evaluator_checkpoint(const std::string& path);

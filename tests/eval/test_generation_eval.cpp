@@ -14,6 +14,7 @@
 #include "data/synth.h"
 #include "eval/generation_eval.h"
 #include "io/atomic_file.h"
+#include "ops/philox.h"
 #include "op_test.h"
 #include "ref/evaluator.h"
 #include "scratch.h"
@@ -26,6 +27,8 @@ namespace coamd::test {
 namespace {
 
 namespace fs = std::filesystem;
+
+constexpr int kPadTo = 48;  // the evaluator's training length: the synth clips' longest
 
 // The synth set (test split: 9 clips of 40-48 frames), a bundle of tiny random networks
 // (the generator's parameters random, so that its velocity is not its init's zero) and a tiny
@@ -58,7 +61,7 @@ struct Fixture {
     train::save_generator(ctx(), bundle + "/generator.safetensors", generator, parts);
     const models::Evaluator e(ctx(), models::EvaluatorConfig::preset("tiny"), seed + 4);
     evaluator = (dir.path() / "evaluator.safetensors").string();
-    train::save_evaluator(ctx(), evaluator, e, stats, text::WordVectors(e.config().word));
+    train::save_evaluator(ctx(), evaluator, e, stats, text::WordVectors(e.config().word), kPadTo);
   }
 };
 
@@ -84,18 +87,22 @@ TEST(GenerationEval, MotionEmbeddingsOfPaddedBatchesMatchReference) {
   const train::EvaluatorCheckpoint c = train::read_evaluator_checkpoint(fixture().evaluator);
   auto evaluator = train::load_evaluator(ctx(), c);
   const data::Motion a = eval::test::standing(13), b = eval::test::two_feet();  // 13: one frame cut
-  const eval::Features got = eval::embed_evaluator_motions(ctx(), *evaluator, c.stats, {&a, &b}, 2);
-  ref::Mat x = ref::Mat::Zero(2 * 40, 66);
+  const eval::Features got = eval::embed_evaluator_motions(ctx(), *evaluator, c.stats, {&a, &b}, kPadTo, 2);
+  ref::Mat x = ref::Mat::Zero(2 * kPadTo, 66);
   for (int i = 0; i < 2; ++i) {
     const data::Motion& m = i == 0 ? a : b;
     const int frames = m.frames - m.frames % 4;
     for (int t = 0; t < frames; ++t)
-      for (int d = 0; d < 66; ++d) x(i * 40 + t, d) = (m.xyz[size_t(t) * 66 + d] - c.stats.mean[d]) / c.stats.std[d];
+      for (int d = 0; d < 66; ++d) x(i * kPadTo + t, d) = (m.xyz[size_t(t) * 66 + d] - c.stats.mean[d]) / c.stats.std[d];
   }
   const ref::ParamMap params =
       unpack_params(evaluator->params(), to_doubles(download(ctx(), evaluator->params().flat_params())));
-  const ref::Mat want = ref::evaluator_motion(c.config, params, x, 40, {12, 40}, false, 0);
+  const ref::Mat want = ref::evaluator_motion(c.config, params, x, kPadTo, {12, 40}, false, 0);
   expect_nmse(flat(ref::Mat(got)), flat(want), 1e-9, "motion embeddings");
+  // A clip's embedding does not depend on the batch it shares (the padding is fixed).
+  const eval::Features alone = eval::embed_evaluator_motions(ctx(), *evaluator, c.stats, {&a}, kPadTo);
+  expect_nmse(flat(ref::Mat(alone)), flat(ref::Mat(got.topRows(1))), 1e-12, "alone");
+  EXPECT_THROW(eval::embed_evaluator_motions(ctx(), *evaluator, c.stats, {&b}, 36), Error);  // longer than the padding
 }
 
 TEST(GenerationEval, PlausibilityOfConstructedClips) {
@@ -159,6 +166,60 @@ TEST(GenerationEval, RealRowScoresTheTestSetAgainstItself) {
   for (int row = 0; row < 2; ++row)
     for (int r = 0; r < 2; ++r) EXPECT_TRUE(same_scores(again.rows[row].scores[r], unguided.rows[row].scores[r]));
   EXPECT_EQ(again.multimodality, unguided.multimodality);
+}
+
+// The Real row recomputed from the split alone: with one caption per clip (a copy of the set whose
+// caption files keep their first line) nothing is drawn but the shuffles, so the double
+// reference evaluator on each clip at its own length and eval::generation_scores with the
+// repetition's seed must give the row's scores.
+TEST(GenerationEval, RealRowMatchesTheReferenceEvaluatorOnTheSplit) {
+  const fs::path dir = fixture().dir.path() / "one-caption";
+  fs::copy(fixture().data, dir, fs::copy_options::recursive | fs::copy_options::overwrite_existing);
+  for (const auto& file : fs::directory_iterator(dir / "texts")) {
+    const std::string text = io::read_file(file.path().string());
+    io::write_file_atomic(file.path().string(), text.substr(0, text.find('\n') + 1));
+  }
+  eval::GenerationEvalOptions o = fast_options();
+  o.data_dir = dir.string();
+  o.generation.guidance = false;
+  const eval::GenerationEvalReport report = eval::evaluate_generation(ctx(), o);
+
+  const train::EvaluatorCheckpoint c = train::read_evaluator_checkpoint(o.evaluator);
+  const auto evaluator = train::load_evaluator(ctx(), c);
+  const ref::ParamMap params =
+      unpack_params(evaluator->params(), to_doubles(download(ctx(), evaluator->params().flat_params())));
+  const data::Dataset test = data::load_motion_split(o.data_dir, "test", 0);
+  const int n = static_cast<int>(test.entries.size()), E = c.config.embedding;
+  ASSERT_EQ(n, report.clips);
+  eval::Features text(n, E), real(n, E);
+  for (int i = 0; i < n; ++i) {
+    const data::Entry& e = test.entries[size_t(i)];
+    ASSERT_EQ(e.captions.size(), 1u);
+    const int frames = std::min(e.frames, 196) / 4 * 4;
+    ASSERT_LE(frames, kPadTo);
+    ref::Mat x = ref::Mat::Zero(kPadTo, 66);
+    for (int t = 0; t < frames; ++t)
+      for (int d = 0; d < 66; ++d) {
+        const float v = test.clips[size_t(e.clip)].at(e.start + t, 0)[d];
+        x(t, d) = (double(v) - c.stats.mean[size_t(d)]) / c.stats.std[size_t(d)];
+      }
+    real.row(i) = ref::evaluator_motion(c.config, params, x, kPadTo, {frames}, false, 0).row(0);
+    const text::CaptionFeatures f = text::caption_features(c.words, {&e.captions[0]});
+    const auto rows = [](const std::vector<float>& v, int64_t cols) {
+      return ref::Mat(Eigen::Map<const Eigen::MatrixXf>(v.data(), cols, int64_t(v.size()) / cols).transpose().cast<double>());
+    };
+    text.row(i) = ref::evaluator_text(c.config, params, rows(f.words, c.config.word), rows(f.pos, c.config.pos), f.lengths).row(0);
+  }
+  for (int r = 0; r < o.repeats; ++r) {
+    SCOPED_TRACE("repetition " + std::to_string(r));
+    const eval::GenerationScores want =
+        eval::generation_scores(text, real, real, o.batch, ops::philox::derive_seed(o.seed, uint64_t(r)));
+    const eval::GenerationScores& got = report.rows[0].scores[size_t(r)];
+    EXPECT_EQ(got.matching.r_precision, want.matching.r_precision);
+    EXPECT_NEAR(got.matching.mm_dist, want.matching.mm_dist, 1e-5 * want.matching.mm_dist);
+    EXPECT_NEAR(got.diversity, want.diversity, 1e-5 * want.diversity);
+    EXPECT_NEAR(got.clip_score, want.clip_score, 1e-5);
+  }
 }
 
 TEST(GenerationEval, BadInputIsAClearError) {

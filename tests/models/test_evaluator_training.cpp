@@ -135,6 +135,7 @@ TEST(EvaluatorTraining, ResumeIsExact) {
   const train::EvaluatorCheckpoint ckpt = train::read_evaluator_checkpoint(second.out);
   EXPECT_EQ(ckpt.config.embedding, 64);
   EXPECT_EQ(ckpt.stats.dims(), 66);
+  EXPECT_EQ(ckpt.max_frames, 48);  // what evaluation pads to
 }
 
 TEST(EvaluatorTraining, TheSeedFixesTheRun) {
