@@ -1,10 +1,12 @@
 #include "generate/bundle.h"
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 
 #include "io/safetensors.h"
 #include "runtime/error.h"
 #include "train/checkpoint.h"
+#include "train/gen_inputs.h"
 
 #ifdef COAMD_DEFAULT_MODEL
 // The bytes of model/*.safetensors, placed by cmake/default_model.S.in.
@@ -89,6 +91,18 @@ void check_fit(const train::AeCheckpoint& ae, const train::MarCheckpoint& mar, c
                                    std::to_string(mar.config.embed) + ": use the text encoder it was trained on");
 }
 
+// A shipped file carries no path of the machine that trained it, so the same recipe gives the same
+// bytes from any checkout: the training data directory keeps its last name only.
+io::Safetensors without_paths(io::Safetensors file) {
+  const auto options = file.metadata.find("train.options");
+  if (options == file.metadata.end()) return file;
+  nlohmann::json o = nlohmann::json::parse(options->second, nullptr, false);
+  if (o.is_object() && o.contains("data") && o["data"].is_string())
+    o["data"] = std::filesystem::path(o["data"].get<std::string>()).filename().string();
+  if (!o.is_discarded()) options->second = o.dump();
+  return file;
+}
+
 }  // namespace
 
 LoadedModels load_bundle(Context& ctx, const BundleFiles& files) {
@@ -113,11 +127,20 @@ std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::
   const auto mar = train::read_mar_checkpoint(checkpoints.recognizer);
   const auto gen = train::read_gen_checkpoint(checkpoints.generator);
   check_fit(ae, mar, gen);
-  const io::Safetensors* parts[] = {&ae.file, &mar.file, &gen.file};
+  io::Safetensors parts[] = {without_paths(train::inference_weights(ae.file)),
+                             without_paths(train::inference_weights(mar.file)),
+                             without_paths(train::inference_weights(gen.file))};
+  // The generator's sources become the bundle's own files, named and digested as shipped.
+  for (const auto& [key, part] : {std::pair{"ae", 0}, {"text_encoder", 1}}) {
+    nlohmann::json source = nlohmann::json::parse(parts[2].meta(key));
+    source["path"] = std::string(kPartNames[part]) + ".safetensors";
+    source["digest"] = train::digest_bytes(parts[part].serialize());
+    parts[2].metadata[key] = source.dump();
+  }
   std::vector<std::string> written;
   for (int i = 0; i < 3; ++i) {
     const std::string path = (std::filesystem::path(directory) / (std::string(kPartNames[i]) + ".safetensors")).string();
-    train::write_checkpoint(path, train::inference_weights(*parts[i]));
+    train::write_checkpoint(path, parts[i]);
     written.push_back(path);
   }
   return written;

@@ -51,7 +51,10 @@ struct LoadedModels {
 LoadedModels load_bundle(Context& ctx, const BundleFiles& files);
 
 // Writes the bundle of three training checkpoints into `directory`: inference weights only
-// (train::inference_weights), each file atomically, after all three were read and checked.
+// (train::inference_weights), each file atomically, after all three were read and checked. The
+// generator names its sources as the bundle's files with their digests, and no file keeps a path
+// of the training machine (train.options' data directory keeps its last name), so a recipe gives
+// the same bytes wherever it runs.
 // Returns the paths written.
 std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory);
 

@@ -31,6 +31,7 @@
 #include "scratch.h"
 #include "train/ae_checkpoint.h"
 #include "train/gen_checkpoint.h"
+#include "train/gen_inputs.h"
 #include "train/mar_checkpoint.h"
 
 namespace coamd::test {
@@ -449,6 +450,12 @@ TEST_F(GenerateCli, ABundleGeneratesWhatItsCheckpointsDo) {
             0);
   for (const char* part : {"ae", "recognizer", "generator"})
     EXPECT_TRUE(std::filesystem::exists(bundle + "/" + part + ".safetensors")) << part;
+  // The generator names the bundle's own files as its sources, by digest.
+  const train::GenCheckpoint packed = train::read_gen_checkpoint(bundle + "/generator.safetensors");
+  EXPECT_EQ(packed.ae.path, "ae.safetensors");
+  EXPECT_EQ(packed.ae.digest, train::digest_file(bundle + "/ae.safetensors"));
+  EXPECT_EQ(packed.text_encoder.path, "recognizer.safetensors");
+  EXPECT_EQ(packed.text_encoder.digest, train::digest_file(bundle + "/recognizer.safetensors"));
   const std::string fast = " --frames 24 --seed 4 -o '";
   const std::string quick = " --steps 3 --ode-steps 2 --quiet" + fast;
   ASSERT_EQ(run("generate 'a person jumps up' " + models() + fast + path("files.npy") + "'"), 0);
