@@ -10,6 +10,7 @@
 #include "io/safetensors.h"
 #include "op_test.h"
 #include "scratch.h"
+#include "synth_fixture.h"
 #include "train/ae_trainer.h"
 
 namespace coamd::test {
@@ -25,14 +26,7 @@ const fs::path& scratch() {
 
 // The procedural HumanML3D-layout dataset (coamd synth), written once per process.
 const std::string& synth_dir() {
-  static const std::string dir = [] {
-    data::SynthDatasetOptions o;
-    o.out = (scratch() / "synth").string();
-    o.clips = 160;
-    o.seed = 3;
-    data::write_synth_dataset(o);
-    return o.out;
-  }();
+  static const std::string dir = write_test_synth(scratch(), 160, 3);
   return dir;
 }
 

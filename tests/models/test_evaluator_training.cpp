@@ -14,6 +14,7 @@
 #include "ref/contrastive_loss.h"
 #include "ref/evaluator.h"
 #include "scratch.h"
+#include "synth_fixture.h"
 #include "train/evaluator_trainer.h"
 
 namespace coamd::test {
@@ -27,16 +28,7 @@ const fs::path& scratch() {
 }
 
 const std::string& synth_dir() {
-  static const std::string dir = [] {
-    data::SynthDatasetOptions o;
-    o.out = (scratch() / "synth").string();
-    o.clips = 40;
-    o.seed = 3;
-    o.clip.min_frames = 40;
-    o.clip.max_frames = 48;
-    data::write_synth_dataset(o);
-    return o.out;
-  }();
+  static const std::string dir = write_test_synth(scratch(), 40, 3, 48);
   return dir;
 }
 

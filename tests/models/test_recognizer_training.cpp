@@ -13,6 +13,7 @@
 #include "io/safetensors.h"
 #include "op_test.h"
 #include "scratch.h"
+#include "synth_fixture.h"
 #include "text/vocabulary.h"
 #include "train/mar_trainer.h"
 
@@ -27,15 +28,8 @@ const fs::path& scratch() {
 }
 
 const std::string& synth_dir() {
-  static const std::string dir = [] {
-    data::SynthDatasetOptions o;
-    o.out = (scratch() / "synth").string();
-    o.clips = 300;
-    o.seed = 5;
-    o.clip.max_frames = 64;  // short clips keep the test fast
-    data::write_synth_dataset(o);
-    return o.out;
-  }();
+  // short clips keep the test fast
+  static const std::string dir = write_test_synth(scratch(), 300, 5, 64);
   return dir;
 }
 

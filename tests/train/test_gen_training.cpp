@@ -16,6 +16,7 @@
 #include "expect_error.h"
 #include "op_test.h"
 #include "scratch.h"
+#include "synth_fixture.h"
 #include "train/ae_checkpoint.h"
 #include "train/checkpoint.h"
 #include "train/gen_inputs.h"
@@ -33,15 +34,8 @@ const fs::path& scratch() {
 }
 
 const std::string& synth_dir() {
-  static const std::string dir = [] {
-    data::SynthDatasetOptions o;
-    o.out = (scratch() / "synth").string();
-    o.clips = 60;
-    o.seed = 3;
-    o.clip.max_frames = 64;  // at most 16 tokens: a fast step
-    data::write_synth_dataset(o);
-    return o.out;
-  }();
+  // at most 16 tokens: a fast step
+  static const std::string dir = write_test_synth(scratch(), 60, 3, 64);
   return dir;
 }
 
