@@ -1,5 +1,7 @@
 // GEMM at the model's shapes: both coamd backends (CLBlast, the packed kernel; packing included)
-// against OpenBLAS's cblas_sgemm (threads from OPENBLAS_NUM_THREADS) on the same operands.
+// against OpenBLAS's cblas_sgemm (threads from OPENBLAS_NUM_THREADS) on the same operands. The
+// few-row shapes of generation run with the weight B as a ParamStore parameter instead
+// (packed_cached: packed once, as an inference model's weights stay packed in the pack cache).
 #include "bench_util.h"
 
 namespace coamd::bench {
@@ -30,11 +32,17 @@ double bytes(const PeerGemm& g) {
   return 4.0 * g.batch * (g.a_size() + g.b_size() + g.c_size() * (g.beta != 0.0f ? 2 : 1));
 }
 
-void device_gemm(benchmark::State& state, const PeerGemm& g, GemmBackend backend) {
-  auto t = [&](size_t n, const char* name) {
-    return filled({static_cast<int64_t>(n * g.batch)}, name, 0.01f);
+// b_as_param: B lives in a ParamStore, so the packed backend packs it once (gemm_cpu.h).
+void device_gemm(benchmark::State& state, const PeerGemm& g, GemmBackend backend, bool b_as_param) {
+  auto values = [&](size_t n, int operand) {
+    return operand_values(n * g.batch, operand_seed(0, operand));
   };
-  const Tensor a = t(g.a_size(), "A"), b = t(g.b_size(), "B"), c = t(g.c_size(), "C");
+  const Tensor a = uploaded(values(g.a_size(), 0), "A"), c = uploaded(values(g.c_size(), 2), "C");
+  ParamStore store;
+  store.add("B", {static_cast<int64_t>(g.b_size() * g.batch)});
+  store.allocate(ctx());
+  const Tensor b = b_as_param ? store.param(0) : make_tensor(ctx(), store.param(0).shape, "B");
+  upload(ctx(), b, values(g.b_size(), 1));
   run_device(
       state,
       [&] {
@@ -71,15 +79,31 @@ const Registrar registrar([] {
       make("attn_scores", N, T, 197, 197, 64, 32 * 8, 0.0f),
       make("attn_values", N, N, 197, 64, 197, 32 * 8, 0.0f),
   };
+  auto add_peer = [](const std::string& shape, const PeerGemm& g) {
+    add("gemm", shape, "openblas",
+        [g](benchmark::State& state) { run_openblas(state, {g}, bytes(g)); });
+  };
   for (const GemmCase& c : cases) {
     const std::string shape = shape_name(c);
     const PeerGemm g = c.gemm;
     for (GemmBackend backend : {GemmBackend::clblast, GemmBackend::packed})
       add("gemm", shape, gemm_backend_name(backend),
-          [g, backend](benchmark::State& state) { device_gemm(state, g, backend); });
-    add("gemm", shape, "openblas",
-        [g](benchmark::State& state) { run_openblas(state, {g}, bytes(g)); });
+          [g, backend](benchmark::State& state) { device_gemm(state, g, backend, false); });
+    add_peer(shape, g);
   }
+  // Generation: one motion (batch 1) has at most 49 tokens, 98 with classifier-free guidance, a
+  // few motions at once up to 392 rows; x W^T of a linear layer at the flow head's and the
+  // transformer's K -> N (the small head's 1536 -> 512 as head_fwd and 512 -> 1536, the paper
+  // head's 1792 -> 1792, the paper transformer's MLP 1024 -> 4096).
+  const size_t kn[][2] = {{1536, 512}, {512, 1536}, {1792, 1792}, {1024, 4096}};
+  for (const auto& [k, n] : kn)
+    for (size_t m : {1, 8, 49, 98, 196, 392}) {
+      const GemmCase c = make("gen_fwd", N, T, m, n, k, 1, 0.0f);
+      const PeerGemm g = c.gemm;
+      add("gemm", shape_name(c), "packed_cached",
+          [g](benchmark::State& state) { device_gemm(state, g, GemmBackend::packed, true); });
+      add_peer(shape_name(c), g);
+    }
 });
 
 }  // namespace
