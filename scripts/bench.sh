@@ -17,7 +17,6 @@ set -euo pipefail
 source "$(dirname "$0")/bench_env.sh"
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 json="$build/bench.json"
-cores=$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc)  # nproc obeys both
 # The ceilings are always measured, whatever the filter selects.
 "$bench" --benchmark_filter='^ceiling/' --benchmark_out="$build/bench-ceiling.json" \
   --benchmark_out_format=json >/dev/null
@@ -39,19 +38,6 @@ listed=$("$bench" "${filter[@]}" "$@" --benchmark_list_tests)
 coamd_rows=$(names_regex coamd <<<"$listed")
 peer_rows=$(names_regex peer <<<"$listed")
 
-# Runs "${@:3}" in the peer's environment: core type $1 ("caller": the caller's OpenBLAS variables
-# as they are; "auto": both unset, so OpenBLAS detects the CPU; else OPENBLAS_CORETYPE=$1 with
-# OPENBLAS_L2_SIZE unset) and $2 OpenBLAS threads.
-in_peer_env() {
-  local core=$1 threads=$2 vars=()
-  shift 2
-  if [[ $core != caller ]]; then
-    vars=(-u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE)
-    [[ $core != auto ]] && vars+=(OPENBLAS_CORETYPE="$core")
-  fi
-  env "${vars[@]}" OPENBLAS_NUM_THREADS="$threads" "$@"
-}
-openblas_lib=$(ldd "$bench" | awk '/libopenblas/ {print $3; exit}')
 # Prints "<version and build>|<core type OpenBLAS runs>" of the library coamd_bench loads.
 openblas_query=(/usr/bin/python3 -c '
 import ctypes, sys
@@ -207,5 +193,6 @@ for i, row in enumerate(rows):
 PY
 if [[ ${#filter[@]} -gt 0 ]]; then
   echo
-  scripts/bench_e2e.sh "$build" "$@"  # bench_env.sh moved to the checkout
+  # bench_env.sh moved to the checkout; PyTorch's BLAS is this OpenBLAS, at the core type found
+  PEER_OPENBLAS_CORETYPE="${best:-auto}" scripts/bench_e2e.sh "$build" "$@"
 fi

@@ -1,29 +1,45 @@
 #!/usr/bin/env bash
 # End-to-end comparison with the PyTorch peer (issue 5): runs benchmarks/peer/pytorch_peer.py with
-# its default threading and with OPENBLAS_NUM_THREADS=1, then coamd_bench's e2e_* benchmarks, and
-# prints one table: stage, preset, coamd ms, PyTorch ms (default), PyTorch ms (1 BLAS thread),
-# speed-up of coamd over the faster peer (peer ms / coamd ms; > 1 means coamd is faster), and
-# OpenCL launches per coamd step. Each side runs ROUNDS times (default 3), alternating peer and
-# coamd, so that a slow spell of a shared machine does not fall on one side only; the table shows
-# the median over rounds of each side's per-round time (peer: its median step; coamd: the mean of
-# its iterations) and the range of the per-round speed-ups.
-#   [ROUNDS=n] scripts/bench_e2e.sh [build-dir] [coamd_bench flags]
+# as many intra-op threads (torch.set_num_threads) and OpenBLAS threads as cores (OpenMP threads
+# waiting passively, and spinning as by default), and with one of each, then coamd_bench's e2e_*
+# benchmarks, and prints one table: stage, preset, coamd ms, PyTorch ms in each setting,
+# speed-up of coamd over the fastest peer setting (peer ms / coamd ms;
+# > 1 means coamd is faster), and OpenCL launches per coamd step. PyTorch's BLAS is OpenBLAS: the
+# peer runs with its core type detected (PEER_OPENBLAS_CORETYPE=auto, the default; bench.sh passes
+# the one its GEMM probe found fastest; "caller" keeps the caller's OPENBLAS_CORETYPE and
+# OPENBLAS_L2_SIZE). coamd runs in the caller's environment. Each side runs ROUNDS times (default
+# 3), alternating peer and coamd, so that a slow spell of a shared machine does not fall on one
+# side only; the table shows the median over rounds of each side's per-round time (peer: its
+# median step; coamd: the mean of its iterations) and the range of the per-round speed-ups.
+# PEER_ARGS passes pytorch_peer.py flags (e.g. "--only ae --presets tiny,small", with a matching
+# --benchmark_filter for coamd).
+#   [ROUNDS=n] [PEER_OPENBLAS_CORETYPE=auto|caller|<core type>] [PEER_ARGS=...] scripts/bench_e2e.sh [build-dir] [coamd_bench flags]
 set -euo pipefail
 source "$(dirname "$0")/bench_env.sh"
 peer=benchmarks/peer/pytorch_peer.py
 rounds="${ROUNDS:-3}"
+core="${PEER_OPENBLAS_CORETYPE:-auto}"
+# Peer settings tried: <threads>t[-passive]. With more than one thread, OpenMP's waiting threads
+# spin by default, which on a busy machine made a transformer block 10x slower (tiny: 850 ms
+# against 67 ms single-threaded, load 6.6 on 2 cores); OMP_WAIT_POLICY=PASSIVE puts them to sleep.
+configs=(1t)
+((cores > 1)) && configs=("${cores}t-passive" "${cores}t" 1t)
 for ((r = 1; r <= rounds; ++r)); do
-  (unset OPENBLAS_NUM_THREADS; /usr/bin/python3 "$peer") >"$build/peer-default-$r.jsonl"
-  OPENBLAS_NUM_THREADS=1 /usr/bin/python3 "$peer" >"$build/peer-1thread-$r.jsonl"
+  for config in "${configs[@]}"; do
+    t=${config%%t*} wait=()
+    [[ $config == *-passive ]] && wait=(OMP_WAIT_POLICY=PASSIVE)
+    in_peer_env "$core" "$t" "${wait[@]}" /usr/bin/python3 "$peer" --torch-threads "$t" \
+      ${PEER_ARGS:-} >"$build/peer-$config-$r.jsonl"
+  done
   "$bench" --benchmark_filter='^e2e_' --benchmark_out="$build/bench-e2e-$r.json" \
     --benchmark_out_format=json "$@" >&2
 done
-/usr/bin/python3 - "$build" "$rounds" <<'PY'
+/usr/bin/python3 - "$build" "$rounds" "$core" "${configs[@]}" <<'PY'
 import json, statistics, sys
 
 # coamd's e2e_<stage> benchmarks pair with the peer's "stage"; names that differ are mapped here.
 stages = {"e2e_transformer_block": "transformer_block_fwd_bwd"}
-build, rounds = sys.argv[1], int(sys.argv[2])
+build, rounds, core, configs = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
 
 def peer(path):
     return {(r["stage"], r["preset"]): r["median_ms"] for r in map(json.loads, open(path)) if r}
@@ -39,29 +55,35 @@ def coamd(path):
                                                             b.get("launches", 0), b.get("label", ""))
     return out
 
-runs = [(coamd("%s/bench-e2e-%d.json" % (build, r)), peer("%s/peer-default-%d.jsonl" % (build, r)),
-         peer("%s/peer-1thread-%d.jsonl" % (build, r))) for r in range(1, rounds + 1)]
+# Per round: coamd's times and the peer's in each setting.
+runs = [(coamd("%s/bench-e2e-%d.json" % (build, r)),
+         [peer("%s/peer-%s-%d.jsonl" % (build, c, r)) for c in configs]) for r in range(1, rounds + 1)]
 median = lambda values: statistics.median(values) if values else None
 fmt = lambda v: "-" if v is None else "%.2f" % v
-rows = [("stage", "preset", "coamd ms", "torch ms", "torch 1t ms", "speed-up", "per round", "launches")]
+rows = [("stage", "preset", "coamd ms") + tuple("torch %s ms" % c for c in configs) +
+        ("speed-up", "per round", "launches")]
 labels = []
 for key in runs[0][0]:
-    ours = [c[key][0] for c, _, _ in runs if key in c]
-    default = [d[key] for _, d, _ in runs if key in d]
-    single = [s[key] for _, _, s in runs if key in s]
-    per_round = [min(v for v in (d.get(key), s.get(key)) if v is not None) / c[key][0]
-                 for c, d, s in runs if key in c and (key in d or key in s)]
-    peers = [v for v in (median(default), median(single)) if v is not None]
+    ours = [c[key][0] for c, _ in runs if key in c]
+    medians = [median([p[i][key] for _, p in runs if key in p[i]]) for i in range(len(configs))]
+    per_round = [min(q[key] for q in p if key in q) / c[key][0]
+                 for c, p in runs if key in c and any(key in q for q in p)]
+    peers = [v for v in medians if v is not None]
     t = median(ours)
-    rows.append((key[0], key[1], fmt(t), fmt(median(default)), fmt(median(single)),
-                 "%.2fx" % (min(peers) / t) if peers else "-",
+    rows.append((key[0], key[1], fmt(t)) + tuple(fmt(m) for m in medians) +
+                ("%.2fx" % (min(peers) / t) if peers else "-",
                  "%.2f-%.2fx" % (min(per_round), max(per_round)) if per_round else "-",
                  "%.0f" % runs[0][0][key][1]))
     if runs[0][0][key][2]:
         labels.append("%s/%s: %s" % (key[0], key[1], runs[0][0][key][2]))
-first = json.loads(open("%s/peer-default-1.jsonl" % build).readline() or "{}")
-print("peer: %s, torch threads %s; %d alternating rounds; speed-up = faster peer ms / coamd ms, "
-      "from the medians over rounds" % (first.get("peer", "?"), first.get("torch_threads", "?"), rounds))
+first = json.loads(open("%s/peer-%s-1.jsonl" % (build, configs[0])).readline() or "{}")
+setting = {"auto": "OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset",
+           "caller": "the caller's OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE"}.get(
+               core, "OPENBLAS_CORETYPE=%s, OPENBLAS_L2_SIZE unset" % core)
+print("peer: %s (default intra-op threads %s), BLAS %s (%s); torch Nt = torch.set_num_threads(N) "
+      "and OPENBLAS_NUM_THREADS=N, passive: OMP_WAIT_POLICY=PASSIVE; %d alternating rounds; speed-up = faster peer ms / coamd ms, "
+      "from the medians over rounds" % (first.get("peer", "?"), first.get("default_threads", "?"),
+                                        first.get("blas", "?"), setting, rounds))
 widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
 for i, r in enumerate(rows):
     print("  ".join(c.ljust(w) if j < 2 else c.rjust(w) for j, (c, w) in enumerate(zip(r, widths))))

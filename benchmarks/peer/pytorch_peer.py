@@ -5,13 +5,14 @@ Plain PyTorch versions of the same networks at the same shapes, written from the
 the three-stream autoencoder training step (forward, three-stream loss, backward, AdamW) for the
 tiny / small / paper presets, one DiT-style adaLN transformer block forward + backward, and one
 generator training step (masked transformer + flow head on the masked tokens x4, AdamW).
-Prints one JSON object per measurement. Run it twice, once with OPENBLAS_NUM_THREADS=1, and
-compare coamd against the faster (see scripts/bench.sh).
+Prints one JSON object per measurement, with the settings it ran with. scripts/bench_e2e.sh runs
+it at each thread count it tries and compares coamd against the fastest.
 
 Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block|generator] [--presets a,b]
        [--torch-threads N]
 """
 import argparse
+import ctypes
 import json
 import os
 import statistics
@@ -248,6 +249,17 @@ NETWORKS = {
 }
 
 
+def blas_info():
+    """The OpenBLAS PyTorch calls (its BLAS_INFO=generic build loads libblas.so.3 = OpenBLAS)."""
+    try:
+        lib = ctypes.CDLL("libopenblas.so.0")
+        lib.openblas_get_config.restype = lib.openblas_get_corename.restype = ctypes.c_char_p
+        return "%s, core type %s" % (lib.openblas_get_config().decode().strip(),
+                                     lib.openblas_get_corename().decode())
+    except (OSError, AttributeError):
+        return "not OpenBLAS"
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
@@ -256,6 +268,7 @@ def main():
     parser.add_argument("--torch-threads", type=int, default=0,
                         help="torch.set_num_threads(N) first; 0 keeps PyTorch's default")
     args = parser.parse_args()
+    default_threads = torch.get_num_threads()
     if args.torch_threads > 0:
         torch.set_num_threads(args.torch_threads)
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
@@ -265,7 +278,7 @@ def main():
                 continue
             result = fn(name, args.quick)
             result.update(peer="pytorch " + torch.__version__, torch_threads=torch.get_num_threads(),
-                          openblas_threads=threads)
+                          openblas_threads=threads, default_threads=default_threads, blas=blas_info())
             print(json.dumps(result), flush=True)
 
 
