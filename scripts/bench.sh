@@ -12,31 +12,33 @@
 # type is first probed on the selected OpenBLAS rows (short runs, every core): a crash or a
 # result that differs from coamd's on the benchmark's inputs (bench_util.h) excludes it, and the
 # fastest (geometric mean) is kept. The rows are then timed with as many threads as cores and
-# with one, each row keeping the faster. The table's header says what was found.
+# with one, each row keeping the faster, in ROUNDS (default 1) rounds alternating with coamd's.
+# Each invocation measures the ceilings beside its rows. The table's header says what was found.
 set -euo pipefail
 source "$(dirname "$0")/bench_env.sh"
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
-json="$build/bench.json"
-# The ceilings are always measured, whatever the filter selects.
-"$bench" --benchmark_filter='^ceiling/' --benchmark_out="$build/bench-ceiling.json" \
-  --benchmark_out_format=json >/dev/null
+rounds="${ROUNDS:-1}"
+probe_s=0.05  # seconds per row of a probe pass
 filter=()
 if [[ " $* " != *" --benchmark_filter="* ]] && /usr/bin/python3 -c 'import torch' 2>/dev/null; then
   filter=(--benchmark_filter='-^e2e_')  # timed beside the peer below instead
 fi
 
-# The selected benchmarks, split into coamd's and the peer's, each as a regex of exact names.
-names_regex() {
+# The selected benchmarks, split into coamd's and the peer's, each as "name|name|..." of exact
+# names for a --benchmark_filter.
+names() {
   /usr/bin/python3 -c '
 import re, sys
 names = sorted({"/".join(l.split("/")[:3]) for l in sys.stdin if l.count("/") >= 2
                 and not l.startswith("ceiling/") and (l.split("/")[2] == "openblas") == (sys.argv[1] == "peer")})
-print("^(" + "|".join(re.sub(r"([.+*?()\[\]{}|^$\\])", r"\\\1", n) for n in names) + ")(/|$)" if names else "")
+print("|".join(re.sub(r"([.+*?()\[\]{}|^$\\])", r"\\\1", n) for n in names))
 ' "$1"
 }
 listed=$("$bench" "${filter[@]}" "$@" --benchmark_list_tests)
-coamd_rows=$(names_regex coamd <<<"$listed")
-peer_rows=$(names_regex peer <<<"$listed")
+coamd_rows=$(names coamd <<<"$listed")
+peer_rows=$(names peer <<<"$listed")
+# Every timed invocation also measures the ceilings, which its rows' % of ceiling refer to.
+with_ceilings() { echo "^(ceiling/fma_peak/host|ceiling/stream_triad/host|$1)(/|$)"; }
 
 # Prints "<version and build>|<core type OpenBLAS runs>" of the library coamd_bench loads.
 openblas_query=(/usr/bin/python3 -c '
@@ -46,81 +48,112 @@ lib.openblas_get_config.restype = lib.openblas_get_corename.restype = ctypes.c_c
 print(lib.openblas_get_config().decode().strip() + "|" + lib.openblas_get_corename().decode())
 ' "$(ldd "$bench" | awk '/libopenblas/ {print $3; exit}')")
 
-peer_jsons=()
-search="$build/bench-peer-search.tsv"  # candidate, core type run, status, geomean ms
+rm -f "$build"/bench-coamd-*.json "$build"/bench-peer-*.json
+search="$build/bench-peer-search.tsv"  # candidate, core type run, status[, geomean ms]
 : >"$search"
+best=""
+threads=("$cores")
+((cores > 1)) && threads+=(1)
 if [[ -n $peer_rows ]]; then
-  tried=" " best="" best_ms=""
+  # The candidates that load, one per distinct core type (and L2 size) OpenBLAS runs with them.
+  tried=" " candidates=()
   for core in caller auto Haswell SkylakeX Cooperlake SapphireRapids Zen; do
     [[ $core == caller && -z ${OPENBLAS_CORETYPE:-}${OPENBLAS_L2_SIZE:-} ]] && continue
     effective=$(in_peer_env "$core" "$cores" "${openblas_query[@]}" 2>/dev/null | cut -d'|' -f2 || true)
-    label="$core" key="$effective/"  # the same kernels with the same L2 size are tried once
-    if [[ $core == caller ]]; then
-      label="caller (OPENBLAS_CORETYPE=${OPENBLAS_CORETYPE:-} OPENBLAS_L2_SIZE=${OPENBLAS_L2_SIZE:-})"
-      key+="${OPENBLAS_L2_SIZE:-}"
-    fi
-    if [[ -z $effective || $tried == *" $key "* ]]; then
-      printf '%s\t%s\t%s\t\n' "$label" "${effective:-?}" \
-        "$([[ -n $effective ]] && echo "skipped: the same as one tried" || echo "excluded: OpenBLAS did not load")" >>"$search"
-      continue
-    fi
-    tried+="$key "
-    probe="$build/bench-peer-probe.json"
-    rm -f "$probe"
-    rc=0
-    in_peer_env "$core" "$cores" env COAMD_BENCH_MIN_TIME=0.05 timeout 900 "$bench" \
-      --benchmark_filter="$peer_rows" --benchmark_out="$probe" --benchmark_out_format=json \
-      >/dev/null 2>"$build/bench-peer-probe.log" || rc=$?
-    status=$(/usr/bin/python3 - "$probe" "$rc" <<'PY'
-import json, math, sys
-path, rc = sys.argv[1], int(sys.argv[2])
-if rc != 0:
-    print("excluded: coamd_bench exited with %d%s" % (rc, " (signal %d)" % (rc - 128) if rc > 128 else ""))
-    sys.exit()
-runs = [b for b in json.load(open(path))["benchmarks"] if b.get("run_type", "iteration") == "iteration"]
-bad = [b for b in runs if b.get("error_occurred")]
-if bad:
-    print("excluded: %s: %s" % (bad[0]["run_name"].split("/min_time")[0], bad[0].get("error_message", "")))
-else:
-    scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
-    ms = [b["real_time"] * scale[b["time_unit"]] for b in runs]
-    print("ok\t%.4f" % math.exp(sum(map(math.log, ms)) / len(ms)))
-PY
-)
-    printf '%s\t%s\t%s\n' "$label" "$effective" "$status" >>"$search"
-    if [[ $status == ok* ]]; then
-      ms=${status#ok$'\t'}
-      if [[ -z $best ]] || /usr/bin/python3 -c "import sys; sys.exit(not $ms < $best_ms)"; then
-        best=$core best_ms=$ms
-      fi
+    key="$effective/"
+    [[ $core == caller ]] && key+="${OPENBLAS_L2_SIZE:-}"
+    if [[ -z $effective ]]; then
+      printf '%s\t?\texcluded: OpenBLAS did not load\n' "$core" >>"$search"
+    elif [[ $tried == *" $key "* ]]; then
+      printf '%s\t%s\tskipped: the same as one tried\n' "$core" "$effective" >>"$search"
+    else
+      tried+="$key " candidates+=("$core/$effective")
     fi
   done
-  if [[ -n $best ]]; then
-    threads=("$cores")
-    [[ $cores -gt 1 ]] && threads+=(1)
-    for t in "${threads[@]}"; do
-      in_peer_env "$best" "$t" "$bench" "$@" --benchmark_filter="$peer_rows" \
-        --benchmark_out="$build/bench-peer-${t}t.json" --benchmark_out_format=json >&2
-      peer_jsons+=("$build/bench-peer-${t}t.json")
+  # Two short passes over the candidates (a busy spell of a shared machine then hits one pass of
+  # a candidate, not all of it); each keeps per row its faster pass.
+  for pass in 1 2; do
+    for candidate in "${candidates[@]}"; do
+      core=${candidate%%/*} probe="$build/bench-peer-probe-${candidate%%/*}-$pass.json"
+      [[ -e $build/bench-peer-probe-$core.failed ]] && continue
+      in_peer_env "$core" "$cores" env COAMD_BENCH_MIN_TIME="$probe_s" timeout 900 "$bench" \
+        --benchmark_filter="^($peer_rows)(/|\$)" --benchmark_out="$probe" \
+        --benchmark_out_format=json >/dev/null 2>"$build/bench-peer-probe.log" ||
+        echo $? >"$build/bench-peer-probe-$core.failed"
     done
+  done
+  best=$(/usr/bin/python3 - "$build" "$search" "${candidates[@]}" <<'PY'
+import glob, json, math, os, sys
+build, search, candidates = sys.argv[1], sys.argv[2], sys.argv[3:]
+scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}
+best, best_ms = "", math.inf
+with open(search, "a") as out:
+    for candidate in candidates:
+        core, effective = candidate.split("/", 1)
+        failed = "%s/bench-peer-probe-%s.failed" % (build, core)
+        if os.path.exists(failed):
+            rc = int(open(failed).read())
+            out.write("%s\t%s\texcluded: coamd_bench exited with %d%s\n" % (
+                core, effective, rc, " (signal %d)" % (rc - 128) if rc > 128 else ""))
+            continue
+        rows, error = {}, None
+        for path in glob.glob("%s/bench-peer-probe-%s-*.json" % (build, core)):
+            for b in json.load(open(path))["benchmarks"]:
+                if b.get("run_type", "iteration") != "iteration":
+                    continue
+                name = b["run_name"].split("/min_time")[0]
+                if b.get("error_occurred"):
+                    error = error or "%s: %s" % (name, b.get("error_message", ""))
+                ms = b["real_time"] * scale[b["time_unit"]]
+                rows[name] = min(rows.get(name, math.inf), ms)
+        if error:
+            out.write("%s\t%s\texcluded: %s\n" % (core, effective, error))
+            continue
+        geomean = math.exp(sum(map(math.log, rows.values())) / len(rows))
+        out.write("%s\t%s\tok\t%.4f\n" % (core, effective, geomean))
+        if geomean < best_ms:
+            best, best_ms = core, geomean
+print(best)
+PY
+)
+  rm -f "$build"/bench-peer-probe-*
+  if [[ -n $best ]]; then
     printf 'best\t%s\t%s\n' "$best" "$(in_peer_env "$best" "$cores" "${openblas_query[@]}")" >>"$search"
   else
     echo "bench.sh: no OpenBLAS core type ran correctly; the table has no peer rows" >&2
   fi
 fi
-if [[ -n $coamd_rows ]]; then
-  "$bench" "$@" --benchmark_filter="$coamd_rows" --benchmark_out="$json" \
-    --benchmark_out_format=json >&2
-else
-  echo '{"benchmarks": []}' >"$json"
-fi
-/usr/bin/python3 - "$build/bench-ceiling.json" "$json" "$search" "${peer_jsons[@]}" <<'PY'
-import json, sys
+# ROUNDS alternating rounds of the peer (at each thread count) and coamd; each row keeps its
+# fastest run over rounds and repetitions.
+for ((r = 1; r <= rounds; ++r)); do
+  if [[ -n $best ]]; then
+    for t in "${threads[@]}"; do
+      in_peer_env "$best" "$t" "$bench" "$@" --benchmark_filter="$(with_ceilings "$peer_rows")" \
+        --benchmark_out="$build/bench-peer-${t}t-$r.json" --benchmark_out_format=json >&2
+    done
+  fi
+  "$bench" "$@" --benchmark_filter="$(with_ceilings "$coamd_rows")" \
+    --benchmark_out="$build/bench-coamd-$r.json" --benchmark_out_format=json >&2
+done
+/usr/bin/python3 - "$build" "$search" "${OPENBLAS_CORETYPE:-}" "${OPENBLAS_L2_SIZE:-}" "$probe_s" <<'PY'
+import glob, json, sys
 from collections import OrderedDict
 
-def best_runs(paths, runs=None):
-    """name -> (op, shape, impl, ms, gflops, gbs, label), keeping the fastest repetition."""
-    runs = OrderedDict() if runs is None else runs
+build, search_path, caller_core, caller_l2, probe_s = sys.argv[1:6]
+
+def ceilings(path):
+    """(FMA GFLOP/s, its ISA, STREAM triad GB/s) measured in the invocation that wrote path."""
+    fma, isa, triad = 0.0, "?", 0.0
+    for b in json.load(open(path))["benchmarks"]:
+        if b["run_name"].startswith("ceiling/fma_peak/") and b.get("GFLOPs", 0) > fma:
+            fma, isa = b["GFLOPs"], b.get("label", "?")
+        if b["run_name"].startswith("ceiling/stream_triad/"):
+            triad = max(triad, b.get("GBs", 0.0))
+    return fma, isa, triad
+
+def best_runs(paths):
+    """(op, shape, impl) -> (op, shape, impl, ms, gflops, gbs, label, path), the fastest run."""
+    runs = OrderedDict()
     for path in paths:
         for b in json.load(open(path))["benchmarks"]:
             if b.get("run_type", "iteration") != "iteration" or b.get("error_occurred"):
@@ -128,37 +161,40 @@ def best_runs(paths, runs=None):
             # Drop Google Benchmark's suffixes (min_time:, iterations:, repeats:, manual_time, ...).
             parts = [p for p in b["run_name"].split("/")
                      if ":" not in p and p not in ("manual_time", "real_time", "process_time")]
-            if len(parts) < 3:
+            if len(parts) < 3 or parts[0] == "ceiling":
                 continue
             scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
             r = ("/".join(parts[:-2]), parts[-2], parts[-1], b["real_time"] * scale,
-                 b.get("GFLOPs", 0.0), b.get("GBs", 0.0), b.get("label", ""))
-            key = (r[0], r[1], r[2])
+                 b.get("GFLOPs", 0.0), b.get("GBs", 0.0), b.get("label", ""), path)
+            key = r[:3]
             if key not in runs or r[3] < runs[key][3]:
                 runs[key] = r
     return runs
 
-ceil = best_runs([sys.argv[1]])
-runs = best_runs([sys.argv[2]])
-peer_runs = best_runs(sys.argv[4:])
-peak_run = ceil.get(("ceiling", "fma_peak", "host"), (0,) * 7)
-peak = peak_run[4]
-triad = ceil.get(("ceiling", "stream_triad", "host"), (0,) * 7)[5]
+coamd_files = sorted(glob.glob(build + "/bench-coamd-*.json"))
+peer_files = sorted(glob.glob(build + "/bench-peer-*t-*.json"))
+ceiling = {path: ceilings(path) for path in coamd_files + peer_files}
+runs, peer_runs = best_runs(coamd_files), best_runs(peer_files)
 peers = ("openblas", "eigen")
 
+# The machine's ceilings: the best of this run's measurements (one per invocation; on a shared
+# machine each is as slowed as the rows beside it, the best is the least slowed).
+fma = max([c[0] for c in ceiling.values()] or [0.0])
+triad = max([c[2] for c in ceiling.values()] or [0.0])
+
 def rate(r):
-    return (r[4], "GFLOP/s", peak) if r[4] > 0 else (r[5], "GB/s", triad)
+    return (r[4], "GFLOP/s", fma) if r[4] > 0 else (r[5], "GB/s", triad)
 
 def of_ceiling(r):
-    value, _, ceiling = rate(r)
-    return "%.0f%%" % (100 * value / ceiling) if ceiling and value else "-"
+    value, _, limit = rate(r)
+    return "%.0f%%" % (100 * value / limit) if limit and value else "-"
 
 rows = [("op", "shape", "impl", "ms", "rate", "unit", "% ceil", "peer", "peer rate", "peer % ceil",
          "ratio")]
 for (op, shape, impl), r in runs.items():
-    if impl in peers or op == "ceiling":
+    if impl in peers:
         continue
-    value, unit, ceiling = rate(r)
+    value, unit, _ = rate(r)
     peer = next((src[(op, shape, p)] for src in (peer_runs, runs) for p in peers
                  if (op, shape, p) in src), None)
     peer_value = rate(peer)[0] if peer else 0.0
@@ -170,22 +206,37 @@ for (op, shape, impl), r in runs.items():
                  "%.1f" % peer_value if peer and peer_value else "-",
                  of_ceiling(peer) if peer else "-",
                  "%.2f" % (peer[3] / r[3]) if peer and r[3] > 0 else "-"))
-widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-print("ceilings (this run): FMA peak %.1f GFLOP/s (%s), STREAM triad %.1f GB/s (2 threads)"
-      % (peak, peak_run[6] or "?", triad))
-search = [line.rstrip("\n").split("\t") for line in open(sys.argv[3]) if line.strip()]
+
+def span(files, i, fmt):
+    values = sorted(ceiling[f][i] for f in files)
+    return (fmt % values[0] + ("-" + fmt % values[-1] if values[-1] != values[0] else "")) if values else "-"
+
+print("ceilings: FMA peak %.0f GFLOP/s (%s), STREAM triad %.1f GB/s (2 threads), the best of this "
+      "run's %d measurements (one per invocation; FMA %s beside coamd's rows, %s beside the "
+      "peer's); %d round(s)" % (fma, ceiling[coamd_files[0]][1] if coamd_files else "?", triad,
+                                len(ceiling), span(coamd_files, 0, "%.0f"), span(peer_files, 0, "%.0f"),
+                                len(coamd_files)))
+order = ["caller", "auto", "Haswell", "SkylakeX", "Cooperlake", "SapphireRapids", "Zen", "best"]
+search = sorted((line.rstrip("\n").split("\t") for line in open(search_path) if line.strip()),
+                key=lambda s: order.index(s[0]) if s[0] in order else len(order))
+caller = "caller's (OPENBLAS_CORETYPE=%s, OPENBLAS_L2_SIZE=%s)" % (caller_core or "unset",
+                                                                   caller_l2 or "unset")
+named = lambda core: {"caller": caller, "auto": "unset (detected)"}.get(core, core)
 best = next((s for s in search if s[0] == "best"), None)
 if best:
     config, core = best[2].split("|")
-    setting = {"caller": "the caller's OPENBLAS_CORETYPE / OPENBLAS_L2_SIZE",
-               "auto": "OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset"}.get(
-                   best[1], "OPENBLAS_CORETYPE=%s, OPENBLAS_L2_SIZE unset" % best[1])
-    print("peer: %s; core type %s (%s); OPENBLAS_NUM_THREADS per row the faster of %s"
-          % (config, core, setting, ", ".join(p.rsplit("-", 1)[1][:-len(".json")] for p in sys.argv[4:])))
+    setting = {"caller": "the " + caller, "auto": "OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset"}.get(
+        best[1], "OPENBLAS_CORETYPE=%s, OPENBLAS_L2_SIZE unset" % best[1])
+    threads = sorted({f.rsplit("/bench-peer-", 1)[1].split("-")[0] for f in peer_files}, reverse=True)
+    print("peer: %s; core type %s (%s); OPENBLAS_NUM_THREADS per row the faster of %s; coamd rows "
+          "in the %s environment" % (config, core, setting, ", ".join(threads), caller))
+print("core types probed (all cores, 2 passes of %s s per row, result checked against coamd's):"
+      % probe_s)
 for s in search:
     if s[0] != "best":
-        print("  core type %s -> %s: %s" % (s[0], s[1], " ".join(s[2:]).replace("ok ", "ok, geomean ")
-                                              + (" ms" if s[2] == "ok" else "")))
+        status = "ok, geomean %s ms" % s[3] if s[2] == "ok" else s[2]
+        print("  %s -> %s: %s" % (named(s[0]), s[1], status))
+widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
 for i, row in enumerate(rows):
     print("  ".join(c.ljust(w) if j < 3 else c.rjust(w) for j, (c, w) in enumerate(zip(row, widths))))
     if i == 0:
