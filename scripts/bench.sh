@@ -37,16 +37,12 @@ print("|".join(re.sub(r"([.+*?()\[\]{}|^$\\])", r"\\\1", n) for n in names))
 listed=$("$bench" "${filter[@]}" "$@" --benchmark_list_tests)
 coamd_rows=$(names coamd <<<"$listed")
 peer_rows=$(names peer <<<"$listed")
-# Every timed invocation also measures the ceilings, which its rows' % of ceiling refer to.
+# Every timed invocation also measures the ceilings; the table takes the run's best of each.
 with_ceilings() { echo "^(ceiling/fma_peak/host|ceiling/stream_triad/host|$1)(/|$)"; }
 
-# Prints "<version and build>|<core type OpenBLAS runs>" of the library coamd_bench loads.
-openblas_query=(/usr/bin/python3 -c '
-import ctypes, sys
-lib = ctypes.CDLL(sys.argv[1])
-lib.openblas_get_config.restype = lib.openblas_get_corename.restype = ctypes.c_char_p
-print(lib.openblas_get_config().decode().strip() + "|" + lib.openblas_get_corename().decode())
-' "$(ldd "$bench" | awk '/libopenblas/ {print $3; exit}')")
+# "<version and build>|<core type it runs>" of the OpenBLAS coamd_bench loads.
+openblas_query=(/usr/bin/python3 benchmarks/peer/openblas_info.py
+  "$(ldd "$bench" | awk '/libopenblas/ {print $3; exit}')")
 
 rm -f "$build"/bench-coamd-*.json "$build"/bench-peer-*.json
 search="$build/bench-peer-search.tsv"  # candidate, core type run, status[, geomean ms]

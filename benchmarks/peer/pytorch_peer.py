@@ -12,7 +12,6 @@ Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|blo
        [--torch-threads N]
 """
 import argparse
-import ctypes
 import json
 import os
 import statistics
@@ -21,6 +20,8 @@ import time
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+
+import openblas_info
 
 # CoAMD's bone reference of each SMPL-22 joint (spine3 = 9 is its own reference, bone 0).
 BONE_REF = [3, 0, 0, 6, 1, 2, 9, 4, 5, 9, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]
@@ -252,10 +253,7 @@ NETWORKS = {
 def blas_info():
     """The OpenBLAS PyTorch calls (its BLAS_INFO=generic build loads libblas.so.3 = OpenBLAS)."""
     try:
-        lib = ctypes.CDLL("libopenblas.so.0")
-        lib.openblas_get_config.restype = lib.openblas_get_corename.restype = ctypes.c_char_p
-        return "%s, core type %s" % (lib.openblas_get_config().decode().strip(),
-                                     lib.openblas_get_corename().decode())
+        return "%s, core type %s" % tuple(openblas_info.describe().split("|"))
     except (OSError, AttributeError):
         return "not OpenBLAS"
 
