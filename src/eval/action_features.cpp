@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "data/canonicalize.h"
 #include "data/skeleton.h"
 
 namespace coamd::eval {
@@ -15,13 +16,10 @@ Eigen::Vector3d joint(const data::Motion& m, int t, int j) {
   return {p[0], p[1], p[2]};
 }
 
-// Facing direction on the floor plane (unit; +z when the hips give no direction).
+// Canonicalisation's facing direction, on the floor plane.
 Eigen::Vector3d facing(const data::Motion& m, int t, const data::Skeleton& s) {
-  const Eigen::Vector3d across =
-      (joint(m, t, s.r_hip) - joint(m, t, s.l_hip)) + (joint(m, t, s.r_shoulder) - joint(m, t, s.l_shoulder));
-  Eigen::Vector3d forward = Eigen::Vector3d::UnitY().cross(across);
-  forward.y() = 0;
-  return forward.norm() > 1e-9 ? Eigen::Vector3d(forward.normalized()) : Eigen::Vector3d::UnitZ();
+  const auto [x, z] = data::facing_xz(m, t, s);
+  return {x, 0.0, z};
 }
 
 }  // namespace

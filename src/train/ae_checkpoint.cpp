@@ -12,12 +12,8 @@ AeCheckpoint read_ae_checkpoint(const std::string& path) { return ae_checkpoint(
 AeCheckpoint ae_checkpoint(io::Safetensors file) {
   AeCheckpoint c;
   c.file = check_checkpoint(std::move(file), kAeFormat, "an autoencoder checkpoint");
-  const std::string& path = c.file.source();
   c.config = models::AeConfig::from_json(c.file.meta("config"));
-  c.stats = read_stats(c.file);
-  if (c.stats.dims() != c.config.dims())
-    fail(Status::format_error, "'" + path + "': normalization has " + std::to_string(c.stats.dims()) +
-                                   " dims, the model " + std::to_string(c.config.dims()));
+  c.stats = read_stats(c.file, c.config.dims());
   return c;
 }
 

@@ -129,8 +129,12 @@ void put_stats(io::Safetensors& file, const data::NormStats& stats) {
   file.metadata["normalization"] = data::stats_to_json(stats);
 }
 
-data::NormStats read_stats(const io::Safetensors& file) {
-  return data::stats_from_json(file.meta("normalization"), quoted(file) + ": normalization metadata");
+data::NormStats read_stats(const io::Safetensors& file, int dims) {
+  data::NormStats stats = data::stats_from_json(file.meta("normalization"), quoted(file) + ": normalization metadata");
+  if (stats.dims() != dims)
+    fail(Status::format_error, quoted(file) + ": normalization has " + std::to_string(stats.dims()) +
+                                   " dims, the model " + std::to_string(dims));
+  return stats;
 }
 
 }  // namespace coamd::train

@@ -71,6 +71,7 @@ std::mt19937_64 read_rng(const io::Safetensors& file);
 uint64_t checkpoint_seed(const io::Safetensors& file);
 
 void put_stats(io::Safetensors& file, const data::NormStats& stats);
-data::NormStats read_stats(const io::Safetensors& file);
+// Status::format_error naming the file unless the statistics have the model's `dims`.
+data::NormStats read_stats(const io::Safetensors& file, int dims);
 
 }  // namespace coamd::train

@@ -27,7 +27,7 @@ EvaluatorCheckpoint read_evaluator_checkpoint(const std::string& path) {
   EvaluatorCheckpoint c;
   c.file = check_checkpoint(io::read_safetensors(path), kEvaluatorFormat, "an evaluator checkpoint");
   c.config = models::EvaluatorConfig::from_json(c.file.meta("config"));
-  c.stats = read_stats(c.file);
+  c.stats = read_stats(c.file, c.config.motion_dim);
   c.words = text::WordVectors::read(c.file);
   const auto mismatch = [&](const std::string& what, int have, int want) {
     fail(Status::format_error, "'" + path + "': " + what + " has " + std::to_string(have) + " dims, the model " +
@@ -41,7 +41,6 @@ EvaluatorCheckpoint read_evaluator_checkpoint(const std::string& path) {
   if (c.max_frames < 1 || c.max_frames % models::EvaluatorConfig::kUnitLength != 0)
     fail(Status::format_error, "'" + path + "': train.options' max_frames " + std::to_string(c.max_frames) +
                                    " is not a positive multiple of 4");
-  if (c.stats.dims() != c.config.motion_dim) mismatch("normalization", c.stats.dims(), c.config.motion_dim);
   if (c.words.dim() != c.config.word) mismatch("word_vectors", c.words.dim(), c.config.word);
   if (c.config.pos != text::kPosClasses) mismatch("the POS one-hot", text::kPosClasses, c.config.pos);
   return c;

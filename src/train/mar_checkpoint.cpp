@@ -33,7 +33,7 @@ MarCheckpoint mar_checkpoint(io::Safetensors file) {
   c.file = check_checkpoint(std::move(file), kMarFormat, "a recognizer checkpoint");
   const std::string& path = c.file.source();
   c.config = models::MarConfig::from_json(c.file.meta("config"));
-  c.stats = read_stats(c.file);
+  c.stats = read_stats(c.file, c.config.dims());
   c.vocabulary = text::Vocabulary::from_json(c.file.meta("vocabulary"));
   try {
     c.classes = nlohmann::json::parse(c.file.meta("classes")).get<std::vector<std::string>>();
@@ -41,9 +41,6 @@ MarCheckpoint mar_checkpoint(io::Safetensors file) {
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, "'" + path + "': classes or train.options: " + e.what());
   }
-  if (c.stats.dims() != c.config.dims())
-    fail(Status::format_error, "'" + path + "': normalization has " + std::to_string(c.stats.dims()) +
-                                   " dims, the model " + std::to_string(c.config.dims()));
   return c;
 }
 
