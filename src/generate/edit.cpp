@@ -78,6 +78,35 @@ std::vector<uint8_t> edit_region(const data::Motion& motion, const std::string& 
   return mode.empty() ? edit_tokens_for_ranges(ranges, fps, tokens) : edit_tokens(edit_mode_by_name(mode), tokens);
 }
 
+void meet_kept_frames(const data::Motion& decoded, const std::vector<uint8_t>& edited, data::Motion& out) {
+  const int L = static_cast<int>(edited.size()), frames = 4 * L, dims = out.joints * 3;
+  require(decoded.frames == frames && decoded.joints == out.joints && out.frames >= frames,
+          "meet_kept_frames: " + std::to_string(decoded.frames) + " decoded frames of " +
+              std::to_string(decoded.joints) + " joints for " + std::to_string(L) + " tokens of a " +
+              std::to_string(out.frames) + "-frame motion of " + std::to_string(out.joints) + " joints");
+  for (int l0 = 0; l0 < L;) {
+    if (!edited[l0]) {
+      ++l0;
+      continue;
+    }
+    int l1 = l0;
+    while (l1 < L && edited[l1]) ++l1;
+    const int a = 4 * l0, b = 4 * l1;  // the run's frames [a, b); its anchors a - 1 and b
+    const bool left = a > 0, right = b < frames;
+    for (int t = a; t < b; ++t) {
+      // Weight of the right anchor: 0 at frame a - 1, 1 at frame b.
+      const double w = !right ? 0.0 : !left ? 1.0 : double(t - (a - 1)) / double(b - (a - 1));
+      for (int i = 0; i < dims; ++i) {
+        double shift = 0;
+        if (left) shift += (1 - w) * (double(out.xyz[size_t(a - 1) * dims + i]) - decoded.xyz[size_t(a - 1) * dims + i]);
+        if (right) shift += w * (double(out.xyz[size_t(b) * dims + i]) - decoded.xyz[size_t(b) * dims + i]);
+        out.xyz[size_t(t) * dims + i] = static_cast<float>(decoded.xyz[size_t(t) * dims + i] + shift);
+      }
+    }
+    l0 = l1;
+  }
+}
+
 EditResult edit_motion(Context& ctx, const Models& m, const data::Motion& motion, const std::string& text,
                        const std::vector<uint8_t>& edited, const GenerateOptions& options, int max_tokens) {
   const int dims = m.ae.config().dims();
@@ -102,12 +131,8 @@ EditResult edit_motion(Context& ctx, const Models& m, const data::Motion& motion
   r.latents = std::move(sample.latents);
   r.scores = std::move(sample.scores);
 
-  // The input with the edited tokens' frames replaced by the decoded ones.
   r.motion = motion;
-  for (int l = 0; l < L; ++l)
-    if (edited[l])
-      std::copy_n(sample.motion.xyz.begin() + size_t(4 * l) * dims, size_t(4) * dims,
-                  r.motion.xyz.begin() + size_t(4 * l) * dims);
+  meet_kept_frames(sample.motion, edited, r.motion);
   const double fps = data::smpl22().fps;
   const std::vector<double> speeds = eval::clip_kinematics(r.motion, fps).mean_joint_speed;
   r.typical_speed = eval::percentile(eval::clip_kinematics(motion, fps).mean_joint_speed, 50);

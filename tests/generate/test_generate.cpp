@@ -341,6 +341,44 @@ TEST(GenerateEdit, RegionOfAMotionIsItsModeOrRangesOverWholeTokens) {
   EXPECT_EQ(generate::edit_region(test_motion(199, 3), "suffix", "", 20).size(), 49u);
 }
 
+// The decoded frames of each edited run are shifted to meet the kept input at its ends. A decoding
+// error linear in time (an offset plus a drift, joint by joint) is removed exactly inside a run
+// with two kept neighbours, and down to its drift from the one anchor of a run at either end.
+TEST(GenerateEdit, DecodedRunsMeetTheKeptFrames) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  const data::Motion input = test_motion(42, seed);  // 10 whole tokens and 2 frames past them
+  const int L = 10, frames = 40, dims = 66;
+  const auto offset = random_vec(dims, seed + 1, -0.5, 0.5), drift = random_vec(dims, seed + 2, -0.02, 0.02);
+  data::Motion decoded{frames, 22, {}};
+  for (int t = 0; t < frames; ++t)
+    for (int i = 0; i < dims; ++i)
+      decoded.xyz.push_back(static_cast<float>(input.xyz[size_t(t) * dims + i] + offset[i] + drift[i] * t));
+  // Runs: frames [0, 8) (right anchor 8), [16, 28) (anchors 15 and 28), [32, 40) (left anchor 31).
+  const std::vector<uint8_t> edited{1, 1, 0, 0, 1, 1, 1, 0, 1, 1};
+  data::Motion out = input;
+  generate::meet_kept_frames(decoded, edited, out);
+  for (int t = 0; t < input.frames; ++t)
+    for (int i = 0; i < dims; ++i) {
+      const size_t k = size_t(t) * dims + i;
+      const int token = t / 4;
+      if (token >= L || !edited[token]) {
+        ASSERT_EQ(out.xyz[k], input.xyz[k]) << "kept frame " << t;
+        continue;
+      }
+      const int anchor = t < 8 ? 8 : t >= 32 ? 31 : -1;
+      const double expected = input.xyz[k] + (anchor < 0 ? 0.0 : drift[i] * (t - anchor));
+      ASSERT_NEAR(out.xyz[k], expected, 1e-5) << "frame " << t << " value " << i;
+    }
+  // Every token edited: the decoded frames as they are.
+  data::Motion all = input;
+  generate::meet_kept_frames(decoded, std::vector<uint8_t>(L, 1), all);
+  for (size_t k = 0; k < decoded.xyz.size(); ++k) ASSERT_EQ(all.xyz[k], decoded.xyz[k]);
+  decoded.frames = 36;
+  expect_error([&] { generate::meet_kept_frames(decoded, edited, out); }, Status::invalid_argument,
+               {"36 decoded frames", "10 tokens"});
+}
+
 // The measures `coamd generate` and `coamd edit` print (eval/kinematics.h) on a rigid translation of
 // a random pose that stands on the floor.
 TEST(GenerateQuality, RigidMotionHasNoBoneVariationAndSteadySpeed) {
