@@ -76,6 +76,7 @@ Quat euler(const std::array<double, 3>& a) {
 struct Pose {
   Angles a{};
   double lift = 0;                     // height of the lowest foot above the floor (flight)
+  double dip = 0;                      // <= 0: the pelvis lowered further, taken up by planted legs
   std::array<bool, 2> contact{true, true};  // feet that should be planted when they reach the floor
   std::array<double, 2> flat{1, 1};    // weight of a level foot (world orientation) over the ankle's
   bool flight_velocity_set = false;    // in flight: move with this body-frame velocity, else keep
@@ -87,6 +88,7 @@ Pose blend(const Pose& p, const Pose& q, double w) {
   for (int j = 0; j < J; ++j)
     for (int k = 0; k < 3; ++k) r.a[j][k] = lerp(p.a[j][k], q.a[j][k], w);
   r.lift = lerp(p.lift, q.lift, w);
+  r.dip = lerp(p.dip, q.dip, w);
   for (int f = 0; f < 2; ++f) r.flat[f] = lerp(p.flat[f], q.flat[f], w);
   return r;
 }
@@ -268,8 +270,20 @@ Pose eval_plan(const Plan& plan, double tau) {
     p.flat[plan.lifted] = 0.5;
   }
   for (const Flight& f : plan.flights) {
+    const double tf = f.t1 - f.t0, rise = kGravity * tf / 2;  // vertical speed at take-off
+    // The push accelerates the pelvis to the take-off speed and the landing brings it to rest
+    // (dips of cubics, zero at both ends): the legs' keyframes alone come to rest at the take-off
+    // and the touchdown, and the flight would start and end with a jump of the pelvis's velocity.
+    if (tau > f.t0 - f.push && tau <= f.t0) {
+      const double s = (tau - (f.t0 - f.push)) / f.push;
+      p.dip = rise * f.push * s * s * (s - 1);
+    }
+    if (tau >= f.t1 && tau < f.t1 + f.land) {
+      const double s = (tau - f.t1) / f.land;
+      p.dip = -rise * f.land * s * (1 - s) * (1 - s);
+    }
     if (tau <= f.t0 || tau >= f.t1) continue;
-    const double tf = f.t1 - f.t0, v = (tau - f.t0) / tf;
+    const double v = (tau - f.t0) / tf;
     p.contact = {false, false};
     p.lift = kGravity * tf * tf / 8 * 4 * v * (1 - v);
     p.flight_velocity_set = true;
@@ -373,7 +387,10 @@ double min_duration(SynthAction kind) {
     case SynthAction::sit_stand: return 3.0;
     case SynthAction::pick_up: return 2.0;
     case SynthAction::stretch: return 1.8;
-    case SynthAction::hop: case SynthAction::turn: case SynthAction::spin:
+    // A hop raises its leg for 0.4 s, hops for at least 0.9 s (a flight of at least 0.27 s: a
+    // shorter one lands in a one-frame drop of the feet) and puts the leg down in 0.3 s.
+    case SynthAction::hop: return 1.6;
+    case SynthAction::turn: case SynthAction::spin:
     case SynthAction::wave: case SynthAction::clap: return 1.5;
     default: return 1.4;
   }
@@ -759,8 +776,10 @@ constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike
 constexpr double kMaxPushRate = 5.0;   // rad/s at a toe-off
 constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further for a leg's reach
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
-constexpr double kPulledReach = 0.99;  // share of the leg's length that a swing foot's IK reaches exactly
-constexpr double kMinPulledKnee = 0.15; // rad: the least bend a leg pulling its swing foot keeps
+constexpr double kPulledReach = 0.99;  // share of the leg's length that a lifted foot's IK reaches exactly
+// A leg pulled by its swing foot beyond the reach it follows exactly keeps at least this share of
+// the knee's bend at that reach (0.15 rad at 0.99 of the leg's length).
+constexpr double kPulledKneeShare = 0.53;
 constexpr double kReachRelease = 0.6;  // per frame: the share of a released reach drop that remains
 constexpr double kFullStrideSpan = 2.5; // s: a run that starts and stops within less keeps its stride lower
 constexpr double kCloseMargin = 0.1;   // s: a stopping run's closing step lands this long before its end
@@ -828,6 +847,14 @@ struct RunFrame {
   double intensity = 0;  // 0 standing .. 1 in full stride
   bool walking = true;   // a gait with double support (duty >= 0.5)
 };
+
+// The longest hip-to-ankle distance of leg f in a gait of the given extension: eased in from the
+// standing leg's reach (from full extension the knee would bend in a frame as the limit came into
+// play).
+double gait_reach(const Stand& stand, const std::array<V3, J>& off, int f, double extension, double intensity) {
+  const double longest = std::min(stand.reach[f], extension * (norm(off[kKnee[f]]) + norm(off[kAnkle[f]])));
+  return lerp(stand.reach[f], longest, intensity);
+}
 
 class Stepper {
  public:
@@ -923,10 +950,7 @@ class Stepper {
         const V3 hip = r.root + rotate(rot, off_[kHip[f]]);
         const V3 to = r.feet[f].ankle - hip;
         const bool pulled = !r.contact[f] && (!r.walking || dot(to, ahead(r.heading)) < 0);
-        // Eased in from the standing leg's reach: from full extension (lerp from 1) the knee
-        // would bend in a frame as the limit came into play.
-        const double longest = std::min(stand_.reach[f], r.extension * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
-        const double reach = lerp(stand_.reach[f], longest, r.intensity);
+        const double reach = gait_reach(stand_, off_, f, r.extension, r.intensity);
         const double across2 = to.x * to.x + to.z * to.z, reach2 = reach * reach;
         const double highest = across2 < reach2 ? r.feet[f].ankle.y + std::sqrt(reach2 - across2) : r.feet[f].ankle.y;
         drop[i] = std::max(drop[i], pulled ? std::min(kMaxSwingDrop, hip.y - highest) : hip.y - highest);
@@ -1361,7 +1385,9 @@ class Animator {
     for (int f = 0; f < 2; ++f) {
       foot_rot_[f] = r.feet[f].rot;
       // Knees point where the pelvis faces (a spin's feet turn faster than its hips).
-      leg_ik(f, r.feet[f].ankle - root_, turned(heading_ + r.pelvis_yaw, 0, 1) + V3{0, -0.35, 0}, r.feet[f].swinging);
+      // A swing foot beyond the gait's reach (the planted legs' limit) bends the knee softly.
+      leg_ik(f, r.feet[f].ankle - root_, turned(heading_ + r.pelvis_yaw, 0, 1) + V3{0, -0.35, 0},
+             r.feet[f].swinging ? gait_reach(stand_, off_, f, r.extension, r.intensity) : 0.0);
       lock_[f] = r.feet[f].ankle;
       releasing_[f] = false;
       land_age_[f] = 1e9;
@@ -1438,19 +1464,20 @@ class Animator {
 
   // Moves the leg's knee and ankle so the ankle reaches `target` (relative to the root), keeping
   // the bone lengths; the knee bends towards `pole`. A leg that a swing foot pulls beyond
-  // kPulledReach straightens smoothly towards kMinPulledKnee instead of snapping straight, where
+  // `soft_reach` (> 0) straightens smoothly towards kPulledKneeShare of its bend there instead of
+  // snapping straight, where
   // the knee would move ever faster for a small change of reach (knee accelerations in runs).
-  // Planted legs stay within kPulledReach (the pelvis envelope), so a contact change is seamless.
-  void leg_ik(int f, V3 target, V3 pole, bool pulled = false) {
+  // Planted legs stay within it (the pelvis envelope), so a contact change is seamless.
+  void leg_ik(int f, V3 target, V3 pole, double soft_reach = 0) {
     const int hip = kHip[f], knee = kKnee[f], ankle = kAnkle[f], toe = kToe[f];
     const double l1 = norm(off_[knee]), l2 = norm(off_[ankle]);
     const V3 to = target - rel_[hip];
     double d = norm(to);
     const V3 u = (1 / std::max(d, 1e-9)) * to;
-    if (pulled) {
-      // cos of the knee's bend, smooth in d; capped by a tanh above the bend of kPulledReach.
+    if (soft_reach > 0) {
+      // cos of the knee's bend, smooth in d; capped by a tanh above the bend of soft_reach.
       auto bend_cos = [&](double reach) { return (reach * reach - l1 * l1 - l2 * l2) / (2 * l1 * l2); };
-      const double c0 = bend_cos(kPulledReach * (l1 + l2)), c1 = std::cos(kMinPulledKnee);
+      const double c0 = bend_cos(soft_reach), c1 = std::cos(kPulledKneeShare * std::acos(std::clamp(c0, -1.0, 1.0)));
       double c = bend_cos(d);
       if (c > c0) c = c0 + (c1 - c0) * std::tanh((c - c0) / (c1 - c0));
       d = std::sqrt(std::max(0.0, l1 * l1 + l2 * l2 + 2 * l1 * l2 * c));
@@ -1539,10 +1566,16 @@ class Animator {
         land_gap_[f] = {0, shown.y - ankle_flat, 0};
         land_rot_[f] = foot_rot_[f];
         land_age_[f] = 0;
-        foot_yaw_[f] = std::atan2(2 * (foot_rot_[f].w * foot_rot_[f].y + foot_rot_[f].x * foot_rot_[f].z),
-                                  1 - 2 * (foot_rot_[f].x * foot_rot_[f].x + foot_rot_[f].y * foot_rot_[f].y));
+        // The yaw is taken the turn nearest the heading: after a spin the heading has wound past
+        // pi, and a lifted foot easing towards it (or a gait's swing from this print) would turn
+        // a whole revolution.
+        const double yaw = std::atan2(2 * (foot_rot_[f].w * foot_rot_[f].y + foot_rot_[f].x * foot_rot_[f].z),
+                                      1 - 2 * (foot_rot_[f].x * foot_rot_[f].x + foot_rot_[f].y * foot_rot_[f].y));
+        foot_yaw_[f] = yaw + 2 * kPi * std::round((heading_ - yaw) / (2 * kPi));
         if (anchor_ < 0) anchor_ = f;
       }
+    // The dip comes after the contacts are decided: a landing foot plants where it was shown.
+    root_.y += p.dip;
     // A leg out of reach of its planted foot lowers the pelvis rather than dragging the foot; the
     // pelvis comes back up over a few frames (a foot that lifts would release it in one).
     const double free_y = root_.y;
@@ -1571,7 +1604,8 @@ class Animator {
           release_gap_[f] = lock_[f] - own;
           release_age_[f] = 0;
         }
-        leg_ik(f, released(f, own) - root_, rel_[kKnee[f]] - rel_[kHip[f]], true);
+        leg_ik(f, released(f, own) - root_, rel_[kKnee[f]] - rel_[kHip[f]],
+               kPulledReach * (norm(off_[kKnee[f]]) + norm(off_[kAnkle[f]])));
         releasing_[f] = release_age_[f] < kLandEase;
       }
       // A free foot that a lowered pelvis pushed into the floor is lifted onto it.
