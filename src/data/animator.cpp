@@ -176,8 +176,9 @@ struct GaitParams {
   double pelvis_yaw = 0.05, crouch = 0.02, lean = 0.04, twist = 0.06;
   double arm = 0.3, elbow = 0.3, elbow_swing = 0.15, arm_out = 0.05;
   // Longest hip-to-ankle distance as a share of the leg's length: a knee kept off full extension
-  // (about 16 degrees at 0.99), where the IK's knee would swing fast for a small change of reach.
-  double extension = 0.99;
+  // (about 28 degrees at 0.97), where the IK's knee would swing fast for a small change of reach
+  // (walk knees over Bandai-2's acceleration p99.9 in 3.8 % of frames at 0.99, 3.1 % at 0.97).
+  double extension = 0.97;
 };
 
 GaitParams blend(const GaitParams& a, const GaitParams& b, double w) {
@@ -507,7 +508,10 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.heel_pitch = 0.1 * style.roll;
       g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
       g.bob = (run ? -0.055 : -0.04) * style.bob;
-      g.extension = 0.99;
+      // Planted legs reach at most 0.93 of their length (knee bent 43 degrees or more at the strike
+      // and toe-off): from straighter, the knee snaps from extending to flexing at each contact
+      // change (knee accelerations over Bandai-2's p99.9 in 17 % of run frames at 0.99, 9 % here).
+      g.extension = 0.93;
       g.sway = 0.01;
       g.pelvis_yaw = 0.08 * style.pelvis;
       g.crouch = run ? 0.05 : 0.04;
@@ -778,8 +782,9 @@ constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a lifted foot's IK reaches exactly
 // A leg pulled by its swing foot beyond the reach it follows exactly keeps at least this share of
-// the knee's bend at that reach (0.15 rad at 0.99 of the leg's length).
-constexpr double kPulledKneeShare = 0.53;
+// the knee's bend at that reach (0.23 rad at 0.99 of the leg's length; a lower limit bends it
+// sooner and the knee swings less fast near full extension).
+constexpr double kPulledKneeShare = 0.8;
 constexpr double kReachRelease = 0.6;  // per frame: the share of a released reach drop that remains
 constexpr double kFullStrideSpan = 2.5; // s: a run that starts and stops within less keeps its stride lower
 constexpr double kCloseMargin = 0.1;   // s: a stopping run's closing step lands this long before its end
