@@ -469,7 +469,7 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       GaitParams g = walk_params(v, style);
       if (v[5] < 0.35) {  // turning on the spot
         g.speed = 2 * g.cadence * 0.08;
-        g.bob *= 0.4;
+        g.bob *= 0.8;  // a small step still rises and falls (0.4: turn right's pelvis jerk 0.62x real)
       }
       gait(g);
       turn_by(turn_sign * (kPi / 2 + kPi / 2 * v[4]), 0.55);
