@@ -9,7 +9,7 @@ packages=(build-essential cmake git pkg-config
           libclblast-dev libeigen3-dev libcli11-dev nlohmann-json3-dev
           libgtest-dev libbenchmark-dev libopenblas-dev
           libcairo2-dev libgif-dev fonts-dejavu-core
-          python3-numpy  # the Python binding's tests (python/)
+          python3-numpy python3-pip python3-setuptools  # the Python binding's tests and its pip install (python/)
           clang-15)  # libFuzzer + ASan/UBSan runtimes (libclang-common-15-dev) for scripts/fuzz.sh
 missing=()
 for p in "${packages[@]}"; do

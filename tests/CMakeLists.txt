@@ -101,12 +101,13 @@ else()
 endif()
 
 # The installed package: install into a fresh prefix and build consumers against it (C and C++,
-# find_package and pkg-config). Needs the libraries and the CLI built (the default build).
+# find_package and pkg-config), and pip-install the Python package beside it. Needs the libraries and the CLI built (the default build).
 add_test(NAME install COMMAND ${CMAKE_COMMAND}
   -DBUILD_DIR=${CMAKE_BINARY_DIR} -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install-test
   -DVERSION=${PROJECT_VERSION} -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
   -DPKG_CONFIG=${PKG_CONFIG_EXECUTABLE} -DNM=${CMAKE_NM} -DMODEL_DIR=${COAMD_MODEL_DIR}
   -DBINDIR=${CMAKE_INSTALL_BINDIR} -DLIBDIR=${CMAKE_INSTALL_LIBDIR}
   -DINCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR} -DDATADIR=${CMAKE_INSTALL_DATADIR}
+  -DPYTHON=${COAMD_PYTHON} -DPYTHON_SOURCE=${CMAKE_SOURCE_DIR}/python
   -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
 set_tests_properties(install PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" TIMEOUT 300)

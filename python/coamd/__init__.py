@@ -11,7 +11,8 @@ and message.
     print(model.recognize(walk, top=3))         # [(label, cosine), ...]
 
 The shared library is found from COAMD_LIBRARY, else next to this package, else in a build tree
-of the checkout (build/), else by the dynamic linker (ldconfig).
+of the checkout (build/), else by the dynamic linker (an installed libcoamd.so.0). Install the
+package with `python3 -m pip install ./python` (python/pyproject.toml).
 """
 
 import ctypes
@@ -53,6 +54,9 @@ def _candidates():
     root = os.path.dirname(os.path.dirname(here))
     for build in ("build", "build/tests"):
         yield os.path.join(root, build, "libcoamd.so")
+    # Installed by `cmake --install`: the dynamic linker's own search (LD_LIBRARY_PATH, ld.so.cache)
+    # by soname, which is what a program linked against it would load.
+    yield "libcoamd.so.0"
     found = ctypes.util.find_library("coamd")
     if found:
         yield found

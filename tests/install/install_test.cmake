@@ -3,7 +3,8 @@
 # pkg-config gives (shared, and static with --static). Run as
 #   cmake -DBUILD_DIR=... -DWORK_DIR=... -DVERSION=... -DC_COMPILER=... -DCXX_COMPILER=...
 #         -DPKG_CONFIG=... -DNM=... -DMODEL_DIR=... -DBINDIR=bin -DLIBDIR=lib -DINCLUDEDIR=include
-#         -DDATADIR=share -P install_test.cmake   (the last four: the build's GNUInstallDirs)
+#         -DDATADIR=share [-DPYTHON=... -DPYTHON_SOURCE=python] -P install_test.cmake
+# (BINDIR to DATADIR: the build's GNUInstallDirs)
 cmake_minimum_required(VERSION 3.16)
 set(consumer_source ${CMAKE_CURRENT_LIST_DIR}/consumer)
 set(prefix ${WORK_DIR}/prefix)
@@ -102,3 +103,31 @@ run(out ${CMAKE_COMMAND} -E env LD_LIBRARY_PATH=${prefix}/${LIBDIR} ${WORK_DIR}/
 message(STATUS "pc_consumer_c: ${out}")
 run(out ${WORK_DIR}/pc_consumer_c_static)
 message(STATUS "pc_consumer_c_static: ${out}")
+
+# The Python package (python/pyproject.toml) installed by pip into a folder of its own, then used
+# from outside the checkout, with the library found by the dynamic linker in the prefix. pip builds
+# in the source tree, so it builds a copy. Skipped where there is no Python with numpy and pip.
+if(PYTHON AND PYTHON_SOURCE)
+  execute_process(COMMAND ${PYTHON} -m pip --version RESULT_VARIABLE no_pip OUTPUT_QUIET ERROR_QUIET)
+  if(no_pip EQUAL 0)
+    file(COPY ${PYTHON_SOURCE}/ DESTINATION ${WORK_DIR}/python-source PATTERN tests EXCLUDE
+         PATTERN __pycache__ EXCLUDE)
+    run(out ${PYTHON} -m pip install --quiet --no-build-isolation --no-deps --no-index
+        --target ${WORK_DIR}/python-site ${WORK_DIR}/python-source)
+    set(script "import coamd, os, sys
+assert coamd.__file__.startswith(sys.argv[1]), coamd.__file__
+assert coamd.version() == sys.argv[2], coamd.version()
+from importlib.metadata import version
+assert version('coamd') == sys.argv[2], 'python/pyproject.toml says ' + version('coamd')
+assert coamd.has_default_model()
+walk, = coamd.Model().generate(['a person walks forward'], seconds=1, seed=1)
+assert walk.shape == (20, 22, 3), walk.shape
+print(coamd.version(), walk.shape)")
+    run(out ${CMAKE_COMMAND} -E env --unset=COAMD_LIBRARY --unset=PYTHONPATH
+        LD_LIBRARY_PATH=${prefix}/${LIBDIR} PYTHONPATH=${WORK_DIR}/python-site
+        ${PYTHON} -c "${script}" ${WORK_DIR}/python-site ${VERSION})
+    message(STATUS "pip-installed python package: ${out}")
+  else()
+    message(STATUS "no pip for ${PYTHON}: the Python package's install is not checked")
+  endif()
+endif()
