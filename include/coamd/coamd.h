@@ -191,6 +191,13 @@ COAMD_API coamd_status coamd_model_edit(coamd_model* model, const coamd_motion* 
 COAMD_API coamd_status coamd_model_recognize(coamd_model* model, const coamd_motion* motion, const char* const* labels,
                                    int label_count, int top, int* indices, float* scores, int* found);
 
+/* Text -> motion retrieval: the top motions[count] most similar to the text (each 2 to the
+ * recognizer's longest frames), best first. indices[top] and scores[top] (caller buffers) receive
+ * the motions' indices and cosine similarities; *found (may be NULL) the number filled,
+ * min(top, count). */
+COAMD_API coamd_status coamd_model_retrieve(coamd_model* model, const char* text, const coamd_motion* const* motions,
+                                  int count, int top, int* indices, float* scores, int* found);
+
 typedef enum coamd_embedding {
   COAMD_EMBEDDING_FUSED = 0, /* what recognition and retrieval use */
   COAMD_EMBEDDING_JOINT = 1,

@@ -111,6 +111,8 @@ for _name, _args in {
     "coamd_model_edit": [_P, _P, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.POINTER(_Options),
                          ctypes.POINTER(_P)],
     "coamd_model_recognize": [_P, _P, _STR_P, ctypes.c_int, ctypes.c_int, _INT_P, _FLOAT_P, _INT_P],
+    "coamd_model_retrieve": [_P, ctypes.c_char_p, ctypes.POINTER(_P), ctypes.c_int, ctypes.c_int, _INT_P, _FLOAT_P,
+                             _INT_P],
     "coamd_model_embed_texts": [_P, _STR_P, ctypes.c_int, _FLOAT_P, ctypes.c_size_t],
     "coamd_model_embed_motions": [_P, ctypes.POINTER(_P), ctypes.c_int, ctypes.c_int, _FLOAT_P, ctypes.c_size_t],
 }.items():
@@ -228,6 +230,18 @@ def save(motion, path, caption=None):
             _check(_lib.coamd_motion_write_bvh(m.handle, p))
         else:
             _check(_lib.coamd_motion_write_gif(m.handle, p, None if caption is None else _text(caption, "caption")))
+
+
+def _with_motions(motions, call):
+    """call(array of motion handles, count) over one motion or a list of them, freeing the handles after."""
+    if isinstance(motions, np.ndarray) and motions.ndim in (2, 3) and motions.dtype != object:
+        motions = [motions]
+    handles = [_Motion.of(m) for m in motions]
+    try:
+        return call((_P * max(len(handles), 1))(*[h.handle for h in handles]), len(handles))
+    finally:
+        for h in handles:
+            h.__exit__()
 
 
 class Model:
@@ -399,15 +413,22 @@ class Model:
         "fused" (what recognition uses), "joint", "bone" or "motion"."""
         if stream not in _STREAMS:
             raise ValueError(f"embed_motion: stream must be one of {sorted(_STREAMS)}, got {stream!r}")
-        if isinstance(motions, np.ndarray) and motions.ndim in (2, 3) and motions.dtype != object:
-            motions = [motions]
-        handles = [_Motion.of(m) for m in motions]
-        try:
-            out = np.empty((len(handles), self.embedding_size), dtype=np.float32)
-            arr = (_P * max(len(handles), 1))(*[h.handle for h in handles])
-            _check(_lib.coamd_model_embed_motions(self._handle(), arr, len(handles), _STREAMS[stream],
+        def embed(arr, count):
+            out = np.empty((count, self.embedding_size), dtype=np.float32)
+            _check(_lib.coamd_model_embed_motions(self._handle(), arr, count, _STREAMS[stream],
                                                   out.ctypes.data_as(_FLOAT_P), out.size))
             return out
-        finally:
-            for h in handles:
-                h.__exit__()
+        return _with_motions(motions, embed)
+
+    def retrieve(self, text, motions, top=5):
+        """The top of `motions` (a list) most similar to the text, best first: [(index, cosine)]."""
+        top = int(top)
+        indices = (ctypes.c_int * max(top, 1))()
+        scores = (ctypes.c_float * max(top, 1))()
+        found = ctypes.c_int(0)
+
+        def retrieve(arr, count):
+            _check(_lib.coamd_model_retrieve(self._handle(), _text(text, "text"), arr, count, top, indices, scores,
+                                             ctypes.byref(found)))
+            return [(indices[i], float(scores[i])) for i in range(found.value)]
+        return _with_motions(motions, retrieve)

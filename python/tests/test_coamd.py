@@ -73,6 +73,17 @@ class TinyModel(unittest.TestCase):
         custom = self.model.recognize(self.walk, labels=["a person jumps up", "a person walks forward"], top=5)
         self.assertEqual(sorted(label for label, _ in custom), ["a person jumps up", "a person walks forward"])
 
+    def test_retrieve_ranks_motions_by_cosine_to_the_text(self):
+        found = self.model.retrieve("a person walks forward", [self.walk, self.wave], top=5)
+        self.assertEqual(sorted(index for index, _ in found), [0, 1])
+        self.assertGreaterEqual(found[0][1], found[1][1])
+        text = self.model.embed_text("a person walks forward")[0]
+        motions = self.model.embed_motion([self.walk, self.wave])
+        np.testing.assert_allclose([motions[i] @ text for i, _ in found], [score for _, score in found], atol=1e-4)
+        with self.assertRaises(coamd.Error) as caught:
+            self.model.retrieve("a person walks forward", [self.walk, self.walk[:1]])
+        self.assertIn("motions[1]", caught.exception.message)
+
     def test_embeddings_have_unit_rows(self):
         texts = self.model.embed_text(["a person walks forward", "someone waves a hand", "a person jumps up"])
         self.assertEqual(texts.shape, (3, self.model.embedding_size))

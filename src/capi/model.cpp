@@ -81,6 +81,29 @@ void require_room(size_t given, size_t needed, const char* what) {
 
 void copy_embeddings(const eval::Embeddings& e, float* out) { std::copy(e.values.begin(), e.values.end(), out); }
 
+void copy_matches(const std::vector<eval::Match>& matches, int* indices, float* scores, int* found) {
+  for (size_t i = 0; i < matches.size(); ++i) {
+    indices[i] = matches[i].index;
+    scores[i] = matches[i].score;
+  }
+  if (found != nullptr) *found = static_cast<int>(matches.size());
+}
+
+// The caller's motions[count], each checked as a recognizer input and named motions[i].
+std::vector<const data::Motion*> recognizer_motions(const coamd_model& m, const coamd_motion* const* motions,
+                                                    int count) {
+  require_not_null(motions, "motions");
+  const auto& c = m.loaded.mar_checkpoint;
+  std::vector<const data::Motion*> clips;
+  for (int i = 0; i < count; ++i) {
+    require_not_null(motions[i], indexed("motions", i).c_str());
+    eval::check_recognizer_motion(motions[i]->motion, c.config.joints, eval::recognizer_max_frames(c),
+                                  indexed("motions", i));
+    clips.push_back(&motions[i]->motion);
+  }
+  return clips;
+}
+
 }  // namespace
 
 extern "C" {
@@ -230,13 +253,25 @@ coamd_status coamd_model_recognize(coamd_model* model, const coamd_motion* motio
             "give labels with label_count > 0, or NULL and 0 for the model's classes");
     const auto names = label_count ? texts_of(labels, label_count, "labels") : std::vector<std::string>{};
     std::lock_guard<std::mutex> lock(m.owner->lock);
-    const auto matches = eval::recognize(*m.owner->context, *m.loaded.mar, m.loaded.mar_checkpoint, motion->motion,
-                                         names, top);
-    for (size_t i = 0; i < matches.size(); ++i) {
-      indices[i] = matches[i].index;
-      scores[i] = matches[i].score;
-    }
-    if (found != nullptr) *found = static_cast<int>(matches.size());
+    copy_matches(eval::recognize(*m.owner->context, *m.loaded.mar, m.loaded.mar_checkpoint, motion->motion, names, top),
+                 indices, scores, found);
+  });
+}
+
+coamd_status coamd_model_retrieve(coamd_model* model, const char* text, const coamd_motion* const* motions,
+                                  int count, int top, int* indices, float* scores, int* found) {
+  return guarded([&] {
+    if (found != nullptr) *found = 0;
+    coamd_model& m = checked(model);
+    const std::string query = texts_of(&text, 1, "text").front();
+    require(count >= 1, "count is " + std::to_string(count) + "; give at least one motion");
+    const auto clips = recognizer_motions(m, motions, count);
+    require_not_null(indices, "indices");
+    require_not_null(scores, "scores");
+    require(top >= 1, "top is " + std::to_string(top) + "; give at least 1");
+    std::lock_guard<std::mutex> lock(m.owner->lock);
+    copy_matches(eval::retrieve_motions(*m.owner->context, *m.loaded.mar, m.loaded.mar_checkpoint, query, clips, top),
+                 indices, scores, found);
   });
 }
 
@@ -258,17 +293,10 @@ coamd_status coamd_model_embed_motions(coamd_model* model, const coamd_motion* c
   return guarded([&] {
     coamd_model& m = checked(model);
     require(count >= 1, "count is " + std::to_string(count) + "; give at least one motion");
-    require_not_null(motions, "motions");
     require(which >= COAMD_EMBEDDING_FUSED && which <= COAMD_EMBEDDING_MOTION,
             "which is " + std::to_string(int(which)) + "; give a coamd_embedding");
     const auto& c = m.loaded.mar_checkpoint;
-    std::vector<const data::Motion*> clips;
-    for (int i = 0; i < count; ++i) {
-      require_not_null(motions[i], indexed("motions", i).c_str());
-      eval::check_recognizer_motion(motions[i]->motion, c.config.joints, eval::recognizer_max_frames(c),
-                                    indexed("motions", i));
-      clips.push_back(&motions[i]->motion);
-    }
+    const auto clips = recognizer_motions(m, motions, count);
     require_not_null(out, "out");
     require_room(out_count, size_t(count) * c.config.embed, "out");
     std::lock_guard<std::mutex> lock(m.owner->lock);

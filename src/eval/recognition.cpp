@@ -115,6 +115,18 @@ std::vector<Match> recognize(Context& ctx, models::Recognizer& mar, const train:
   return top_matches(e, 0, embed_texts(ctx, mar, names), top);
 }
 
+std::vector<Match> retrieve_motions(Context& ctx, models::Recognizer& mar, const train::MarCheckpoint& checkpoint,
+                                    const std::string& text, const std::vector<const data::Motion*>& motions,
+                                    int top) {
+  require(!motions.empty(), "retrieve: no motions to search");
+  require(top >= 1, "retrieve: top must be at least 1, got " + std::to_string(top));
+  for (size_t i = 0; i < motions.size(); ++i)
+    check_recognizer_motion(*motions[i], checkpoint.config.joints, recognizer_max_frames(checkpoint),
+                            "retrieve: motion " + std::to_string(i));
+  return top_matches(embed_texts(ctx, mar, {text}), 0,
+                     embed_motions(ctx, mar, checkpoint.stats, motions, models::kFused), top);
+}
+
 std::array<Embeddings, models::kMarEmbeddings> embed_motions_all(Context& ctx, models::Recognizer& mar,
                                                                  const data::NormStats& stats,
                                                                  const std::vector<const data::Motion*>& motions,

@@ -67,6 +67,13 @@ std::vector<Match> top_matches(const Embeddings& queries, int i, const Embedding
 std::vector<Match> recognize(Context& ctx, models::Recognizer& mar, const train::MarCheckpoint& checkpoint,
                              const data::Motion& motion, const std::vector<std::string>& labels, int top);
 
+// Text -> motion retrieval (`coamd retrieve --text`, the C API): the `top` of `motions` whose fused
+// embeddings are most similar to the text's, best first (indices into `motions`). Each motion is
+// checked as read_motion_file checks a file, named by its index.
+std::vector<Match> retrieve_motions(Context& ctx, models::Recognizer& mar, const train::MarCheckpoint& checkpoint,
+                                    const std::string& text, const std::vector<const data::Motion*>& motions,
+                                    int top);
+
 // Label texts: a comma-separated list, or a file with one label per line (blank lines and '#'
 // comments skipped). Status::io_error naming a missing file; invalid_argument when none is left.
 std::vector<std::string> parse_label_list(const std::string& list);

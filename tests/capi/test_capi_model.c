@@ -272,6 +272,32 @@ int main(int argc, char** argv) {
     REQUIRE_OK(coamd_model_recognize(model, first[0], class_texts + 1, 2, 1, indices, scores, &found));
     CHECK(found == 1 && indices[0] >= 0 && indices[0] < 2);
   }
+  /* Retrieval: the motions ranked by their cosine to the text's embedding. */
+  {
+    const coamd_motion* clips[3];
+    const char* query = "walk forward";
+    clips[0] = first[0];
+    clips[1] = first[1];
+    clips[2] = short_motion;
+    CHECK_STATUS(coamd_model_retrieve(model, NULL, clips, 2, 2, indices, scores, &found), COAMD_INVALID_ARGUMENT,
+                 "text");
+    CHECK_STATUS(coamd_model_retrieve(model, query, clips, 0, 2, indices, scores, &found), COAMD_INVALID_ARGUMENT,
+                 "count is 0");
+    CHECK_STATUS(coamd_model_retrieve(model, query, clips, 2, 0, indices, scores, &found), COAMD_INVALID_ARGUMENT,
+                 "top is 0");
+    CHECK_STATUS(coamd_model_retrieve(model, query, clips, 3, 2, indices, scores, &found), COAMD_INVALID_ARGUMENT,
+                 "motions[2]");
+    CHECK(found == 0);
+    REQUIRE_OK(coamd_model_retrieve(model, query, clips, 2, 5, indices, scores, &found));
+    CHECK(found == 2 && indices[0] + indices[1] == 1 && scores[0] >= scores[1]);
+    REQUIRE_OK(coamd_model_embed_motions(model, clips, 2, COAMD_EMBEDDING_FUSED, embeddings, 2 * embed));
+    REQUIRE_OK(coamd_model_embed_texts(model, &query, 1, embeddings + 2 * embed, embed));
+    for (i = 0; i < found; ++i) {
+      double cosine = 0;
+      for (d = 0; d < embed; ++d) cosine += (double)embeddings[2 * embed + d] * embeddings[indices[i] * embed + d];
+      CHECK(fabs(cosine - scores[i]) < 1e-4);
+    }
+  }
   free(embeddings);
 
   /* Files: what coamd_motion_read reads back is the motion. */

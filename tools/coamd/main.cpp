@@ -428,9 +428,7 @@ int main(int argc, char** argv) {
       }
       std::vector<const coamd::data::Motion*> motions;
       for (const auto& m : clips) motions.push_back(&m);
-      const auto query = coamd::eval::embed_texts(ctx, *mar, {mar_text});
-      const auto e = coamd::eval::embed_motions(ctx, *mar, checkpoint->stats, motions, coamd::models::kFused);
-      print_matches(coamd::eval::top_matches(query, 0, e, mar_top), names);
+      print_matches(coamd::eval::retrieve_motions(ctx, *mar, *checkpoint, mar_text, motions, mar_top), names);
     } else {
       const coamd::data::Motion motion = read_motion(*checkpoint, mar_motion);
       std::vector<std::string> captions;
