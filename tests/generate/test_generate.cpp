@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,7 @@
 #include "op_test.h"
 #include "runtime/error.h"
 #include "scratch.h"
+#include "synth_fixture.h"
 #include "train/ae_checkpoint.h"
 #include "train/gen_checkpoint.h"
 #include "train/gen_inputs.h"
@@ -529,6 +531,66 @@ TEST_F(GenerateCli, TextRequestsTakeTheirLengthsOrTheDefault) {
                Status::invalid_argument, {"2 lengths for 1 prompts"});
   expect_error([&] { generate::text_requests(ctx(), loaded, {kCaptions[0]}, {3}, 1); }, Status::invalid_argument,
                {"4 to 196 frames, got 3"});
+}
+
+// What a command printed on stdout, and its exit status.
+std::pair<int, std::string> run_capturing(const std::string& args) {
+  const std::string command = "'" + coamd_binary() + "' " + args + " 2>/dev/null";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string out;
+  char buffer[4096];
+  for (size_t n; (n = std::fread(buffer, 1, sizeof buffer, pipe)) > 0;) out.append(buffer, n);
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+// The score column of `coamd recognize` / `retrieve` lines ("  0.1234  name").
+std::vector<double> scores_of(const std::string& out) {
+  std::vector<double> scores;
+  std::istringstream lines(out);
+  for (std::string line; std::getline(lines, line);) scores.push_back(std::stod(line));
+  return scores;
+}
+
+// recognize, retrieve (both ways) and embed on the tiny recognizer: results best first, as many as
+// asked, with the embeddings' scores; a bad query is an error.
+TEST_F(GenerateCli, RecognizeRetrieveAndEmbedUseTheRecognizer) {
+  const std::string mar = " --ckpt '" + path("mar.safetensors") + "'";
+  const std::string data = test::write_test_synth(path("retrieval"), 12, 3);
+  const data::Motion motion = test_motion(40, 5);
+  data::write_npy(path("query.npy"), motion.xyz.data(), {motion.frames, 22, 3});
+
+  auto [status, out] = run_capturing("retrieve --text 'a person walks forward' --data '" + data + "' --split all --top 3" + mar);
+  ASSERT_EQ(status, 0) << out;
+  auto scores = scores_of(out);
+  ASSERT_EQ(scores.size(), 3u) << out;
+  EXPECT_TRUE(std::is_sorted(scores.rbegin(), scores.rend())) << out;
+  std::tie(status, out) = run_capturing("retrieve --motion '" + path("query.npy") + "' --data '" + data + "' --split all --top 2" + mar);
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_EQ(scores_of(out).size(), 2u) << out;
+  std::tie(status, out) = run_capturing("recognize '" + path("query.npy") + "' --labels 'walk forward,jump up,wave' --top 5" + mar);
+  ASSERT_EQ(status, 0) << out;
+  scores = scores_of(out);
+  ASSERT_EQ(scores.size(), 3u) << out;
+
+  // The recognition scores are the cosines of the embeddings that `embed` writes.
+  ASSERT_EQ(run("embed motion '" + path("query.npy") + "' --out '" + path("motion_e.npy") + "'" + mar), 0);
+  ASSERT_EQ(run("embed text 'walk forward' 'jump up' 'wave' --out '" + path("text_e.npy") + "'" + mar), 0);
+  const auto m = data::read_npy<float>(path("motion_e.npy")), t = data::read_npy<float>(path("text_e.npy"));
+  ASSERT_EQ(t.shape.size(), 2u);
+  ASSERT_EQ(t.shape[0], 3);
+  const int E = static_cast<int>(t.shape[1]);
+  std::vector<double> cosines;
+  for (int i = 0; i < 3; ++i) {
+    double c = 0;
+    for (int d = 0; d < E; ++d) c += double(m.data[d]) * t.data[size_t(i) * E + d];
+    cosines.push_back(c);
+  }
+  std::sort(cosines.rbegin(), cosines.rend());
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(scores[i], cosines[i], 1e-3) << out;
+
+  EXPECT_NE(run("retrieve --data '" + data + "'" + mar), 0);
+  EXPECT_NE(run("retrieve --text '' --data '" + data + "' --split all" + mar), 0);
 }
 
 TEST_F(GenerateCli, BadInputWritesNothing) {
