@@ -176,13 +176,18 @@ void evict(PackCache& c, size_t need) {
   }
 }
 
+// Whether pack_operand keeps X's packing as p in the cache: X is a parameter, p not too large.
+bool cacheable(const PackedOperand& p, const Tensor& x) {
+  return param_version(x) != 0 && p.size() * 4 <= kCacheBytes;
+}
+
 // X packed as p: from the cache when X is a parameter (packing it there on a miss), else into
 // scratch slot `slot`.
 PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x, size_t rs,
                            size_t cs, size_t stride, int slot) {
   const uint64_t version = param_version(x);
   const size_t bytes = p.size() * 4;
-  if (version == 0 || bytes > kCacheBytes)
+  if (!cacheable(p, x))
     return pack(ctx, p, x, rs, cs, stride, scratch(ctx, slot, p.size()));
   std::lock_guard<std::mutex> lock(cache_mutex);
   const PackKey key{x.buffer(), x.offset, p.rows, p.depth, p.width, rs, cs, stride, p.items};
@@ -330,7 +335,12 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
   const Strides xa = op_strides(s.trans_a, s.lda), xb = op_strides(s.trans_b, s.ldb);
   // With few rows, C^T = op(B)^T op(A)^T: the large op(B) becomes X, which is read in place, and
   // the few rows of op(A) become Y; the tiles are stored transposed and the bias runs along rows.
-  const bool swap = s.m <= kSwapRows && s.n > s.m;
+  // Not when op(B) is a parameter (generation's x W^T at m = 1..32): the direct product then
+  // streams it once, from its cached packing or in place, with op(A)'s few rows in L1, where the
+  // transposed one computes 32-column tiles of which only m columns are stored (0.43 -> 0.1 ms at
+  // 1 x 512 x 1536; measured in README, Benchmarks).
+  const bool b_cached = cacheable(packed_b_layout(s, stride_b, batch), b);
+  const bool swap = s.m <= kSwapRows && s.n > s.m && !b_cached;
   const size_t rows = swap ? s.n : s.m, cols = swap ? s.m : s.n;
   // X (rows x k) and Z = Y^T (cols x k) as matrices with their strides.
   const Tensor& xt = swap ? b : a;

@@ -19,7 +19,7 @@ namespace {
 constexpr double kBound = 1e-11;
 
 // How the weight W enters the product. b_nt: C (m x n) = X W^T, W [n, k] is op(B), packed
-// whenever m > 32 (a linear layer's forward). a_nn: C = W X, W [m, k] is op(A), packed because it
+// (a linear layer's forward). a_nn: C = W X, W [m, k] is op(A), packed because it
 // is large and re-read by more than 4 column panels.
 enum class Side { b_nt, a_nn };
 struct Use {
@@ -234,6 +234,54 @@ TEST(GemmPackCache, ANewStoreNeverSeesAnOldStoresPacking) {
     multiply(u, w.store.param(0), x);
     EXPECT_EQ(gemm_cpu::pack_cache_stats(ctx()).entries, 1u) << "only the live store's packing";
   }
+}
+
+// Few rows times a parameter weight, as generation multiplies: x W^T (a linear layer) and x W, at
+// m through the 8-row tile edges and n, k through the 32- and 16-wide vector edges, against the
+// double reference. These take the direct product over W (not C^T = W x^T, whose 32-column tiles
+// would hold m useful columns); x W^T packs W once and then reuses it. C starts as NaN (beta = 0,
+// with a bias) or random values (beta = 0.5), and the guards around it must stay intact.
+TEST(GemmPackCache, FewRowsTimesAWeightMatchTheReferenceAtTileEdges) {
+  const Trans N = Trans::no, T = Trans::yes;
+  const int nk[][2] = {{33, 17}, {31, 70}, {100, 16}};
+  for (const int m : {1, 2, 7, 8, 9, 15, 16, 17, 31, 32, 33, 63, 64, 65})
+    for (const auto& [n, k] : nk)
+      for (const Trans tb : {T, N}) {
+        const bool bias = m % 2 == 1;
+        const uint64_t seed = fresh_seed();
+        SCOPED_TRACE("m=" + std::to_string(m) + " n=" + std::to_string(n) + " k=" +
+                     std::to_string(k) + (tb == T ? " x W^T" : " x W") +
+                     (bias ? " bias" : " beta=0.5") + " seed=" + std::to_string(seed));
+        ParamStore store;
+        store.add("W", tb == T ? Shape{n, k} : Shape{k, n});
+        store.allocate(ctx());
+        const Tensor w = store.param(0);
+        set_random(w, seed);
+        Guarded x({m, k}, "x"), c({m, n}, "C"), b({n}, "bias");
+        const ref::Mat xv = random_mat(m, k, seed + 1);
+        const ref::Mat c0 = bias ? ref::Mat(ref::Mat::Constant(m, n, std::nan("")))
+                                 : random_mat(m, n, seed + 2);
+        const ref::Vec bv = random_vec(n, seed + 3);
+        x.set(xv);
+        b.set(bv);
+        const float beta = bias ? 0.0f : 0.5f;
+        const ref::Mat wv = host(w);
+        ref::Mat want = 0.75 * xv * (tb == T ? ref::Mat(wv.transpose()) : wv);
+        if (bias) want.rowwise() += bv.transpose();
+        else want += 0.5 * c0;
+        for (int call = 0; call < 2; ++call) {
+          c.set(c0);
+          const Delta d = measure([&] {
+            gemm_on(GemmBackend::packed, ctx(), dense_gemm(N, tb, m, n, k), 0.75f, x, w, beta, c,
+                    bias ? b.tensor() : Tensor());
+          });
+          expect_nmse(c.get_mat(m, n), want, kBound, call == 0 ? "C, first call" : "C, again");
+          if (tb == T) {
+            EXPECT_EQ(d.packs, call == 0 ? 1u : 0u) << "W is packed on the first call only";
+            EXPECT_EQ(d.hits, call == 0 ? 0u : 1u);
+          }
+        }
+      }
 }
 
 TEST(GemmPackCache, VersionsBelongToParametersOnly) {
