@@ -337,8 +337,8 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
   // the few rows of op(A) become Y; the tiles are stored transposed and the bias runs along rows.
   // Not when op(B) is a parameter (generation's x W^T at m = 1..32): the direct product then
   // streams it once, from its cached packing or in place, with op(A)'s few rows in L1, where the
-  // transposed one computes 32-column tiles of which only m columns are stored (0.43 -> 0.1 ms at
-  // 1 x 512 x 1536; measured in README, Benchmarks).
+  // transposed one computes 32-column tiles of which only m columns are stored (1 and 8 x 512 x
+  // 1536: 0.47-0.50 -> 0.12-0.17 ms, README "Small-row GEMMs").
   const bool b_cached = cacheable(packed_b_layout(s, stride_b, batch), b);
   const bool swap = s.m <= kSwapRows && s.n > s.m && !b_cached;
   const size_t rows = swap ? s.n : s.m, cols = swap ? s.m : s.n;

@@ -2,10 +2,11 @@
 // an 8-row operand X by a 32-column operand Y; each is read in place where its layout allows and
 // packed into panels (into a per-context scratch) where that pays: Y when its 32 values for one k
 // are not adjacent, X when it is large and re-read by many column panels. With at most 32 rows
-// C^T = B^T A^T is computed so that the large B is X, read in place. Packing is also a step of its
-// own, into a tensor the caller provides (pack_a, pack_b, gemm_packed). gemm_strided_batched
-// packs a ParamStore parameter once per update: its packing is cached per context and reused
-// while the parameter's version (tensor.h: param_version) is unchanged.
+// C^T = B^T A^T is computed so that the large B is X, read in place, unless B is a parameter (its
+// packing is cached, below, and the direct product wastes no tile columns). Packing is also a
+// step of its own, into a tensor the caller provides (pack_a, pack_b, gemm_packed).
+// gemm_strided_batched packs a ParamStore parameter once per update: its packing is cached per
+// context and reused while the parameter's version (tensor.h: param_version) is unchanged.
 #pragma once
 
 #include <cstddef>
