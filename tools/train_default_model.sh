@@ -26,8 +26,8 @@ run() { echo "+ $*" | tee -a "$log"; "$@" 2>&1 | grep -v '^step ' | tee -a "$log
 start=$(date +%s)
 rm -rf "$work/synth"
 run "$coamd" synth --out "$work/synth" --clips 2000 --seed 1
-run "$coamd" train ae --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 3000)" --batch 32 --window 64 \
-    --lr 5e-4 --warmup 200 --schedule cosine --ema 0.999 --log "$work/ae.csv" --out "$work/ae.safetensors"
+run "$coamd" train ae --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 8000)" --batch 32 --window 64 \
+    --lr 1e-3 --warmup 300 --schedule cosine --ema 0.999 --log "$work/ae.csv" --out "$work/ae.safetensors"
 run "$coamd" train recognizer --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 1000)" --batch 32 \
     --lr 5e-4 --warmup 100 --schedule cosine --dropout 0 --log "$work/recognizer.csv" --out "$work/recognizer.safetensors"
 rm -rf "$work/generator.safetensors.cache"
