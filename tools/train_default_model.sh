@@ -8,33 +8,50 @@
 # Every step is deterministic on a given OpenCL device, so the same device type and build give
 # the same bytes; model/README.md states the device, the time it took and the files' digests.
 # COAMD (the coamd binary, default build/coamd) and OUT (the bundle directory, default model/)
-# may be overridden; SCALE=0.1 runs a tenth of every step count, for trying the recipe.
+# may be overridden; SCALE=0.1 runs a tenth of every step count (at least 10), for trying the
+# recipe. benchmarks/quality/run.sh runs the same recipe with PRESET (default tiny), DATA (a dataset
+# directory instead of the procedural one) and CLIPS (procedural clips, default 2000).
+# WORK_DIR/stages.tsv gets each step's name and wall time in seconds.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 work=${1:-$root/build/default-model}
 coamd=${COAMD:-$root/build/coamd}
 out=${OUT:-$root/model}
 scale=${SCALE:-1}
+preset=${PRESET:-tiny}
+clips=${CLIPS:-2000}
 steps() { awk -v n="$1" -v s="$scale" 'BEGIN { v = int(n * s); print (v < 10 ? 10 : v) }'; }
 
 mkdir -p "$work"
 log="$work/train.log"
 : > "$log"
+: > "$work/stages.tsv"
 # Each command's summary lines go to the log; per-step progress goes to the CSV logs (--log).
 run() { echo "+ $*" | tee -a "$log"; "$@" 2>&1 | grep -v '^step ' | tee -a "$log"; }
+# run, timed as stage NAME.
+stage() {
+  local name=$1 begin
+  shift
+  begin=$(date +%s)
+  run "$@"
+  printf '%s\t%s\n' "$name" "$(( $(date +%s) - begin ))" >> "$work/stages.tsv"
+}
 
 start=$(date +%s)
-rm -rf "$work/synth"
-run "$coamd" synth --out "$work/synth" --clips 2000 --seed 1
-run "$coamd" train ae --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 3000)" --batch 32 --window 64 \
+data=${DATA:-$work/synth}
+if [ -z "${DATA:-}" ]; then
+  rm -rf "$work/synth"
+  stage "procedural data" "$coamd" synth --out "$work/synth" --clips "$clips" --seed 1
+fi
+stage autoencoder "$coamd" train ae --data "$data" --preset "$preset" --seed 1 --steps "$(steps 3000)" --batch 32 --window 64 \
     --lr 5e-4 --warmup 200 --schedule cosine --ema 0.999 --log "$work/ae.csv" --out "$work/ae.safetensors"
-run "$coamd" train recognizer --data "$work/synth" --preset tiny --seed 1 --steps "$(steps 1000)" --batch 32 \
+stage recognizer "$coamd" train recognizer --data "$data" --preset "$preset" --seed 1 --steps "$(steps 1000)" --batch 32 \
     --lr 5e-4 --warmup 100 --schedule cosine --dropout 0 --log "$work/recognizer.csv" --out "$work/recognizer.safetensors"
 rm -rf "$work/generator.safetensors.cache"
-run "$coamd" train generator --data "$work/synth" --ae "$work/ae.safetensors" --text "$work/recognizer.safetensors" \
-    --preset tiny --seed 1 --steps "$(steps 6000)" --batch 32 --lr 5e-4 --warmup 300 --schedule cosine \
+stage generator "$coamd" train generator --data "$data" --ae "$work/ae.safetensors" --text "$work/recognizer.safetensors" \
+    --preset "$preset" --seed 1 --steps "$(steps 6000)" --batch 32 --lr 5e-4 --warmup 300 --schedule cosine \
     --ema-decay 0.999 --eval-every 1000 --eval-samples 64 --log "$work/generator.csv" --out "$work/generator.safetensors"
-run "$coamd" bundle --ae "$work/ae.safetensors" --recognizer "$work/recognizer.safetensors" \
+stage bundle "$coamd" bundle --ae "$work/ae.safetensors" --recognizer "$work/recognizer.safetensors" \
     --generator "$work/generator.safetensors" --out "$out"
 echo "trained in $(( $(date +%s) - start )) s" | tee -a "$log"
 (cd "$out" && sha256sum ae.safetensors recognizer.safetensors generator.safetensors) | tee -a "$log"

@@ -1,6 +1,7 @@
 #include "eval/generation_eval.h"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <ostream>
 #include <random>
@@ -110,18 +111,14 @@ PlausibilitySummary summarise(const std::vector<Plausibility>& reps) {
           over(reps, &Plausibility::bone_variation)};
 }
 
-GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptions& o) {
-  const std::string name = "eval generation";
-  const auto start = std::chrono::steady_clock::now();
+EvalSet::EvalSet(Context& ctx, const EvalSetOptions& o, const std::string& name)
+    : ctx_(ctx), batch_(o.batch), checkpoint_(train::read_evaluator_checkpoint(o.evaluator)) {
   require(o.repeats >= 1, name + ": --repeats must be at least 1");
   require(o.batch >= 2, name + ": the R-precision batch must hold at least 2 samples");
-  const train::EvaluatorCheckpoint checkpoint = train::read_evaluator_checkpoint(o.evaluator);
   const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
-  require(dataset.skeleton && dataset.skeleton->num_joints() * 3 == checkpoint.config.motion_dim,
+  require(dataset.skeleton && dataset.skeleton->num_joints() * 3 == checkpoint_.config.motion_dim,
           name + ": the skeleton of '" + o.data_dir + "' does not have the evaluator's joints");
   // The real motions and their lengths, fixed over the repetitions.
-  std::vector<data::Motion> real;
-  std::vector<const data::Entry*> entries;
   for (const data::Entry& e : dataset.entries) {
     const int frames = std::min(e.frames, kMaxFrames);
     if (e.captions.empty() || frames < kUnit) continue;
@@ -130,38 +127,121 @@ GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptio
     m.joints = dataset.skeleton->num_joints();
     const data::Motion& clip = dataset.clips[size_t(e.clip)];
     m.xyz.assign(clip.at(e.start, 0), clip.at(e.start, 0) + size_t(m.frames) * m.joints * 3);
-    real.push_back(std::move(m));
-    entries.push_back(&e);
+    real_.push_back(std::move(m));
+    captions_.push_back(e.captions);
   }
-  const int n = static_cast<int>(real.size());
-  require(n >= o.batch, name + ": split '" + o.split + "' of '" + o.data_dir + "' has " + std::to_string(n) +
-                            " captioned clips, fewer than one R-precision batch of " + std::to_string(o.batch));
-
-  auto evaluator = train::load_evaluator(ctx, checkpoint);
-  generate::LoadedModels models = generate::load_bundle(ctx, o.bundle);
+  require(size() >= o.batch, name + ": split '" + o.split + "' of '" + o.data_dir + "' has " + std::to_string(size()) +
+                                 " captioned clips, fewer than one R-precision batch of " + std::to_string(o.batch));
+  evaluator_ = train::load_evaluator(ctx, checkpoint_);
   std::vector<const data::Motion*> real_ptrs;
-  for (const data::Motion& m : real) real_ptrs.push_back(&m);
-  int pad_to = checkpoint.max_frames;
-  for (const data::Motion& m : real) pad_to = std::max(pad_to, m.frames);
-  const Features real_embedding = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, real_ptrs, pad_to);
-  const double fps = dataset.skeleton->fps;
-  const Plausibility real_plausibility = plausibility(real_ptrs, fps);
+  for (const data::Motion& m : real_) real_ptrs.push_back(&m);
+  pad_to_ = checkpoint_.max_frames;
+  for (const data::Motion& m : real_) pad_to_ = std::max(pad_to_, m.frames);
+  fps_ = dataset.skeleton->fps;
+  real_embedding_ = embed_motions(real_ptrs);
+  real_plausibility_ = plausibility(real_ptrs, fps_);
+}
+
+std::vector<const data::Caption*> EvalSet::draw_captions(uint64_t seed) const {
+  std::mt19937_64 rng(seed);
+  std::vector<const data::Caption*> captions;
+  for (const std::vector<data::Caption>& c : captions_) captions.push_back(&c[rng() % c.size()]);
+  return captions;
+}
+
+Features EvalSet::embed_motions(const std::vector<const data::Motion*>& motions) {
+  return embed_evaluator_motions(ctx_, *evaluator_, checkpoint_.stats, motions, pad_to_);
+}
+
+Features EvalSet::embed_captions(const std::vector<const data::Caption*>& captions) {
+  return embed_evaluator_captions(ctx_, *evaluator_, checkpoint_.words, captions);
+}
+
+GenerationScores EvalSet::score(const Features& text, const Features& motion, uint64_t seed) const {
+  return generation_scores(text, motion, real_embedding_, batch_, seed);
+}
+
+std::vector<GenerationVariant> generation_variants(const std::vector<std::string>& keys, const std::vector<float>& cfg,
+                                                   const std::vector<float>& gamma,
+                                                   const generate::GenerateOptions& base) {
+  const std::vector<float> scales = cfg.empty() ? std::vector<float>{base.flow.guidance_scale} : cfg;
+  const std::vector<float> gammas = gamma.empty() ? std::vector<float>{base.gamma} : gamma;
+  const auto number = [](float v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", double(v));
+    return std::string(text);
+  };
+  std::vector<GenerationVariant> rows;
+  for (const std::string& key : keys) {
+    GenerationVariant row{"", base};
+    generate::GenerateOptions& g = row.generation;
+    g.guidance = key != "no-mar";
+    g.guidance_at_end = key == "once" || (key == "guided" && base.guidance_at_end);
+    if (key == "guided") {
+      row.name = "CoAMD";
+    } else if (key == "no-mar") {
+      row.name = "w/o MAR";
+    } else if (key == "once") {
+      row.name = "w/o autoregression";
+    } else {
+      require(key.rfind("mar-", 0) == 0,
+              "eval generation: unknown row '" + key + "' (guided, no-mar, once, mar-j, mar-jb, mar-jm, mar-jbm)");
+      const std::string streams = key.substr(4);
+      g.weights = generate::guidance_weights_by_name(streams);
+      std::string label;
+      for (char c : streams) label += std::string(label.empty() ? "" : "+") + char(std::toupper(c));
+      row.name = "w/ MAR(" + label + ")";
+    }
+    for (float s : scales)
+      for (size_t k = 0; k < (g.guidance ? gammas.size() : 1); ++k) {
+        GenerationVariant v = row;
+        v.generation.flow.guidance_scale = s;
+        if (scales.size() > 1) v.name += ", cfg " + number(s);
+        if (g.guidance) {
+          v.generation.gamma = gammas[k];
+          if (gammas.size() > 1) v.name += ", γ " + number(gammas[k]);
+        }
+        rows.push_back(std::move(v));
+      }
+  }
+  return rows;
+}
+
+void summarise(GenerationEvalReport& report) {
+  for (GenerationEvalRow& row : report.rows) {
+    row.summary = summarise(row.scores);
+    row.plausibility_summary = summarise(row.plausibility);
+    if (!row.multimodality.empty()) row.multimodality_summary = mean_ci95(row.multimodality);
+  }
+}
+
+GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptions& o) {
+  const std::string name = "eval generation";
+  const auto start = std::chrono::steady_clock::now();
+  EvalSet set(ctx, o, name);
+  const int n = set.size();
+  require(o.multimodality_prompts >= 0 && o.multimodality_prompts <= n,
+          name + ": MultiModality prompts must be in [0, " + std::to_string(n) + "], got " +
+              std::to_string(o.multimodality_prompts));
+  const std::vector<GenerationVariant> variants =
+      !o.variants.empty() ? o.variants
+                          : std::vector<GenerationVariant>{{o.generation.guidance ? "CoAMD" : "w/o MAR", o.generation}};
+  generate::LoadedModels models = generate::load_bundle(ctx, o.bundle);
 
   GenerationEvalReport report;
   report.clips = n;
   report.repeats = o.repeats;
   report.batch = o.batch;
-  report.rows = {{"Real", {}, {}, {}, {}}, {o.generation.guidance ? "CoAMD" : "w/o MAR", {}, {}, {}, {}}};
-  require(o.multimodality_prompts >= 0 && o.multimodality_prompts <= n,
-          name + ": MultiModality prompts must be in [0, " + std::to_string(n) + "], got " +
-              std::to_string(o.multimodality_prompts));
   report.multimodality_prompts = o.multimodality_prompts;
+  report.rows.push_back({"Real", {}, {}, {}, {}, {}, {}});
+  for (const GenerationVariant& v : variants) report.rows.push_back({v.name, {}, {}, {}, {}, {}, {}});
   constexpr int kGenerateBatch = 32;
   // Generations of the requests in batches, each batch's seed derived from `seed` and its index.
-  const auto generate_all = [&](const std::vector<generate::Request>& requests, uint64_t seed) {
+  const auto generate_all = [&](const generate::GenerateOptions& options, const std::vector<generate::Request>& requests,
+                                uint64_t seed) {
     std::vector<data::Motion> motions;
     for (size_t begin = 0; begin < requests.size(); begin += kGenerateBatch) {
-      generate::GenerateOptions g = o.generation;
+      generate::GenerateOptions g = options;
       g.seed = ops::philox::derive_seed(seed, 1 + begin / kGenerateBatch);
       const std::vector<generate::Request> part(requests.begin() + long(begin),
                                                 requests.begin() + long(std::min(requests.size(), begin + kGenerateBatch)));
@@ -172,34 +252,31 @@ GenerationEvalReport evaluate_generation(Context& ctx, const GenerationEvalOptio
   for (int r = 0; r < o.repeats; ++r) {
     if (o.progress) *o.progress << name << ": repetition " << r + 1 << "/" << o.repeats << std::endl;
     const uint64_t seed = ops::philox::derive_seed(o.seed, uint64_t(r));
-    std::mt19937_64 rng(seed);
-    std::vector<const data::Caption*> captions;
-    for (const data::Entry* e : entries) captions.push_back(&e->captions[rng() % e->captions.size()]);
+    const std::vector<const data::Caption*> captions = set.draw_captions(seed);
     std::vector<generate::Request> requests, repeated;
-    for (int i = 0; i < n; ++i) requests.push_back({captions[size_t(i)]->text, real[size_t(i)].frames / kUnit, {}, {}});
-    const std::vector<data::Motion> generated = generate_all(requests, seed);
-    std::vector<const data::Motion*> generated_ptrs;
-    for (const data::Motion& m : generated) generated_ptrs.push_back(&m);
-    const Features text = embed_evaluator_captions(ctx, *evaluator, checkpoint.words, captions);
-    const Features motion = embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, generated_ptrs, pad_to);
-    report.rows[0].scores.push_back(generation_scores(text, real_embedding, real_embedding, o.batch, seed));
-    report.rows[0].plausibility.push_back(real_plausibility);
-    report.rows[1].scores.push_back(generation_scores(text, motion, real_embedding, o.batch, seed));
-    report.rows[1].plausibility.push_back(plausibility(generated_ptrs, fps));
-    if (o.multimodality_prompts == 0) continue;
+    for (int i = 0; i < n; ++i) requests.push_back({captions[size_t(i)]->text, set.real()[size_t(i)].frames / kUnit, {}, {}});
     for (int p = 0; p < o.multimodality_prompts; ++p) repeated.insert(repeated.end(), kMultimodalityGenerations, requests[size_t(p)]);
-    const std::vector<data::Motion> spread = generate_all(repeated, ops::philox::derive_seed(seed, 1u << 20));
-    std::vector<const data::Motion*> spread_ptrs;
-    for (const data::Motion& m : spread) spread_ptrs.push_back(&m);
-    report.multimodality.push_back(multimodality(embed_evaluator_motions(ctx, *evaluator, checkpoint.stats, spread_ptrs, pad_to),
-                                                 kMultimodalityGenerations, kMultimodalityPairs,
-                                                 ops::philox::derive_seed(seed, 2)));
+    const Features text = set.embed_captions(captions);
+    report.rows[0].scores.push_back(set.score(text, set.real_embedding(), seed));
+    report.rows[0].plausibility.push_back(set.real_plausibility());
+    // Every row generates from the same seeds, so rows differ by their sampling options alone.
+    for (size_t v = 0; v < variants.size(); ++v) {
+      GenerationEvalRow& row = report.rows[v + 1];
+      const std::vector<data::Motion> generated = generate_all(variants[v].generation, requests, seed);
+      std::vector<const data::Motion*> generated_ptrs;
+      for (const data::Motion& m : generated) generated_ptrs.push_back(&m);
+      row.scores.push_back(set.score(text, set.embed_motions(generated_ptrs), seed));
+      row.plausibility.push_back(plausibility(generated_ptrs, set.fps()));
+      if (o.multimodality_prompts == 0) continue;
+      const std::vector<data::Motion> spread =
+          generate_all(variants[v].generation, repeated, ops::philox::derive_seed(seed, 1u << 20));
+      std::vector<const data::Motion*> spread_ptrs;
+      for (const data::Motion& m : spread) spread_ptrs.push_back(&m);
+      row.multimodality.push_back(multimodality(set.embed_motions(spread_ptrs), kMultimodalityGenerations,
+                                                kMultimodalityPairs, ops::philox::derive_seed(seed, 2)));
+    }
   }
-  if (!report.multimodality.empty()) report.multimodality_summary = mean_ci95(report.multimodality);
-  for (GenerationEvalRow& row : report.rows) {
-    row.summary = summarise(row.scores);
-    row.plausibility_summary = summarise(row.plausibility);
-  }
+  summarise(report);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
 }
@@ -221,11 +298,16 @@ std::string markdown_report(const GenerationEvalReport& report) {
     out += "\n";
   }
   if (report.multimodality_prompts > 0) {
-    char line[160];
-    std::snprintf(line, sizeof line, "\nMultiModality (%s, %d prompts x %d generations): %.3f ± %.3f\n",
-                  report.rows[1].name.c_str(), report.multimodality_prompts, kMultimodalityGenerations,
-                  report.multimodality_summary.mean, report.multimodality_summary.ci95);
+    char line[200];
+    std::snprintf(line, sizeof line, "\n| MultiModality (%d prompts x %d generations) | |\n|---|---|\n",
+                  report.multimodality_prompts, kMultimodalityGenerations);
     out += line;
+    for (const GenerationEvalRow& row : report.rows) {
+      if (row.multimodality.empty()) continue;
+      std::snprintf(line, sizeof line, "| %s | %.3f ± %.3f |\n", row.name.c_str(), row.multimodality_summary.mean,
+                    row.multimodality_summary.ci95);
+      out += line;
+    }
   }
   char footer[160];
   std::snprintf(footer, sizeof footer, "\n%d clips, %d repetitions (mean ± 95 %% CI), R-precision batches of %d; %.1f s\n",
@@ -247,28 +329,28 @@ nlohmann::json json_report(const GenerationEvalReport& report) {
                       {"penetration", q.penetration}, {"floating", q.floating}, {"jerk", q.jerk},
                       {"bone_variation", q.bone_variation}});
     }
-    rows.push_back({{"name", row.name},
-                    {"r_precision_top1", interval_json(s.r_precision[0])},
-                    {"r_precision_top2", interval_json(s.r_precision[1])},
-                    {"r_precision_top3", interval_json(s.r_precision[2])},
-                    {"fid", interval_json(s.fid)},
-                    {"mm_dist", interval_json(s.mm_dist)},
-                    {"diversity", interval_json(s.diversity)},
-                    {"clip_score", interval_json(s.clip_score)},
-                    {"skating", interval_json(p.skating)},
-                    {"penetration", interval_json(p.penetration)},
-                    {"floating", interval_json(p.floating)},
-                    {"jerk", interval_json(p.jerk)},
-                    {"bone_variation", interval_json(p.bone_variation)},
-                    {"repetitions", reps}});
+    nlohmann::json entry = {{"name", row.name},
+                            {"r_precision_top1", interval_json(s.r_precision[0])},
+                            {"r_precision_top2", interval_json(s.r_precision[1])},
+                            {"r_precision_top3", interval_json(s.r_precision[2])},
+                            {"fid", interval_json(s.fid)},
+                            {"mm_dist", interval_json(s.mm_dist)},
+                            {"diversity", interval_json(s.diversity)},
+                            {"clip_score", interval_json(s.clip_score)},
+                            {"skating", interval_json(p.skating)},
+                            {"penetration", interval_json(p.penetration)},
+                            {"floating", interval_json(p.floating)},
+                            {"jerk", interval_json(p.jerk)},
+                            {"bone_variation", interval_json(p.bone_variation)},
+                            {"repetitions", reps}};
+    if (!row.multimodality.empty())
+      entry["multimodality"] = {{"summary", interval_json(row.multimodality_summary)}, {"repetitions", row.multimodality}};
+    rows.push_back(std::move(entry));
   }
   nlohmann::json j = {{"clips", report.clips}, {"repeats", report.repeats}, {"batch", report.batch},
                        {"seconds", report.seconds}, {"rows", rows}};
   if (report.multimodality_prompts > 0)
-    j["multimodality"] = {{"prompts", report.multimodality_prompts},
-                          {"generations", kMultimodalityGenerations},
-                          {"summary", interval_json(report.multimodality_summary)},
-                          {"repetitions", report.multimodality}};
+    j["multimodality"] = {{"prompts", report.multimodality_prompts}, {"generations", kMultimodalityGenerations}};
   return j;
 }
 

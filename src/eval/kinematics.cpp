@@ -57,6 +57,24 @@ std::vector<std::array<bool, 2>> foot_contacts(const data::Motion& m, double fps
   return contact;
 }
 
+SeamJump seam_jump(const data::Motion& m, int f, double fps) {
+  require(f >= 2 && f <= m.frames - 2 && m.xyz.size() == size_t(m.frames) * m.joints * 3,
+          "seam_jump: frame " + std::to_string(f) + " needs two frames on each side in a motion of " +
+              std::to_string(m.frames));
+  SeamJump jump;
+  for (int j = 0; j < m.joints; ++j) {
+    double step = 0, change = 0;
+    for (int c = 0; c < 3; ++c) {
+      const auto p = [&](int t) { return double(m.at(t, j)[c]); };
+      step += std::pow(p(f) - p(f - 1), 2);
+      change += std::pow((p(f + 1) - p(f)) - (p(f - 1) - p(f - 2)), 2);
+    }
+    jump.position += std::sqrt(step) / m.joints;
+    jump.velocity += std::sqrt(change) * fps / m.joints;
+  }
+  return jump;
+}
+
 ClipKinematics clip_kinematics(const data::Motion& m, double fps) {
   require(m.joints == kJoints && m.frames >= 1 && m.xyz.size() == static_cast<size_t>(m.frames) * kJoints * 3,
           "kinematics: expected a (T >= 1, 22, 3) motion, got (" + std::to_string(m.frames) + ", " +

@@ -74,6 +74,17 @@ struct ClipKinematics {
 // Format error unless the motion is (T >= 1, 22, 3).
 ClipKinematics clip_kinematics(const data::Motion& m, double fps = 20.0);
 
+// The seam before `frame` of a motion whose frames from `frame` on were made apart from those
+// before it (an edit's boundary between kept and regenerated frames):
+//   position  mean over joints of |p[f] - p[f-1]|                          (m, the step across it)
+//   velocity  mean over joints of |(p[f+1] - p[f]) - (p[f-1] - p[f-2])| * fps   (m/s, the change
+//             of velocity from the step before the boundary step to the step after it)
+// Status::invalid_argument unless 2 <= frame <= frames - 2.
+struct SeamJump {
+  double position = 0, velocity = 0;
+};
+SeamJump seam_jump(const data::Motion& m, int frame, double fps);
+
 // Linear-interpolation percentile (q in [0, 100]) of the values; NaN when empty.
 double percentile(std::vector<double> values, double q);
 // The mean of the values, and the share of them above `threshold`; NaN when empty.

@@ -309,4 +309,50 @@ std::string format_report(const MarEvalReport& r, int batch) {
   return out.str();
 }
 
+std::string recognition_markdown(const MarEvalReport& r) {
+  char text[512];
+  std::snprintf(text, sizeof text,
+                "| Modality | Top-1 accuracy |\n|---|---|\n| J | %.3f |\n| J+B+M | %.3f |\n| chance | %.3f |\n"
+                "\n%d clips (%d labelled), %d classes\n",
+                r.top1_joint, r.top1_fused, r.chance_top1, r.clips, r.labelled, r.classes);
+  return text;
+}
+
+std::string retrieval_markdown(const MarEvalReport& r, int batch) {
+  std::string out =
+      "| | text->motion R@1 | R@2 | R@3 | R@5 | R@10 | motion->text R@1 | R@2 | R@3 | R@5 | R@10 |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  auto row = [&](const std::string& what, const std::array<double, 5>& t2m, const std::array<double, 5>& m2t) {
+    out += "| " + what + " |";
+    for (const auto* v : {&t2m, &m2t})
+      for (double x : *v) {
+        char cell[32];
+        std::snprintf(cell, sizeof cell, " %.3f |", x);
+        out += cell;
+      }
+    out += "\n";
+  };
+  row("batches of " + std::to_string(batch), r.t2m_batched, r.m2t_batched);
+  row("whole split", r.t2m_all, r.m2t_all);
+  char footer[160];
+  std::snprintf(footer, sizeof footer, "\n%d clips, %d batches of %d; fused embedding, each clip's first caption\n",
+                r.clips, r.batches, batch);
+  return out + footer;
+}
+
+nlohmann::json json_report(const MarEvalReport& r, int batch) {
+  return {{"clips", r.clips},
+          {"labelled", r.labelled},
+          {"classes", r.classes},
+          {"recognition", {{"top1_fused", r.top1_fused}, {"top1_joint", r.top1_joint}, {"chance_top1", r.chance_top1}}},
+          {"retrieval",
+           {{"recall_at", kRecallAt},
+            {"batch", batch},
+            {"batches", r.batches},
+            {"text_to_motion_batched", r.t2m_batched},
+            {"motion_to_text_batched", r.m2t_batched},
+            {"text_to_motion_all", r.t2m_all},
+            {"motion_to_text_all", r.m2t_all}}}};
+}
+
 }  // namespace coamd::eval

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -97,5 +98,13 @@ struct MarEvalReport {
 
 MarEvalReport evaluate_recognizer(Context& ctx, const MarEvalOptions& options);
 std::string format_report(const MarEvalReport& report, int batch);
+// `coamd eval recognition` (paper table 3 without its many/medium/few-shot columns): top-1 of the
+// fused (J+B+M) and the joint-only embedding, with chance, as a Markdown table.
+std::string recognition_markdown(const MarEvalReport& report);
+// `coamd eval retrieval` (paper table 5): R@1/2/3/5/10 text->motion and motion->text in batches of
+// `batch` and over the whole split, as a Markdown table.
+std::string retrieval_markdown(const MarEvalReport& report, int batch);
+// Every number of the report, for --json.
+nlohmann::json json_report(const MarEvalReport& report, int batch);
 
 }  // namespace coamd::eval

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "io/atomic_file.h"
 #include "io/safetensors.h"
 #include "runtime/error.h"
 #include "train/checkpoint.h"
@@ -20,23 +21,30 @@ namespace {
 
 constexpr const char* kPartNames[] = {"ae", "recognizer", "generator"};
 
-// The default bundle's file `name` as the library holds it.
-io::Safetensors default_part(const std::string& name) {
+// The bytes of the default bundle's file `name` as the library holds it.
+std::string default_part_bytes(const std::string& name) {
 #ifdef COAMD_DEFAULT_MODEL
   const char* begin = nullptr;
   const char* end = nullptr;
   if (name == "ae") begin = coamd_default_ae, end = coamd_default_ae_end;
   if (name == "recognizer") begin = coamd_default_recognizer, end = coamd_default_recognizer_end;
   if (name == "generator") begin = coamd_default_generator, end = coamd_default_generator_end;
-  if (begin != nullptr)
-    return io::Safetensors::parse(std::string(begin, end), "<default model>/" + name + ".safetensors");
+  if (begin != nullptr) return std::string(begin, end);
 #endif
   fail(Status::io_error, "this build of coamd has no default model (model/" + name +
                              ".safetensors was missing when it was built): give the " + name +
                              " checkpoint, or --model DIR with a bundle (coamd bundle)");
 }
 
+io::Safetensors default_part(const std::string& name) {
+  return io::Safetensors::parse(default_part_bytes(name), "<default model>/" + name + ".safetensors");
+}
+
 }  // namespace
+
+std::string bundle_file_bytes(const std::string& path, const std::string& part) {
+  return path.empty() ? default_part_bytes(part) : io::read_file(path);
+}
 
 bool has_default_bundle() {
 #ifdef COAMD_DEFAULT_MODEL

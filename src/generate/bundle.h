@@ -30,6 +30,10 @@ BundleFiles bundle_in(const std::string& directory);
 
 bool has_default_bundle();
 
+// The bytes of the file at `path`, or of the default bundle's part `part` (ae, recognizer or
+// generator) when `path` is empty: what the evaluations' JSON hashes.
+std::string bundle_file_bytes(const std::string& path, const std::string& part);
+
 // Each reads its file, or the default bundle's part when `path` is empty (Status::io_error saying
 // that this build has none, when it has none).
 train::AeCheckpoint read_bundle_ae(const std::string& path);

@@ -78,44 +78,59 @@ std::vector<uint8_t> edit_region(const data::Motion& motion, const std::string& 
   return mode.empty() ? edit_tokens_for_ranges(ranges, fps, tokens) : edit_tokens(edit_mode_by_name(mode), tokens);
 }
 
+std::vector<EditResult> edit_motions(Context& ctx, const Models& m, const std::vector<EditRequest>& edits,
+                                     const GenerateOptions& options, int max_tokens) {
+  const int dims = m.ae.config().dims();
+  std::vector<EditResult> results(edits.size());
+  std::vector<Request> requests;
+  for (size_t i = 0; i < edits.size(); ++i) {
+    const data::Motion& motion = *edits[i].motion;
+    const std::vector<uint8_t>& edited = edits[i].edited;
+    const std::string what = edits.size() > 1 ? "edit (motion " + std::to_string(i + 1) + ")" : "edit";
+    require(motion.joints * 3 == dims, what + ": the motion has " + std::to_string(motion.joints) +
+                                           " joints, the autoencoder " + std::to_string(dims / 3));
+    const int L = motion.frames / 4;
+    require(L >= 1 && L <= max_tokens, what + ": the motion has " + std::to_string(motion.frames) +
+                                           " frames; editing needs 4 to " + std::to_string(4 * max_tokens));
+    require(edited.size() == size_t(L), what + ": the edit mask has " + std::to_string(edited.size()) + " flags for " +
+                                            std::to_string(L) + " tokens");
+    const int frames = 4 * L;
+    std::vector<float> x(motion.xyz.begin(), motion.xyz.begin() + size_t(frames) * dims);
+    data::normalize(m.ae_stats, x.data(), frames);
+    const Tensor x_dev = make_tensor(ctx, {1, frames, dims}, "edit.motion");
+    upload(ctx, x_dev, x);
+    results[i].given = download(ctx, m.ae.encode_forward(x_dev, {frames}, false, 0));
+    results[i].edited = edited;
+    requests.push_back({edits[i].text, L, results[i].given, edited});
+  }
+  std::vector<Sample> samples = generate(ctx, m, requests, options, max_tokens);
+  const double fps = data::smpl22().fps;
+  for (size_t i = 0; i < edits.size(); ++i) {
+    const data::Motion& motion = *edits[i].motion;
+    EditResult& r = results[i];
+    const std::vector<uint8_t>& edited = r.edited;
+    const int L = motion.frames / 4, frames = 4 * L;
+    r.latents = std::move(samples[i].latents);
+    r.scores = std::move(samples[i].scores);
+    // The input with the edited tokens' frames replaced by the decoded ones.
+    r.motion = motion;
+    for (int l = 0; l < L; ++l)
+      if (edited[l])
+        std::copy_n(samples[i].motion.xyz.begin() + size_t(4 * l) * dims, size_t(4) * dims,
+                    r.motion.xyz.begin() + size_t(4 * l) * dims);
+    const std::vector<double> speeds = eval::clip_kinematics(r.motion, fps).mean_joint_speed;
+    r.typical_speed = eval::percentile(eval::clip_kinematics(motion, fps).mean_joint_speed, 50);
+    for (int l = 1; l < L; ++l)
+      if (edited[l] != edited[l - 1]) r.seams.push_back({4 * l, speeds[4 * l - 1]});
+    // The first frame past the last whole token is kept too.
+    if (edited[L - 1] && frames < motion.frames) r.seams.push_back({frames, speeds[frames - 1]});
+  }
+  return results;
+}
+
 EditResult edit_motion(Context& ctx, const Models& m, const data::Motion& motion, const std::string& text,
                        const std::vector<uint8_t>& edited, const GenerateOptions& options, int max_tokens) {
-  const int dims = m.ae.config().dims();
-  require(motion.joints * 3 == dims, "edit: the motion has " + std::to_string(motion.joints) +
-                                         " joints, the autoencoder " + std::to_string(dims / 3));
-  const int L = motion.frames / 4;
-  require(L >= 1 && L <= max_tokens, "edit: the motion has " + std::to_string(motion.frames) + " frames; editing needs 4 to " +
-                                         std::to_string(4 * max_tokens));
-  require(edited.size() == size_t(L), "edit: the edit mask has " + std::to_string(edited.size()) +
-                                          " flags for " + std::to_string(L) + " tokens");
-  const int frames = 4 * L;
-  std::vector<float> x(motion.xyz.begin(), motion.xyz.begin() + size_t(frames) * dims);
-  data::normalize(m.ae_stats, x.data(), frames);
-  const Tensor x_dev = make_tensor(ctx, {1, frames, dims}, "edit.motion");
-  upload(ctx, x_dev, x);
-
-  EditResult r;
-  r.given = download(ctx, m.ae.encode_forward(x_dev, {frames}, false, 0));
-  r.edited = edited;
-  Request request{text, L, r.given, edited};
-  Sample sample = std::move(generate(ctx, m, {request}, options, max_tokens).front());
-  r.latents = std::move(sample.latents);
-  r.scores = std::move(sample.scores);
-
-  // The input with the edited tokens' frames replaced by the decoded ones.
-  r.motion = motion;
-  for (int l = 0; l < L; ++l)
-    if (edited[l])
-      std::copy_n(sample.motion.xyz.begin() + size_t(4 * l) * dims, size_t(4) * dims,
-                  r.motion.xyz.begin() + size_t(4 * l) * dims);
-  const double fps = data::smpl22().fps;
-  const std::vector<double> speeds = eval::clip_kinematics(r.motion, fps).mean_joint_speed;
-  r.typical_speed = eval::percentile(eval::clip_kinematics(motion, fps).mean_joint_speed, 50);
-  for (int l = 1; l < L; ++l)
-    if (edited[l] != edited[l - 1]) r.seams.push_back({4 * l, speeds[4 * l - 1]});
-  // The first frame past the last whole token is kept too.
-  if (edited[L - 1] && frames < motion.frames) r.seams.push_back({frames, speeds[frames - 1]});
-  return r;
+  return std::move(edit_motions(ctx, m, {{&motion, text, edited}}, options, max_tokens).front());
 }
 
 }  // namespace coamd::generate

@@ -50,4 +50,14 @@ struct EditResult {
 EditResult edit_motion(Context& ctx, const Models& models, const data::Motion& motion, const std::string& text,
                        const std::vector<uint8_t>& edited, const GenerateOptions& options, int max_tokens = 49);
 
+// edit_motion of several motions in one generation batch (the samples draw from options.seed as
+// generate's do); each check names the motion it fails on.
+struct EditRequest {
+  const data::Motion* motion = nullptr;
+  std::string text;
+  std::vector<uint8_t> edited;
+};
+std::vector<EditResult> edit_motions(Context& ctx, const Models& models, const std::vector<EditRequest>& edits,
+                                     const GenerateOptions& options, int max_tokens = 49);
+
 }  // namespace coamd::generate

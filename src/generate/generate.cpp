@@ -70,6 +70,16 @@ void check_models(const Models& m) {
 
 }  // namespace
 
+models::GuidanceWeights guidance_weights_by_name(const std::string& streams) {
+  if (streams == "jbm") return {};
+  require(streams == "j" || streams == "jb" || streams == "jm",
+          "guidance weights: '" + streams + "' is not jbm, j, jb or jm");
+  models::GuidanceWeights weights{{0.0f, 0.0f, 0.0f, 0.0f}};
+  for (char stream : streams)
+    weights.w[stream == 'j' ? models::kJoint : stream == 'b' ? models::kBone : models::kMotion] = 1.0f / float(streams.size());
+  return weights;
+}
+
 std::vector<int> cosine_schedule(int steps, int tokens) {
   require(steps >= 1 && tokens >= 1, "cosine_schedule: steps and tokens must be >= 1, got " + std::to_string(steps) +
                                          " and " + std::to_string(tokens));

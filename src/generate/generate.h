@@ -45,6 +45,12 @@ struct Models {
   models::Generator& generator;
 };
 
+// Which recognizer embeddings the guidance score S sums (paper tables 7 and 8), by the streams
+// named: "jbm" the paper's 0.7 fused + 0.1 each of joint, bone and motion; "j", "jb" or "jm" the
+// cosines of the named streams alone with equal weights ("j" = GuidanceWeights::joint_only()), no
+// fused term, since the fused embedding mixes all three streams. Status::invalid_argument otherwise.
+models::GuidanceWeights guidance_weights_by_name(const std::string& streams);
+
 struct GenerateOptions {
   int steps = 12;  // K (CoAMD's eval config; MARDM uses 18)
   // The ODE: Euler with 32 steps; CFG scale 4.5 (HumanML3D, model-spec §3.3).

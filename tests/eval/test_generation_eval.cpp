@@ -10,78 +10,20 @@
 
 #include "../models/model_test.h"
 #include "constructed_clips.h"
+#include "eval_fixture.h"
 #include "data/motion_split.h"
-#include "data/synth.h"
 #include "eval/generation_eval.h"
 #include "io/atomic_file.h"
+#include "io/sha256.h"
 #include "ops/philox.h"
 #include "op_test.h"
 #include "ref/evaluator.h"
-#include "scratch.h"
-#include "train/ae_checkpoint.h"
 #include "train/evaluator_checkpoint.h"
-#include "train/gen_checkpoint.h"
-#include "train/mar_checkpoint.h"
 
 namespace coamd::test {
 namespace {
 
 namespace fs = std::filesystem;
-
-constexpr int kPadTo = 48;  // the evaluator's training length: the synth clips' longest
-
-// The synth set (test split: 9 clips of 40-48 frames), a bundle of tiny random networks
-// (the generator's parameters random, so that its velocity is not its init's zero) and a tiny
-// random evaluator, all sharing the dataset's statistics.
-struct Fixture {
-  ScratchDir dir{"generation-eval"};
-  std::string data, bundle, evaluator;
-  Fixture() {
-    data::SynthDatasetOptions o;
-    o.out = data = (dir.path() / "synth").string();
-    o.clips = 60;
-    o.seed = 4;
-    o.clip.min_frames = 40;
-    o.clip.max_frames = 48;
-    data::write_synth_dataset(o);
-    const data::NormStats stats = data::dataset_stats(data::load_motion_split(data, "train", 0));
-    bundle = (dir.path() / "bundle").string();
-    fs::create_directories(bundle);
-    const uint64_t seed = 77;
-    models::Autoencoder ae(ctx(), models::AeConfig::preset("tiny"), seed);
-    models::Recognizer mar(ctx(), models::MarConfig::preset("tiny"),
-                           text::Vocabulary::build({"a person walks forward", "a person jumps"}, nullptr), seed + 1);
-    models::Generator generator(ctx(), models::GeneratorConfig::preset("tiny"), seed + 2);
-    upload(ctx(), generator.params().flat_params(), to_floats(random_params(generator.params(), seed + 3)));
-    train::save_autoencoder(ctx(), bundle + "/ae.safetensors", ae, stats);
-    train::save_recognizer(ctx(), bundle + "/recognizer.safetensors", mar, stats, {});
-    train::GenCheckpoint parts;
-    parts.ae = {"ae.safetensors", "", generator.config().transformer.channels};
-    parts.text_encoder = {"recognizer.safetensors", "", generator.config().transformer.condition};
-    train::save_generator(ctx(), bundle + "/generator.safetensors", generator, parts);
-    const models::Evaluator e(ctx(), models::EvaluatorConfig::preset("tiny"), seed + 4);
-    evaluator = (dir.path() / "evaluator.safetensors").string();
-    train::save_evaluator(ctx(), evaluator, e, stats, text::WordVectors(e.config().word), kPadTo);
-  }
-};
-
-Fixture& fixture() {
-  static Fixture f;
-  return f;
-}
-
-eval::GenerationEvalOptions fast_options() {
-  eval::GenerationEvalOptions o;
-  o.data_dir = fixture().data;
-  o.evaluator = fixture().evaluator;
-  o.bundle = generate::bundle_in(fixture().bundle);
-  o.repeats = 2;
-  o.batch = 4;
-  o.seed = 5;
-  o.generation.steps = 2;
-  o.generation.flow.steps = 2;
-  return o;
-}
 
 TEST(GenerationEval, MotionEmbeddingsOfPaddedBatchesMatchReference) {
   const train::EvaluatorCheckpoint c = train::read_evaluator_checkpoint(fixture().evaluator);
@@ -150,9 +92,9 @@ TEST(GenerationEval, RealRowScoresTheTestSetAgainstItself) {
   plain.multimodality_prompts = 2;
   const eval::GenerationEvalReport unguided = eval::evaluate_generation(ctx(), plain);
   EXPECT_EQ(unguided.rows[1].name, "w/o MAR");
-  EXPECT_TRUE(guided.multimodality.empty());
-  ASSERT_EQ(unguided.multimodality.size(), 2u);
-  for (double mm : unguided.multimodality) EXPECT_GT(mm, 0.0);  // 30 seeds, 30 different motions
+  EXPECT_TRUE(guided.rows[1].multimodality.empty());
+  ASSERT_EQ(unguided.rows[1].multimodality.size(), 2u);
+  for (double mm : unguided.rows[1].multimodality) EXPECT_GT(mm, 0.0);  // 30 seeds, 30 different motions
   const auto same_scores = [](const eval::GenerationScores& a, const eval::GenerationScores& b) {
     return a.matching.r_precision == b.matching.r_precision && a.matching.mm_dist == b.matching.mm_dist &&
            a.fid == b.fid && a.diversity == b.diversity && a.clip_score == b.clip_score;
@@ -165,7 +107,7 @@ TEST(GenerationEval, RealRowScoresTheTestSetAgainstItself) {
   const eval::GenerationEvalReport again = eval::evaluate_generation(ctx(), plain);
   for (int row = 0; row < 2; ++row)
     for (int r = 0; r < 2; ++r) EXPECT_TRUE(same_scores(again.rows[row].scores[r], unguided.rows[row].scores[r]));
-  EXPECT_EQ(again.multimodality, unguided.multimodality);
+  EXPECT_EQ(again.rows[1].multimodality, unguided.rows[1].multimodality);
 }
 
 // The Real row recomputed from the split alone: with one caption per clip (a copy of the set whose
@@ -261,10 +203,16 @@ TEST(GenerationEval, CliPrintsTheTablesAndWritesJson) {
   EXPECT_EQ(j.at("rows")[0].at("repetitions").size(), 2u);
   EXPECT_NEAR(j.at("rows")[0].at("fid").at("mean").get<double>(), 0.0, 1e-6);
   EXPECT_EQ(j.at("repeats"), 2);
-  EXPECT_EQ(j.at("multimodality").at("repetitions").size(), 2u);
-  EXPECT_NE(table.find("MultiModality (w/o MAR, 1 prompts x 30 generations)"), std::string::npos) << table;
+  EXPECT_EQ(j.at("rows")[1].at("multimodality").at("repetitions").size(), 2u);
+  EXPECT_EQ(j.at("multimodality").at("prompts"), 1);
+  EXPECT_NE(table.find("| MultiModality (1 prompts x 30 generations) | |"), std::string::npos) << table;
   EXPECT_NE(j.at("command").get<std::string>().find("--no-guidance"), std::string::npos);
-  EXPECT_EQ(j.at("evaluator").at("hash").get<std::string>().rfind("fnv1a64:", 0), 0u);
+  // The checkpoints by path and SHA-256 (sha256sum's digest; test_io checks the function).
+  const auto& files = j.at("checkpoints");
+  EXPECT_EQ(files.at("evaluator").at("sha256"), io::sha256_hex(io::read_file(fixture().evaluator)));
+  EXPECT_EQ(files.at("generator").at("path"), fixture().bundle + "/generator.safetensors");
+  EXPECT_EQ(files.at("generator").at("sha256"), io::sha256_hex(io::read_file(fixture().bundle + "/generator.safetensors")));
+  EXPECT_EQ(j.at("model"), fixture().bundle);
 }
 
 }  // namespace

@@ -145,5 +145,25 @@ TEST(Kinematics, BadShapesAreErrors) {
   EXPECT_THROW(joint_derivative(standing(4), 0, 4, kFps), Error);
 }
 
+// An edit's seam at frame 4 of 8: joints 1..21 move +x 1 cm a frame, then from frame 4 on start
+// 0.5 m ahead and move 3 cm a frame; joint 0 stands still. Position step: 21/22 of
+// |0.5 - 0.03| = 0.47 m; velocity change: 21/22 of |0.03 - 0.01| * 20 = 0.4 m/s.
+TEST(Kinematics, SeamJumpOfAConstructedEdit) {
+  data::Motion m = standing(8);
+  for (int t = 0; t < 8; ++t)
+    for (int j = 1; j < 22; ++j) m.at(t, j)[0] += static_cast<float>(t < 4 ? 0.01 * t : 0.5 + 0.03 * (t - 4));
+  const SeamJump seam = seam_jump(m, 4, kFps);
+  EXPECT_NEAR(seam.position, 21.0 / 22 * 0.47, 1e-6);
+  EXPECT_NEAR(seam.velocity, 21.0 / 22 * 0.4, 1e-5);
+  // Away from the seam (frame 2: steps of 1 cm before and after) only the motion's own step shows.
+  const SeamJump smooth = seam_jump(m, 2, kFps);
+  EXPECT_NEAR(smooth.position, 21.0 / 22 * 0.01, 1e-6);
+  EXPECT_NEAR(smooth.velocity, 0.0, 1e-5);
+  // A still body has no seam; a boundary needs two frames on each side.
+  EXPECT_NEAR(seam_jump(standing(8), 4, kFps).position, 0.0, 1e-12);
+  EXPECT_THROW(seam_jump(m, 1, kFps), Error);
+  EXPECT_THROW(seam_jump(m, 7, kFps), Error);
+}
+
 }  // namespace
 }  // namespace coamd::eval

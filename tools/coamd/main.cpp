@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <exception>
+#include <functional>
 #include <memory>
 #include <iostream>
 #include <string>
@@ -37,7 +38,8 @@
 #include "generate/pipeline.h"
 #include "train/evaluator_trainer.h"
 #include "eval/generation_eval.h"
-#include "runtime/splitmix.h"
+#include "io/sha256.h"
+#include "eval/edit_eval.h"
 
 namespace {
 
@@ -60,6 +62,24 @@ void print_startup(const coamd::Context& ctx, std::chrono::steady_clock::time_po
                "%.3f s; first kernel %s; %llu launches\n",
                before + s.context_seconds, s.context_seconds, s.programs_built, s.build_seconds,
                first, static_cast<unsigned long long>(ctx.launch_count()));
+}
+
+// The JSON of every `coamd eval` command, written atomically with what makes results compare
+// across versions: the command line and each checkpoint's path and SHA-256 (an empty path: the
+// built-in model's part `part`, its path "default").
+struct CheckpointFile {
+  std::string key, path, part;
+};
+void write_eval_json(nlohmann::json j, const std::string& out, int argc, char** argv,
+                     const std::vector<CheckpointFile>& files) {
+  std::string command;
+  for (int i = 0; i < argc; ++i) command += (i ? " " : "") + std::string(argv[i]);
+  j["command"] = command;
+  for (const CheckpointFile& f : files)
+    j["checkpoints"][f.key] = {{"path", f.path.empty() ? "default" : f.path},
+                               {"sha256", coamd::io::sha256_hex(coamd::generate::bundle_file_bytes(f.path, f.part))}};
+  coamd::io::write_file_atomic(out, j.dump(2) + "\n");
+  std::printf("wrote %s\n", out.c_str());
 }
 
 }  // namespace
@@ -347,22 +367,39 @@ int main(int argc, char** argv) {
                 mar_train.out.c_str());
   }); });
 
+  // `eval recognition` (table 3) and `eval retrieval` (table 5) as Markdown, `eval recognizer`
+  // both as plain text: one evaluation, three views.
   coamd::eval::MarEvalOptions mar_eval;
   bool mar_no_ema = false;
-  auto* eval_mar = group("eval", "Evaluate a model")->add_subcommand("recognizer", "Recognition top-1 and retrieval R@k of the recognizer");
-  eval_mar->add_option("--data", mar_eval.data_dir, "Dataset directory")->required();
-  eval_mar->add_option("--ckpt", mar_eval.checkpoint, "Recognizer checkpoint (default: the default model's)");
-  eval_mar->add_option("--split", mar_eval.split, "Split to evaluate")->capture_default_str();
-  eval_mar->add_option("--limit", mar_eval.limit, "Use only the first N ids of the split (0: all)");
-  eval_mar->add_option("--labels", mar_eval.labels, "Class file (default: as for training)");
-  eval_mar->add_option("--held-out-styles", mar_eval.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
-  eval_mar->add_option("--batch", mar_eval.batch, "Retrieval batch size")->capture_default_str();
-  eval_mar->add_option("--seed", mar_eval.seed, "Which clips share a retrieval batch")->capture_default_str();
-  eval_mar->add_flag("--no-ema", mar_no_ema, "Use the raw parameters even when the checkpoint has an EMA");
-  eval_mar->callback([&] { with_context([&](coamd::Context& ctx) {
-    mar_eval.ema = !mar_no_ema;
-    std::cout << coamd::eval::format_report(coamd::eval::evaluate_recognizer(ctx, mar_eval), mar_eval.batch);
-  }); });
+  std::string mar_eval_json;
+  auto add_mar_eval = [&](const std::string& name, const std::string& description,
+                          const std::function<std::string(const coamd::eval::MarEvalReport&)>& print) {
+    auto* eval_mar = group("eval", "Evaluate a model")->add_subcommand(name, description);
+    eval_mar->add_option("--data", mar_eval.data_dir, "Dataset directory")->required();
+    eval_mar->add_option("--ckpt", mar_eval.checkpoint, "Recognizer checkpoint (default: the default model's)");
+    eval_mar->add_option("--split", mar_eval.split, "Split to evaluate")->capture_default_str();
+    eval_mar->add_option("--limit", mar_eval.limit, "Use only the first N ids of the split (0: all)");
+    eval_mar->add_option("--labels", mar_eval.labels, "Class file (default: as for training)");
+    eval_mar->add_option("--held-out-styles", mar_eval.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
+    eval_mar->add_option("--batch", mar_eval.batch, "Retrieval batch size")->capture_default_str();
+    eval_mar->add_option("--seed", mar_eval.seed, "Which clips share a retrieval batch")->capture_default_str();
+    eval_mar->add_flag("--no-ema", mar_no_ema, "Use the raw parameters even when the checkpoint has an EMA");
+    eval_mar->add_option("--json", mar_eval_json, "Also write the results as JSON (with the command line and the checkpoint's SHA-256)");
+    eval_mar->callback([&, print] { with_context([&](coamd::Context& ctx) {
+      mar_eval.ema = !mar_no_ema;
+      const auto report = coamd::eval::evaluate_recognizer(ctx, mar_eval);
+      std::cout << print(report);
+      if (!mar_eval_json.empty())
+        write_eval_json(coamd::eval::json_report(report, mar_eval.batch), mar_eval_json, argc, argv,
+                        {{"recognizer", mar_eval.checkpoint, "recognizer"}});
+    }); });
+  };
+  add_mar_eval("recognition", "Table 3: zero-shot recognition top-1 of the recognizer (J+B+M and J only)",
+               [](const coamd::eval::MarEvalReport& r) { return coamd::eval::recognition_markdown(r); });
+  add_mar_eval("retrieval", "Table 5: text->motion and motion->text retrieval R@k of the recognizer",
+               [&](const coamd::eval::MarEvalReport& r) { return coamd::eval::retrieval_markdown(r, mar_eval.batch); });
+  add_mar_eval("recognizer", "Recognition and retrieval of the recognizer as plain text",
+               [&](const coamd::eval::MarEvalReport& r) { return coamd::eval::format_report(r, mar_eval.batch); });
 
   // Shared by recognize / retrieve / embed: the checkpoint (the default bundle's recognizer when
   // neither --ckpt nor --model is given), and motion files' BVH joint map.
@@ -526,7 +563,7 @@ int main(int argc, char** argv) {
     sub->add_option("--gamma", gen.options.gamma, "Recognizer guidance step gamma")->capture_default_str();
     sub->add_flag("--no-guidance", gen.no_guidance, "No recognizer guidance");
     sub->add_flag("--guidance-once", gen.options.guidance_at_end, "Guide once after the last step (table 8's w/o autoregression)");
-    sub->add_option("--weights", gen.weights, "Guidance embeddings: jbm (0.7 fused + 0.1 each stream) or j (joint stream only)")
+    sub->add_option("--weights", gen.weights, "Guidance embeddings: jbm (0.7 fused + 0.1 each stream), or the streams j, jb, jm alone (equal weights)")
         ->capture_default_str();
     sub->add_option("--seed", gen.options.seed, "Seed: the same seed gives the same motion")->capture_default_str();
     sub->add_option("-o,--out", gen.out.npy, "Motion(s) to write: (T, 22, 3) .npy in metres; several prompts: out_1.npy, ...")
@@ -546,11 +583,10 @@ int main(int argc, char** argv) {
   // The options as the loop takes them; checked before any model is loaded.
   auto generate_options = [&] {
     coamd::require(gen.ode == "euler" || gen.ode == "heun", "generate: --ode must be euler or heun, got '" + gen.ode + "'");
-    coamd::require(gen.weights == "jbm" || gen.weights == "j", "generate: --weights must be jbm or j, got '" + gen.weights + "'");
     coamd::generate::GenerateOptions o = gen.options;
     o.flow.solver = gen.ode == "heun" ? coamd::models::OdeSolver::heun : coamd::models::OdeSolver::euler;
     o.guidance = !gen.no_guidance;
-    if (gen.weights == "j") o.weights = coamd::models::GuidanceWeights::joint_only();
+    o.weights = coamd::generate::guidance_weights_by_name(gen.weights);
     if (!gen.quiet) o.progress = [](int k, int steps) { std::fprintf(stderr, "step %d/%d\n", k + 1, steps); };
     return o;
   };
@@ -655,53 +691,85 @@ int main(int argc, char** argv) {
                 report.table_words, report.seconds, report.steps_per_second, evaluator_train.out.c_str());
   }); });
 
-  struct GenerationEvalCli {
-    coamd::eval::GenerationEvalOptions options;
-    std::string model, json;
-    bool no_guidance = false;
-  } gen_eval;
-  auto* eval_generation = group("eval", "Evaluate a model")->add_subcommand("generation", "Table 1: R-precision, FID, MM-Dist, Diversity, CLIP-score and physical plausibility of generated vs real test motions");
-  eval_generation->add_option("--data", gen_eval.options.data_dir, "Dataset directory")->required();
-  eval_generation->add_option("--evaluator", gen_eval.options.evaluator, "Evaluator checkpoint (coamd train evaluator)")->required();
-  eval_generation->add_option("--model", gen_eval.model, "Model bundle directory (default: the model built into coamd)");
-  eval_generation->add_option("--split", gen_eval.options.split, "Split to evaluate")->capture_default_str();
-  eval_generation->add_option("--limit", gen_eval.options.limit, "Use only the first N ids of the split (0: all)");
-  eval_generation->add_option("--held-out-styles", gen_eval.options.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
-  eval_generation->add_option("--repeats", gen_eval.options.repeats, "Repetitions (mean and 95 % CI over them)")->capture_default_str();
-  eval_generation->add_option("--batch", gen_eval.options.batch, "R-precision batch size")->capture_default_str();
-  eval_generation->add_option("--multimodality", gen_eval.options.multimodality_prompts, "MultiModality over the first N captions, 30 generations each (0: off; the protocol: 96)")->capture_default_str();
-  eval_generation->add_option("--seed", gen_eval.options.seed, "Seed of captions, shuffles and generation")->capture_default_str();
-  eval_generation->add_option("--steps", gen_eval.options.generation.steps, "Masked generation steps K")->capture_default_str();
-  eval_generation->add_option("--ode-steps", gen_eval.options.generation.flow.steps, "ODE steps per prediction")->capture_default_str();
-  eval_generation->add_option("--cfg", gen_eval.options.generation.flow.guidance_scale, "Classifier-free guidance scale s")->capture_default_str();
-  eval_generation->add_option("--gamma", gen_eval.options.generation.gamma, "Recognizer guidance step gamma")->capture_default_str();
-  eval_generation->add_flag("--no-guidance", gen_eval.no_guidance, "No recognizer guidance (the w/o MAR row)");
-  eval_generation->add_flag("--guidance-once", gen_eval.options.generation.guidance_at_end, "Guide once after the last step (w/o autoregression)");
-  eval_generation->add_option("--json", gen_eval.json, "Also write the results as JSON (with the command line and the checkpoints' hashes)");
+  // `eval generation` (tables 1, 7, 8) and `eval edit` (table 6) share the set they score against
+  // and the sampling flags.
+  std::string eval_model, eval_json, eval_weights = "jbm";
+  bool eval_no_guidance = false;
+  auto add_eval_set_options = [&](CLI::App* sub, coamd::eval::EvalSetOptions& o) {
+    sub->add_option("--data", o.data_dir, "Dataset directory")->required();
+    sub->add_option("--evaluator", o.evaluator, "Evaluator checkpoint (coamd train evaluator)")->required();
+    sub->add_option("--model", eval_model, "Model bundle directory (default: the model built into coamd)");
+    sub->add_option("--split", o.split, "Split to evaluate")->capture_default_str();
+    sub->add_option("--limit", o.limit, "Use only the first N ids of the split (0: all)");
+    sub->add_option("--held-out-styles", o.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
+    sub->add_option("--repeats", o.repeats, "Repetitions (mean and 95 % CI over them)")->capture_default_str();
+    sub->add_option("--batch", o.batch, "R-precision batch size")->capture_default_str();
+    sub->add_option("--seed", o.seed, "Seed of captions, shuffles and generation")->capture_default_str();
+    sub->add_option("--steps", o.generation.steps, "Masked generation steps K")->capture_default_str();
+    sub->add_option("--ode-steps", o.generation.flow.steps, "ODE steps per prediction")->capture_default_str();
+    sub->add_flag("--no-guidance", eval_no_guidance, "No recognizer guidance (the w/o MAR row)");
+    sub->add_option("--weights", eval_weights, "Guidance embeddings: jbm (0.7 fused + 0.1 each stream), or the streams j, jb, jm alone")
+        ->capture_default_str();
+    sub->add_option("--json", eval_json, "Also write the results as JSON (with the command line and the checkpoints' SHA-256)");
+  };
+  // The options as the evaluations take them, checked before anything is loaded.
+  auto finish_eval_set_options = [&](coamd::eval::EvalSetOptions& o) {
+    o.generation.guidance = !eval_no_guidance;
+    o.generation.weights = coamd::generate::guidance_weights_by_name(eval_weights);
+    if (!eval_model.empty()) o.bundle = coamd::generate::bundle_in(eval_model);
+    o.progress = &std::cerr;
+  };
+  auto write_eval_set_json = [&](const nlohmann::json& j, const coamd::eval::EvalSetOptions& o) {
+    if (eval_json.empty()) return;
+    nlohmann::json with_model = j;
+    with_model["model"] = eval_model.empty() ? "default" : eval_model;
+    write_eval_json(with_model, eval_json, argc, argv,
+                    {{"evaluator", o.evaluator, ""}, {"ae", o.bundle.ae, "ae"},
+                     {"recognizer", o.bundle.recognizer, "recognizer"}, {"generator", o.bundle.generator, "generator"}});
+  };
+
+  coamd::eval::GenerationEvalOptions gen_eval;
+  std::vector<std::string> gen_eval_rows;
+  std::vector<float> gen_eval_cfg, gen_eval_gamma;
+  bool gen_eval_ablations = false;
+  auto* eval_generation = group("eval", "Evaluate a model")->add_subcommand("generation", "Tables 1, 7, 8: R-precision, FID, MM-Dist, Diversity, CLIP-score and physical plausibility of generated vs real test motions, with ablation rows and sweeps");
+  add_eval_set_options(eval_generation, gen_eval);
+  eval_generation->add_option("--multimodality", gen_eval.multimodality_prompts, "MultiModality over the first N captions, 30 generations each (0: off; the protocol: 96)")->capture_default_str();
+  eval_generation->add_option("--cfg", gen_eval_cfg, "Classifier-free guidance scale s; several (1,2,4): a row for each (default 4.5)")->delimiter(',');
+  eval_generation->add_option("--gamma", gen_eval_gamma, "Recognizer guidance step gamma; several: a row for each guided row and value (default 1)")->delimiter(',');
+  eval_generation->add_flag("--guidance-once", gen_eval.generation.guidance_at_end, "Guide once after the last step (w/o autoregression)");
+  auto* rows_option = eval_generation->add_option("--rows", gen_eval_rows, "Generated rows: guided, no-mar, once, mar-j, mar-jb, mar-jm, mar-jbm (comma-separated)")->delimiter(',');
+  eval_generation->add_flag("--ablations", gen_eval_ablations, "The rows of tables 7 and 8: no-mar, once, mar-j, mar-jb, mar-jm, mar-jbm")->excludes(rows_option);
   eval_generation->callback([&] {
-    gen_eval.options.generation.guidance = !gen_eval.no_guidance;
-    if (!gen_eval.model.empty()) gen_eval.options.bundle = coamd::generate::bundle_in(gen_eval.model);
-    gen_eval.options.progress = &std::cerr;
+    finish_eval_set_options(gen_eval);
+    const bool by_rows = gen_eval_ablations || !gen_eval_rows.empty();
+    coamd::require(!by_rows || (!eval_no_guidance && !gen_eval.generation.guidance_at_end),
+                   "eval generation: --rows / --ablations name the rows; --no-guidance and --guidance-once are rows no-mar and once");
+    const std::vector<std::string> keys = gen_eval_ablations ? coamd::eval::kAblationRows
+                                          : !gen_eval_rows.empty() ? gen_eval_rows
+                                          : std::vector<std::string>{eval_no_guidance ? "no-mar"
+                                                                     : gen_eval.generation.guidance_at_end ? "once" : "guided"};
+    gen_eval.variants = coamd::eval::generation_variants(keys, gen_eval_cfg, gen_eval_gamma, gen_eval.generation);
     with_context([&](coamd::Context& ctx) {
-      const auto report = coamd::eval::evaluate_generation(ctx, gen_eval.options);
+      const auto report = coamd::eval::evaluate_generation(ctx, gen_eval);
       std::cout << coamd::eval::markdown_report(report);
-      if (gen_eval.json.empty()) return;
-      const auto hash = [](const std::string& path) {
-        if (path.empty()) return std::string("default");
-        char hex[17];
-        std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(coamd::fnv1a(coamd::io::read_file(path))));
-        return std::string("fnv1a64:") + hex;
-      };
-      const auto& b = gen_eval.options.bundle;
-      nlohmann::json j = coamd::eval::json_report(report);
-      std::string command;
-      for (int i = 0; i < argc; ++i) command += (i ? " " : "") + std::string(argv[i]);
-      j["command"] = command;
-      j["evaluator"] = {{"path", gen_eval.options.evaluator}, {"hash", hash(gen_eval.options.evaluator)}};
-      j["model"] = {{"path", gen_eval.model.empty() ? "default" : gen_eval.model},
-                    {"ae", hash(b.ae)}, {"recognizer", hash(b.recognizer)}, {"generator", hash(b.generator)}};
-      coamd::io::write_file_atomic(gen_eval.json, j.dump(2) + "\n");
-      std::printf("wrote %s\n", gen_eval.json.c_str());
+      write_eval_set_json(coamd::eval::json_report(report), gen_eval);
+    });
+  });
+
+  coamd::eval::EditEvalOptions edit_eval;
+  auto* eval_edit = group("eval", "Evaluate a model")->add_subcommand("edit", "Table 6: temporal inpainting, outpainting, prefix and suffix of real test motions, table-1 scores and the seams");
+  add_eval_set_options(eval_edit, edit_eval);
+  eval_edit->add_option("--tasks", edit_eval.tasks, "Editing tasks (inpaint, outpaint, prefix, suffix)")->delimiter(',')->capture_default_str();
+  eval_edit->add_option("--cfg", edit_eval.generation.flow.guidance_scale, "Classifier-free guidance scale s")->capture_default_str();
+  eval_edit->add_option("--gamma", edit_eval.generation.gamma, "Recognizer guidance step gamma")->capture_default_str();
+  eval_edit->callback([&] {
+    finish_eval_set_options(edit_eval);
+    for (const auto& task : edit_eval.tasks) coamd::generate::edit_mode_by_name(task);
+    with_context([&](coamd::Context& ctx) {
+      const auto report = coamd::eval::evaluate_editing(ctx, edit_eval);
+      std::cout << coamd::eval::markdown_report(report);
+      write_eval_set_json(coamd::eval::json_report(report), edit_eval);
     });
   });
 
