@@ -13,7 +13,10 @@
 # Environment: PRESET (tiny | small | paper, default tiny), DATA (a dataset directory, HumanML3D
 # layout or Bandai-2; default: coamd synth --clips CLIPS --seed 1), CLIPS (2000), SCALE (step
 # counts times SCALE, at least 10 each; 0.001 tries the pipeline in minutes), REPEATS (20),
-# LIMIT (test entries, 0: all), SWEEP (1: the CFG x gamma sweep, 0: none), COAMD (the binary).
+# LIMIT (test entries, 0: all), SWEEP (1: the CFG x gamma sweep, 0: none), EVAL_ARGS (more flags of
+# eval generation and eval edit, e.g. "--batch 4 --steps 2" for a tiny trial), COAMD (the binary).
+#
+#   CLIPS=80 SCALE=0.001 REPEATS=1 LIMIT=8 EVAL_ARGS="--batch 4 --steps 2 --ode-steps 2" benchmarks/quality/run.sh /tmp/q
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 preset=${PRESET:-tiny}
@@ -42,7 +45,9 @@ stage() {
 
 stage evaluator "$coamd" train evaluator --data "$data" --preset "$preset" --steps "$(steps 2000)" --batch 32 --lr 1e-3 \
     --log "$work/evaluator.csv" --out "$work/evaluator.safetensors" > "$work/evaluator.txt"
-eval_args=(--data "$data" --evaluator "$work/evaluator.safetensors" --model "$work/bundle" --repeats "$repeats" --limit "$limit")
+# shellcheck disable=SC2206  # EVAL_ARGS is a list of flags
+eval_args=(--data "$data" --evaluator "$work/evaluator.safetensors" --model "$work/bundle" --repeats "$repeats" --limit "$limit"
+           ${EVAL_ARGS:-})
 stage "eval generation --ablations" "$coamd" eval generation "${eval_args[@]}" --ablations \
     --json "$work/generation.json" > "$work/generation.md"
 if [ "$sweep" = 1 ]; then
