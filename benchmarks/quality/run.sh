@@ -38,7 +38,7 @@ stage() {
   local name=$1 begin
   shift
   begin=$(date +%s)
-  echo "+ $*" | tee -a "$log"
+  echo "+ $*" | tee -a "$log" >&2
   "$@" 2> >(grep -v '^step \|: repetition ' >&2)
   printf '%s\t%s\n' "$name" "$(( $(date +%s) - begin ))" >> "$stages"
 }
@@ -67,7 +67,7 @@ stage "eval retrieval" "$coamd" eval retrieval "${mar_args[@]}" --json "$work/re
   echo "| stage | wall time (s) |"
   echo "|---|---|"
   awk -F'\t' '{ print "| " $1 " | " $2 " |"; total += $2 } END { print "| all | " total " |" }' "$stages"
-  section() { if [ -f "$work/$2" ]; then echo; echo "## $1"; echo; cat "$work/$2"; fi; }
+  section() { if [ -f "$work/$2" ]; then echo; echo "## $1"; echo; grep -v '^wrote ' "$work/$2"; fi; }
   section "Generation: table 1 (w/ MAR(J+B+M) is CoAMD), tables 7 and 8" generation.md
   if [ "$sweep" = 1 ]; then section "CFG scale and gamma sweep" sweep.md; fi
   section "Editing: table 6" edit.md

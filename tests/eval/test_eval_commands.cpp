@@ -62,16 +62,17 @@ TEST(EvalAblations, RowsByKeyAndSweeps) {
   EXPECT_THROW(generate::guidance_weights_by_name("jbmx"), Error);
 }
 
-// Every row generates from the same seeds and captions: the w/o MAR row of an ablation run is the
-// single-row unguided run's, and guidance by the joint stream changes the motions.
+// Every row generates from the same seeds and captions: the w/o MAR row at the default CFG of an
+// ablation run is the single-row unguided run's; another CFG scale and guidance by the joint
+// stream change the motions (the fixture's generator is random, so its condition matters).
 TEST(EvalAblations, RowsDifferBySamplingAlone) {
   eval::GenerationEvalOptions o = fast_options();
   o.repeats = 1;
-  o.variants = eval::generation_variants({"no-mar", "mar-j"}, {}, {}, o.generation);
+  o.variants = eval::generation_variants({"no-mar", "mar-j"}, {o.generation.flow.guidance_scale, 1.0f}, {}, o.generation);
   const eval::GenerationEvalReport ablations = eval::evaluate_generation(ctx(), o);
-  ASSERT_EQ(ablations.rows.size(), 3u);
-  EXPECT_EQ(ablations.rows[1].name, "w/o MAR");
-  EXPECT_EQ(ablations.rows[2].name, "w/ MAR(J)");
+  ASSERT_EQ(ablations.rows.size(), 5u);
+  EXPECT_EQ(ablations.rows[1].name, "w/o MAR, cfg 4.5");
+  EXPECT_EQ(ablations.rows[4].name, "w/ MAR(J), cfg 1");
   eval::GenerationEvalOptions single = fast_options();
   single.repeats = 1;
   single.generation.guidance = false;
@@ -79,8 +80,9 @@ TEST(EvalAblations, RowsDifferBySamplingAlone) {
   ASSERT_EQ(unguided.rows.size(), 2u);
   EXPECT_TRUE(same_scores(ablations.rows[0].scores[0], unguided.rows[0].scores[0]));
   EXPECT_TRUE(same_scores(ablations.rows[1].scores[0], unguided.rows[1].scores[0]));
-  EXPECT_FALSE(same_scores(ablations.rows[2].scores[0], unguided.rows[1].scores[0]));
-  std::printf("eval generation, 2 rows: %.1f s\n", ablations.seconds);
+  for (size_t row = 2; row < 5; ++row)
+    EXPECT_FALSE(same_scores(ablations.rows[row].scores[0], unguided.rows[1].scores[0])) << ablations.rows[row].name;
+  std::printf("eval generation, 4 rows: %.1f s\n", ablations.seconds);
 }
 
 eval::EditEvalOptions edit_options() {
