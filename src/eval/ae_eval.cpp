@@ -198,4 +198,25 @@ std::string format_report(const AeEvalReport& r, const std::vector<std::string>&
   return out.str();
 }
 
+nlohmann::json json_report(const AeEvalReport& r, const std::vector<std::string>& joint_names) {
+  nlohmann::json per_joint = nlohmann::json::object();
+  for (size_t j = 0; j < r.per_joint_mm.size(); ++j)
+    per_joint[j < joint_names.size() ? joint_names[j] : std::to_string(j)] = r.per_joint_mm[j];
+  return {{"clips", r.clips},
+          {"skipped", r.skipped},
+          {"frames", r.frames},
+          {"mpjpe_mm", r.mpjpe_mm},
+          {"per_joint_mm", per_joint},
+          {"bone_mm", r.bone_mm},
+          {"motion_mm", r.motion_mm},
+          {"mean_pose_mpjpe_mm", r.mean_pose_mpjpe_mm},
+          {"padding",
+           {{"pad_to", r.pad_to},
+            {"clips", r.padded_clips},
+            {"last4_alone_mm", r.last4_alone_mm},
+            {"last4_padded_mm", r.last4_padded_mm},
+            {"last8_alone_mm", r.last8_alone_mm},
+            {"last8_padded_mm", r.last8_padded_mm}}}};
+}
+
 }  // namespace coamd::eval

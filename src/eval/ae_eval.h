@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -64,5 +65,7 @@ double mpjpe_mm(const float* pred, const float* truth, int first, int last, int 
 
 // A readable multi-line summary (the CLI prints it).
 std::string format_report(const AeEvalReport& report, const std::vector<std::string>& joint_names);
+// Every number of the report (per-joint errors by joint name), for `coamd eval ae --json`.
+nlohmann::json json_report(const AeEvalReport& report, const std::vector<std::string>& joint_names);
 
 }  // namespace coamd::eval

@@ -1,6 +1,6 @@
 // The evaluation commands beyond table 1 on tiny random models (eval_fixture.h): the ablation rows
 // and sweeps of `eval generation` (tables 7, 8), `eval edit` (table 6) with its seams, and the
-// CLI of eval generation --rows, eval edit, eval recognition and eval retrieval with their JSON.
+// CLI of eval generation --rows, eval edit, eval recognition, eval retrieval and eval ae with their JSON.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -204,7 +204,7 @@ TEST(EvalCli, EditTableSeamsAndJson) {
   EXPECT_FALSE(fs::exists(json + ".bad"));
 }
 
-TEST(EvalCli, RecognitionAndRetrievalTables) {
+TEST(EvalCli, RecognitionRetrievalAndAeTables) {
   const Cli cli;
   if (!fs::exists(cli.coamd)) GTEST_SKIP() << "no CLI at " << cli.coamd;
   const std::string recognizer = fixture().bundle + "/recognizer.safetensors";
@@ -227,6 +227,13 @@ TEST(EvalCli, RecognitionAndRetrievalTables) {
   ASSERT_LE(j.at("clips").get<int>(), 10);
   EXPECT_EQ(j.at("retrieval").at("text_to_motion_all")[4].get<double>(), 1.0);
   EXPECT_NE(j.at("command").get<std::string>().find("eval retrieval"), std::string::npos);
+
+  const std::string ae = fixture().bundle + "/ae.safetensors";
+  ASSERT_EQ(cli.run("eval ae --data '" + fixture().data + "' --ckpt '" + ae + "' --limit 4 --json '" + json + "'", out), 0);
+  j = nlohmann::json::parse(io::read_file(json));
+  EXPECT_EQ(j.at("checkpoints").at("ae").at("sha256"), io::sha256_hex(io::read_file(ae)));
+  EXPECT_GT(j.at("mpjpe_mm").get<double>(), 0.0);
+  EXPECT_EQ(j.at("per_joint_mm").size(), 22u);
 }
 
 }  // namespace

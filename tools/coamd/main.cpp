@@ -342,10 +342,15 @@ int main(int argc, char** argv) {
   eval_ae->add_option("--batch", ae_eval.batch, "Clips per batch")->capture_default_str();
   eval_ae->add_option("--pad-to", ae_eval.pad_to, "Frames of the zero-padded encoding")->capture_default_str();
   eval_ae->add_flag("--no-ema", ae_no_ema, "Use the raw parameters even when the checkpoint has an EMA");
+  std::string ae_eval_json;
+  eval_ae->add_option("--json", ae_eval_json, "Also write the results as JSON (with the command line and the checkpoint's SHA-256)");
   eval_ae->callback([&] { with_context([&](coamd::Context& ctx) {
     ae_eval.ema = !ae_no_ema;
     const auto report = coamd::eval::evaluate_autoencoder(ctx, ae_eval);
     std::cout << coamd::eval::format_report(report, coamd::data::smpl22().joint_names);
+    if (!ae_eval_json.empty())
+      write_eval_json(coamd::eval::json_report(report, coamd::data::smpl22().joint_names), ae_eval_json, argc, argv,
+                      {{"ae", ae_eval.checkpoint, "ae"}});
   }); });
 
   // --- the recognizer (issue 9): train, eval, recognize, retrieve, embed ---
