@@ -108,6 +108,25 @@ target_link_options(coamd_shared PRIVATE -Wl,--no-undefined
                     -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/cmake/coamd.map)
 set_target_properties(coamd_shared PROPERTIES LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmake/coamd.map)
 
+# --- data-parallel training over MPI (issue 17, train/replicas.h): Debian's OpenMPI
+# (libopenmpi-dev). Without it the library builds with the feature off, and a process started
+# by mpirun is refused with a clear error.
+find_package(MPI COMPONENTS C QUIET)
+option(COAMD_MPI "Data-parallel training over MPI (mpirun -np N coamd train ...)" ${MPI_C_FOUND})
+if(COAMD_MPI)
+  if(NOT MPI_C_FOUND)
+    message(FATAL_ERROR "COAMD_MPI is ON but no MPI was found (apt-get install libopenmpi-dev)")
+  endif()
+  set_property(SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/src/train/replicas.cpp APPEND PROPERTY COMPILE_DEFINITIONS COAMD_MPI=1)
+  target_link_libraries(coamd_objects PRIVATE MPI::MPI_C)
+  foreach(lib coamd coamd_shared)
+    target_link_libraries(${lib} PRIVATE MPI::MPI_C)
+  endforeach()
+  message(STATUS "coamd: data-parallel training over MPI (${MPI_C_LIBRARIES})")
+else()
+  message(STATUS "coamd: no MPI (COAMD_MPI off): mpirun runs are refused")
+endif()
+
 # Internal headers (src/) are visible to the CLI, tests and benchmarks, which exercise internals.
 # The object library is an interface here: its compile usage (OpenCL C++ bindings, Eigen, JSON),
 # not its objects, which come through the static library.

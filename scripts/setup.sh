@@ -10,6 +10,7 @@ packages=(build-essential cmake git pkg-config
           libgtest-dev libbenchmark-dev libopenblas-dev
           libcairo2-dev libgif-dev fonts-dejavu-core
           python3-numpy  # the Python binding's tests (python/)
+          libopenmpi-dev openmpi-bin  # data-parallel training (mpirun -np N coamd train)
           clang-15)  # libFuzzer + ASan/UBSan runtimes (libclang-common-15-dev) for scripts/fuzz.sh
 missing=()
 for p in "${packages[@]}"; do

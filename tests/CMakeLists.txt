@@ -110,3 +110,31 @@ add_test(NAME install COMMAND ${CMAKE_COMMAND}
   -DINCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR} -DDATADIR=${CMAKE_INSTALL_DATADIR}
   -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
 set_tests_properties(install PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" TIMEOUT 300)
+
+# Data-parallel training (issue 17): test_parallel (ctest `parallel`) runs its replicas as threads
+# of one process; parallel_mpi2 runs it as the two ranks of an MPI job over loopback, and
+# parallel_mpi2_stalled_rank stops one rank of `mpirun coamd train ae` mid-run: the other must fail
+# with the peer-timeout error instead of hanging.
+if(COAMD_MPI)
+  set(COAMD_MPIEXEC ${MPIEXEC_EXECUTABLE} --oversubscribe)
+  execute_process(COMMAND id -u OUTPUT_VARIABLE COAMD_UID OUTPUT_STRIP_TRAILING_WHITESPACE)
+  if(COAMD_UID STREQUAL "0")
+    list(APPEND COAMD_MPIEXEC --allow-run-as-root)  # CI runs as root
+  endif()
+  set(COAMD_MPI_ENV "POCL_CACHE_DIR=${COAMD_POCL_CACHE};OPENBLAS_NUM_THREADS=1;OMP_NUM_THREADS=1")
+  add_test(NAME parallel_mpi2 COMMAND ${COAMD_MPIEXEC} -np 2 $<TARGET_FILE:test_parallel>)
+  set_tests_properties(parallel_mpi2 PROPERTIES ENVIRONMENT "${COAMD_MPI_ENV}" RESOURCE_LOCK opencl TIMEOUT 600)
+
+  set(COAMD_STALL_DIR ${CMAKE_CURRENT_BINARY_DIR}/parallel-stalled-rank)
+  add_test(NAME parallel_mpi2_synth COMMAND coamd_cli synth --out ${COAMD_STALL_DIR}/synth --clips 24 --max-frames 64)
+  set_tests_properties(parallel_mpi2_synth PROPERTIES FIXTURES_SETUP parallel_stall_data)
+  set(COAMD_STALL_TRAIN train ae --data ${COAMD_STALL_DIR}/synth --preset tiny --batch 4 --window 16 --steps 1000000
+                        --log-every 0 --peer-timeout 5 --out ${COAMD_STALL_DIR}/stalled.safetensors)
+  add_test(NAME parallel_mpi2_stalled_rank
+           COMMAND ${COAMD_MPIEXEC} -np 1 $<TARGET_FILE:coamd_cli> ${COAMD_STALL_TRAIN}
+                   : -np 1 sh ${CMAKE_CURRENT_SOURCE_DIR}/parallel/stalled_rank.sh 20 $<TARGET_FILE:coamd_cli>
+                   ${COAMD_STALL_TRAIN})
+  set_tests_properties(parallel_mpi2_stalled_rank PROPERTIES FIXTURES_REQUIRED parallel_stall_data
+                       ENVIRONMENT "${COAMD_MPI_ENV}" RESOURCE_LOCK opencl TIMEOUT 180
+                       PASS_REGULAR_EXPRESSION "replica 0 of 2 waited [0-9.]+ s for the others")
+endif()

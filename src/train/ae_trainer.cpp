@@ -44,9 +44,12 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
                                      std::to_string(o.window) + " frames");
   models::Autoencoder ae(ctx, config, o.seed);
 
-  const Tensor x = make_tensor(ctx, {o.batch, o.window, config.dims()}, "ae.batch");
-  const std::vector<int> lengths(o.batch, o.window);
-  std::vector<float> host;
+  // This replica's windows of each global batch (all of them when training alone).
+  const Shard shard = batch_shard(o.replicas, o.batch, name);
+  const size_t window_values = size_t(o.window) * config.dims();
+  const Tensor x = make_tensor(ctx, {shard.size, o.window, config.dims()}, "ae.batch");
+  const std::vector<int> lengths(shard.size, o.window);
+  std::vector<float> host, host_shard;
   StagedUpload<float> upload_batch;  // the step's batch goes to the device without a queue drain
   Trainable network;
   network.name = name;
@@ -54,7 +57,9 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   network.loss_terms = {"joint", "bone", "motion"};
   network.batch = [&](std::mt19937_64& rng, int64_t) {
     sampler.sample(rng, o.batch, host);
-    upload_batch(ctx, x, host);
+    host_shard.assign(host.begin() + shard.first * window_values,
+                      host.begin() + (shard.first + shard.size) * window_values);
+    upload_batch(ctx, x, host_shard);
   };
   network.forward = [&](uint64_t seed) {
     ae.forward_enqueue(x, lengths, true, seed);
@@ -67,6 +72,7 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
     f.metadata["config"] = ae.config().to_json();
     put_stats(f, stats);
   };
+  network.sharded = true;
   network.options = {{"batch", o.batch}, {"window", o.window}, {"data", o.data_dir}, {"split", o.split}};
 
   AeTrainReport report;

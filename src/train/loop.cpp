@@ -20,7 +20,15 @@ namespace {
 // and terms are copied on the device into one row, and the rows are read back in one transfer at
 // log and checkpoint steps, at the end, and every kCapacity steps. A step thus never waits for its
 // forward pass before the backward is enqueued; the non-finite check runs on each read, naming the
-// first bad step, and happens before any checkpoint is written.
+// first bad step, and happens before any checkpoint is written. Data-parallel, the rows are the
+// replicas' mean, so every replica logs and checks the same losses.
+// values = the mean of every replica's values.
+void mean_over(Replicas& replicas, std::vector<float>& values, const std::string& what) {
+  replicas.sum(values, what);
+  const float scale = 1.0f / static_cast<float>(replicas.count());
+  for (float& v : values) v *= scale;
+}
+
 class PendingLosses {
  public:
   static constexpr int kCapacity = 32;
@@ -28,8 +36,8 @@ class PendingLosses {
     float total = 0;
     std::vector<float> terms;
   };
-  PendingLosses(Context& ctx, const std::string& name, int terms)
-      : ctx_(ctx), name_(name), width_(terms + 1),
+  PendingLosses(Context& ctx, const std::string& name, int terms, Replicas* replicas)
+      : ctx_(ctx), name_(name), width_(terms + 1), replicas_(replicas),
         rows_(make_tensor(ctx, {kCapacity, terms + 1}, name + ".pending losses")) {}
   // Queues the copy of step `step`'s losses; true when the rows are full and must be read.
   bool push(const Losses& losses, int64_t step) {
@@ -47,7 +55,8 @@ class PendingLosses {
   // The pending rows in step order (one blocking read); throws on the first non-finite loss.
   std::vector<Row> read() {
     if (count_ == 0) return {};
-    const std::vector<float> v = download(ctx_, rows_.view(0, {count_, width_}, name_ + ".pending losses"));
+    std::vector<float> v = download(ctx_, rows_.view(0, {count_, width_}, name_ + ".pending losses"));
+    if (replicas_) mean_over(*replicas_, v, name_ + ": the losses of steps from " + std::to_string(first_));
     std::vector<Row> out(count_);
     for (int i = 0; i < count_; ++i) {
       Row& r = out[i];
@@ -69,6 +78,7 @@ class PendingLosses {
   Context& ctx_;
   std::string name_;
   int width_;  // the total, then the terms
+  Replicas* replicas_;  // null: this process alone
   Tensor rows_;
   bool summed_ = true;  // the network gives no total: it is the sum of the terms
   int count_ = 0;
@@ -168,6 +178,7 @@ LoopOptions loop_options(const TrainOptions& o, const std::string& name) {
   loop.log_csv = o.log_csv;
   loop.log_every = o.log_every;
   loop.eval_every = o.eval_every;
+  loop.replicas = o.replicas;
   check_loop_options(loop, name);
   return loop;
 }
@@ -177,6 +188,12 @@ uint64_t step_seed(uint64_t seed, int64_t step) { return splitmix64(seed ^ split
 LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::ostream* progress) {
   check_loop_options(o, n.name);
   check_trainable(n);
+  Replicas* const replicas = o.replicas && o.replicas->count() > 1 ? o.replicas : nullptr;
+  const int rank = replicas ? replicas->rank() : 0;
+  require(!replicas || n.sharded, n.name + ": this network does not train data-parallel (" +
+                                      std::to_string(replicas ? replicas->count() : 1) + " replicas)");
+  const bool root = rank == 0;  // logs, evaluates and writes checkpoints
+  if (!root) progress = nullptr;
   // The network's parameters, then its further parts: each optimised and kept on its own.
   struct Trained {
     std::string prefix;
@@ -212,7 +229,8 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
     step = stores.front().opt.steps();
     rng = read_rng(f);
   }
-  std::ofstream csv = open_log(o, n);
+  std::ofstream csv;
+  if (root) csv = open_log(o, n);
 
   nlohmann::json run_options = n.options;
   run_options.update(schedule_json(o.schedule));
@@ -239,14 +257,43 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
   report.first_step = step;
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  PendingLosses pending(ctx, n.name, static_cast<int>(n.loss_terms.size()));
+  PendingLosses pending(ctx, n.name, static_cast<int>(n.loss_terms.size()), replicas);
+  // Data-parallel: every store's gradients in one host buffer, one sum over the replicas, written
+  // back as the replicas' mean.
+  std::vector<float> grads;
+  auto sum_gradients = [&](int64_t step) {
+    const auto start = std::chrono::steady_clock::now();
+    size_t total = 0;
+    for (const Trained& t : stores) total += t.params.size();
+    grads.resize(total);
+    size_t at = 0;
+    for (const Trained& t : stores) {
+      const Tensor g = t.params.flat_grads();
+      check_cl(ctx.queue().enqueueReadBuffer(g.buffer, CL_TRUE, g.offset * 4, g.bytes(), grads.data() + at),
+               "clEnqueueReadBuffer", n.name + ": gradients '" + g.name + "'");
+      at += size_t(g.numel());
+    }
+    mean_over(*replicas, grads, n.name + ": the gradients of step " + std::to_string(step));
+    at = 0;
+    for (const Trained& t : stores) {
+      const Tensor g = t.params.flat_grads();
+      check_cl(ctx.queue().enqueueWriteBuffer(g.buffer, CL_TRUE, g.offset * 4, g.bytes(), grads.data() + at),
+               "clEnqueueWriteBuffer", n.name + ": gradients '" + g.name + "'");
+      mark_written(g);
+      at += size_t(g.numel());
+    }
+    if (step > report.first_step)  // the first sum also waits out the replicas' unequal start-up
+      report.sum_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
   PendingLosses::Row loss;  // of the last step read
   loss.terms.assign(n.loss_terms.size(), 0.0f);
   while (step < o.steps) {
     n.batch(rng, step);
     for (Trained& t : stores) t.params.zero_grads(ctx);
-    const bool full = pending.push(n.forward(step_seed(seed, step)), step);
+    const uint64_t device_seed = step_seed(seed, step);
+    const bool full = pending.push(n.forward(rank == 0 ? device_seed : splitmix64(device_seed ^ uint64_t(rank))), step);
     n.backward();
+    if (replicas) sum_gradients(step);
     const float lr = o.schedule.at(step);
     for (Trained& t : stores) {
       t.opt.step(ctx, lr);
@@ -258,12 +305,13 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
     const bool evaluate = n.evaluate && o.eval_every > 0 && (step % o.eval_every == 0 || last);
     const bool log = (o.log_every > 0 && (step % o.log_every == 0 || last)) || evaluate;
     const bool save = o.checkpoint_every > 0 && step % o.checkpoint_every == 0 && !last;
+    // Every replica reads at the same steps (the read sums over them); only replica 0 acts on them.
     if (full || log || save || last)
       for (PendingLosses::Row& row : pending.read()) {
         report.losses.push_back(row.total);
         loss = std::move(row);
       }
-    if (evaluate) {
+    if (evaluate && root) {
       std::vector<float> values = n.evaluate();
       require(values.size() == n.eval_terms.size(), n.name + ": the evaluation returned " +
                                                         std::to_string(values.size()) + " values, not " +
@@ -271,7 +319,7 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
       report.eval_steps.push_back(step);
       report.evals.push_back(std::move(values));
     }
-    if (log) {
+    if (log && root) {
       const double secs = elapsed();
       const double rate = double(step - report.first_step) / std::max(secs, 1e-9);
       if (csv.is_open()) {
@@ -302,13 +350,14 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
         *progress << line << std::endl;
       }
     }
-    if (save) checkpoint();
+    if (save && root) checkpoint();
   }
   ctx.finish();
   report.seconds = elapsed();
   report.steps = step;
   report.steps_per_second = double(step - report.first_step) / std::max(report.seconds, 1e-9);
-  checkpoint();
+  report.replicas = replicas ? replicas->count() : 1;
+  if (root) checkpoint();
   return report;
 }
 

@@ -22,6 +22,16 @@
 //      seed only, host-side choices (which clips, crops, captions) from `rng` or the step only:
 //      that is what makes resume exact.
 //   4. run_training(); a fresh run starts from the network's initial parameters.
+// Data-parallel (train/replicas.h): with LoopOptions::replicas every replica runs this loop on its
+// own context with the same options. A network that supports it sets Trainable::sharded and builds
+// itself for its shard (batch_shard) of the global batch: `batch` still draws the whole global
+// batch from `rng` (so every replica's generator stays the run's) and uploads only its shard. After
+// the backward pass the flat gradients of every store are summed over the replicas in one call and
+// divided by their count: a shard's loss is the mean over its samples, so the mean of the shards'
+// gradients is the whole batch's. The logged losses are the replicas' mean too. Device randomness
+// of replica r > 0 comes from a seed of its own (shards draw apart, not the whole batch's draws).
+// Replica 0 alone logs, evaluates and writes checkpoints; a checkpoint resumes on any replica count
+// that divides the batch.
 #pragma once
 
 #include <cstdint>
@@ -35,6 +45,7 @@
 #include "io/safetensors.h"
 #include "runtime/context.h"
 #include "train/optimizer.h"
+#include "train/replicas.h"
 #include "train/schedule.h"
 
 namespace coamd::train {
@@ -77,6 +88,9 @@ struct Trainable {
   // not touch `rng` or the parameters' state, so that resume stays exact.
   std::vector<std::string> eval_terms;
   std::function<std::vector<float>()> evaluate;
+  // Built for its shard of the global batch (batch_shard of LoopOptions::replicas): what training
+  // with more than one replica requires.
+  bool sharded = false;
 };
 
 struct LoopOptions {
@@ -91,6 +105,7 @@ struct LoopOptions {
   std::string log_csv;               // one row per logged step (appended on resume)
   int log_every = 10;                // steps between log rows and progress lines; 0: none
   int eval_every = 0;                // steps between held-out evaluations (Trainable::evaluate); 0: none
+  Replicas* replicas = nullptr;      // data-parallel: this process's replica of the run; null: alone
 };
 
 // The settings every trainer takes from its user (one flag each: tools/coamd/main.cpp adds them
@@ -118,6 +133,7 @@ struct TrainOptions {
   std::string log_csv;            // one row per logged step (appended on resume)
   int log_every = 10;
   int eval_every = 0;             // steps between held-out evaluations, for trainers that have one
+  Replicas* replicas = nullptr;   // data-parallel training (train/replicas.h); null: this process alone
 };
 
 // The loop's options from a trainer's: the schedule, clipping, EMA, seed, files and intervals;
@@ -135,6 +151,10 @@ struct LoopReport {
   std::vector<std::vector<float>> evals;
   double seconds = 0;
   double steps_per_second = 0;
+  int replicas = 1;                // data-parallel replicas that trained it
+  // Of `seconds`: summing gradients over the replicas (read, sum, write, and waiting for the slowest
+  // replica), in every step but the first (which waits out their unequal start-up).
+  double sum_seconds = 0;
 };
 
 // Status::invalid_argument (prefixed by `name`) for options no run can use; run_training checks

@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <memory>
 #include <iostream>
 #include <string>
+#include <thread>
 
 #include "runtime/context.h"
 #include "runtime/device.h"
@@ -38,6 +40,7 @@
 #include "train/evaluator_trainer.h"
 #include "eval/generation_eval.h"
 #include "runtime/splitmix.h"
+#include "train/replicas.h"
 
 namespace {
 
@@ -298,18 +301,65 @@ int main(int argc, char** argv) {
     sub->add_option("--log", o.log_csv, "CSV log of every logged step");
     sub->add_option("--log-every", o.log_every, "Steps between progress lines")->capture_default_str();
   };
+  // --- data-parallel training (issue 17, train/replicas.h): under mpirun every rank is one replica
+  // (`mpirun -np N coamd train ae ...`); --devices lists one device per replica: inside one process
+  // without mpirun, or spread over each node's ranks under it. Replica 0 prints and writes; the
+  // others are silent. `train(ctx, options, progress)` runs one replica's training.
+  std::vector<std::string> replica_devices;
+  double peer_timeout = coamd::train::kDefaultPeerTimeoutSeconds;
+  auto replicated = [&](auto& options, const auto& train) {
+    if (coamd::train::launched_by_mpi()) {
+      const std::unique_ptr<coamd::train::Replicas> world = coamd::train::join_mpi(peer_timeout);
+      options.replicas = world.get();
+      const char* local_rank = std::getenv("OMPI_COMM_WORLD_LOCAL_RANK");
+      if (!replica_devices.empty())
+        device = replica_devices[size_t(local_rank ? std::atoi(local_rank) : world->rank()) % replica_devices.size()];
+      if (world->rank() != 0 && !std::freopen("/dev/null", "w", stdout))
+        coamd::fail(coamd::Status::io_error, "rank " + std::to_string(world->rank()) + ": cannot silence stdout");
+      with_context([&](coamd::Context& ctx) { train(ctx, options, world->rank() == 0 ? &std::cout : nullptr); });
+      return;
+    }
+    if (replica_devices.size() <= 1) {
+      if (!replica_devices.empty()) device = replica_devices.front();
+      with_context([&](coamd::Context& ctx) { train(ctx, options, &std::cout); });
+      return;
+    }
+    const int count = static_cast<int>(replica_devices.size());
+    const auto replicas = coamd::train::local_replicas(count, peer_timeout);
+    std::vector<std::exception_ptr> errors(count);
+    std::vector<std::thread> threads;
+    for (int r = 0; r < count; ++r)
+      threads.emplace_back([&, r] {
+        try {
+          auto own = options;
+          own.replicas = replicas[r].get();
+          coamd::Context ctx(coamd::ContextOptions{replica_devices[r], false});
+          train(ctx, own, r == 0 ? &std::cout : nullptr);
+        } catch (...) {
+          errors[r] = std::current_exception();
+        }
+      });
+    for (std::thread& t : threads) t.join();
+    for (const std::exception_ptr& e : errors)  // the first replica's error: the others' follow from it
+      if (e) std::rethrow_exception(e);
+  };
+
   coamd::train::AeTrainOptions ae_train;
   auto* train_ae = group("train", "Train a model")->add_subcommand("ae", "Train the three-stream autoencoder");
   add_train_options(train_ae, ae_train);
   train_ae->add_option("--window", ae_train.window, "Frames per window (multiple of 4)")->capture_default_str();
   train_ae->add_option("--loss", ae_train.loss,
                        "Per-stream loss: l1 (the paper's eq. 2, default) or smooth_l1 (the released code's)");
-  train_ae->callback([&] { with_context([&](coamd::Context& ctx) {
-    const auto report = coamd::train::train_autoencoder(ctx, ae_train, &std::cout);
+  train_ae->callback([&] { replicated(ae_train, [&](coamd::Context& ctx, const auto& o, std::ostream* progress) {
+    const auto report = coamd::train::train_autoencoder(ctx, o, progress);
+    if (!progress) return;
     std::printf("trained steps %lld..%lld on %lld windows of %d clips in %.1f s (%.2f steps/s); wrote %s\n",
                 static_cast<long long>(report.first_step), static_cast<long long>(report.steps),
                 static_cast<long long>(report.windows), report.clips, report.seconds,
-                report.steps_per_second, ae_train.out.c_str());
+                report.steps_per_second, o.out.c_str());
+    if (report.replicas > 1)
+      std::printf("data-parallel over %d replicas: %.1f ms per step summing gradients (after the first step)\n", report.replicas,
+                  1e3 * report.sum_seconds / std::max<int64_t>(1, report.steps - report.first_step - 1));
   }); });
 
   coamd::eval::AeEvalOptions ae_eval;
@@ -748,6 +798,21 @@ int main(int argc, char** argv) {
       std::printf("wrote %s\n", tune_out.c_str());
     }
   });
+
+  // Data-parallel flags on every `train` subcommand; the trainers not built for shards refuse mpirun.
+  for (CLI::App* sub : group("train", "Train a model")->get_subcommands([](CLI::App*) { return true; })) {
+    sub->add_option("--devices", replica_devices,
+                    "Data-parallel replicas, one per device (index or name): in this process, or under mpirun "
+                    "spread over each node's ranks")->delimiter(',');
+    sub->add_option("--peer-timeout", peer_timeout,
+                    "Data-parallel: seconds a replica waits for the others before failing")->capture_default_str();
+    if (sub->get_name() == "ae") continue;
+    sub->parse_complete_callback([name = sub->get_name(), &replica_devices] {
+      if (coamd::train::launched_by_mpi() || replica_devices.size() > 1)
+        coamd::fail(coamd::Status::invalid_argument, "train " + name + " does not train data-parallel yet "
+                    "(only train ae does): run it without mpirun and with one device");
+    });
+  }
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,199 @@
+#include "train/replicas.h"
+
+#include <chrono>
+#include <climits>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <mutex>
+#include <thread>
+
+#include "runtime/error.h"
+
+#ifndef COAMD_MPI
+#define COAMD_MPI 0  // the build defines it where MPI was found (CMake option COAMD_MPI)
+#endif
+#if COAMD_MPI
+#define OMPI_SKIP_MPICXX 1  // the C API only: the deprecated C++ bindings need libmpi_cxx
+#define MPICH_SKIP_MPICXX 1
+#include <mpi.h>
+#endif
+
+namespace coamd::train {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+Clock::time_point deadline_after(double seconds) {
+  return Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+}
+
+std::string stalled_message(const std::string& what, int rank, int count, double seconds) {
+  char text[160];
+  std::snprintf(text, sizeof text, ": replica %d of %d waited %.1f s for the others", rank, count, seconds);
+  return what + text +
+         "; one of them has stopped (exited, crashed or stalled), so this one stops too (--peer-timeout sets the wait)";
+}
+
+#if COAMD_MPI
+class MpiReplicas final : public Replicas {
+ public:
+  explicit MpiReplicas(double timeout) : timeout_(timeout) {
+    require(timeout > 0, "MPI: the peer timeout must be positive");
+    int initialized = 0;
+    MPI_Initialized(&initialized);
+    require(!initialized, "MPI: this process has already joined its job (one join_mpi per process)");
+    check(MPI_Init(nullptr, nullptr), "MPI_Init");
+    // Errors come back as codes (thrown as coamd::Error) instead of MPI ending the job.
+    check(MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN), "MPI_Comm_set_errhandler");
+    MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+    MPI_Comm_size(MPI_COMM_WORLD, &count_);
+  }
+  ~MpiReplicas() override {
+    // MPI_Finalize waits for every rank; after a failed collective, or while an error leaves this
+    // rank, it could wait forever: exiting without it makes the launcher end the whole job.
+    if (!broken_ && std::uncaught_exceptions() == 0) MPI_Finalize();
+  }
+  int rank() const override { return rank_; }
+  int count() const override { return count_; }
+
+  void sum(std::vector<float>& values, const std::string& what) override {
+    require(!broken_, what + ": an earlier collective of this MPI job failed");
+    if (count_ == 1) return;
+    require(values.size() <= size_t(INT_MAX), what + ": " + std::to_string(values.size()) +
+                                                  " values are more than one MPI call sums");
+    broken_ = true;  // until the sum completes
+    MPI_Request request;
+    check(MPI_Iallreduce(MPI_IN_PLACE, values.data(), static_cast<int>(values.size()), MPI_FLOAT, MPI_SUM,
+                         MPI_COMM_WORLD, &request),
+          what + ": MPI_Iallreduce");
+    // Polled: MPI_Test drives the transfer. Yielding keeps a rank that waits for a slower one
+    // from taking the cores of that rank's device threads; after a second it polls every ms.
+    const auto start = Clock::now(), deadline = deadline_after(timeout_), relaxed = deadline_after(1.0);
+    for (int done = 0;;) {
+      check(MPI_Test(&request, &done, MPI_STATUS_IGNORE), what + ": MPI_Test");
+      if (done) break;
+      const auto now = Clock::now();
+      if (now > deadline)
+        fail(Status::io_error, stalled_message(what, rank_, count_, std::chrono::duration<double>(now - start).count()));
+      if (now < relaxed)
+        std::this_thread::yield();
+      else
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    broken_ = false;
+  }
+
+ private:
+  static void check(int code, const std::string& what) {
+    if (code == MPI_SUCCESS) return;
+    char text[MPI_MAX_ERROR_STRING];
+    int length = 0;
+    MPI_Error_string(code, text, &length);
+    fail(Status::io_error, what + " failed: " + std::string(text, length));
+  }
+  double timeout_;
+  int rank_ = 0, count_ = 1;
+  bool broken_ = false;
+};
+#endif
+
+// The replicas of one process: the last to arrive at a sum adds every replica's values in rank
+// order (the same bits whatever the arrival order) and hands the result to all.
+struct LocalGroup {
+  explicit LocalGroup(int count, double timeout) : count(count), timeout(timeout), slots(count) {}
+  const int count;
+  const double timeout;
+  std::mutex mutex;
+  std::condition_variable done;
+  std::vector<std::vector<float>*> slots;
+  int arrived = 0;
+  uint64_t generation = 0;
+  bool broken = false;
+  std::vector<float> total;
+};
+
+class LocalReplica final : public Replicas {
+ public:
+  LocalReplica(std::shared_ptr<LocalGroup> group, int rank) : group_(std::move(group)), rank_(rank) {}
+  int rank() const override { return rank_; }
+  int count() const override { return group_->count; }
+
+  void sum(std::vector<float>& values, const std::string& what) override {
+    LocalGroup& g = *group_;
+    std::unique_lock<std::mutex> lock(g.mutex);
+    require(!g.broken, what + ": an earlier sum of these replicas failed");
+    g.slots[rank_] = &values;
+    const uint64_t generation = g.generation;
+    if (++g.arrived < g.count) {
+      const auto start = Clock::now();
+      if (!g.done.wait_until(lock, deadline_after(g.timeout), [&] { return g.generation != generation || g.broken; })) {
+        g.broken = true;
+        g.done.notify_all();
+        fail(Status::io_error, stalled_message(what, rank_, g.count,
+                                               std::chrono::duration<double>(Clock::now() - start).count()));
+      }
+      require(!g.broken, what + ": another replica's sum failed");
+      return;
+    }
+    for (const std::vector<float>* slot : g.slots)
+      if (slot->size() != values.size()) {
+        g.broken = true;
+        g.done.notify_all();
+        fail(Status::internal, what + ": the replicas sum different lengths");
+      }
+    g.total = *g.slots[0];
+    for (int r = 1; r < g.count; ++r)
+      for (size_t i = 0; i < g.total.size(); ++i) g.total[i] += (*g.slots[r])[i];
+    for (std::vector<float>* slot : g.slots) *slot = g.total;
+    g.arrived = 0;
+    ++g.generation;
+    g.done.notify_all();
+  }
+
+ private:
+  std::shared_ptr<LocalGroup> group_;
+  int rank_;
+};
+
+}  // namespace
+
+Shard batch_shard(const Replicas* replicas, int batch, const std::string& name) {
+  const int count = replicas ? replicas->count() : 1;
+  require(batch > 0 && batch % count == 0,
+          name + ": the global batch (" + std::to_string(batch) + ") must be a positive multiple of the " +
+              std::to_string(count) + " replicas: each computes an equal share of every batch");
+  const int size = batch / count;
+  return {size * (replicas ? replicas->rank() : 0), size};
+}
+
+bool launched_by_mpi() {
+  for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE"})
+    if (std::getenv(name)) return true;
+  return false;
+}
+
+bool mpi_available() { return COAMD_MPI != 0; }
+
+std::unique_ptr<Replicas> join_mpi(double peer_timeout_seconds) {
+#if COAMD_MPI
+  return std::make_unique<MpiReplicas>(peer_timeout_seconds);
+#else
+  (void)peer_timeout_seconds;
+  fail(Status::invalid_argument,
+       "this coamd was built without MPI (COAMD_MPI off), so it cannot train as one rank of an MPI job: "
+       "install libopenmpi-dev and rebuild, or run it without mpirun");
+#endif
+}
+
+std::vector<std::unique_ptr<Replicas>> local_replicas(int count, double peer_timeout_seconds) {
+  require(count >= 1, "replicas: the count must be positive");
+  require(peer_timeout_seconds > 0, "replicas: the peer timeout must be positive");
+  auto group = std::make_shared<LocalGroup>(count, peer_timeout_seconds);
+  std::vector<std::unique_ptr<Replicas>> out;
+  for (int r = 0; r < count; ++r) out.push_back(std::make_unique<LocalReplica>(group, r));
+  return out;
+}
+
+}  // namespace coamd::train

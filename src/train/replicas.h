@@ -1,0 +1,61 @@
+// Data-parallel training (issue 17): the replicas of one run, each with its own OpenCL context and
+// its own copy of the network, each computing the gradient of its shard of every global batch.
+// The training loop (train/loop.h) sums the replicas' flat gradients once per step through
+// Replicas::sum, so that every replica applies the same AdamW step to the same parameters.
+//
+// Two kinds: the ranks of an MPI job (`mpirun -np N coamd train ...`, MPI_Iallreduce on the host
+// copies, polled against a deadline so that a dead or stalled rank makes the others fail instead
+// of hanging), and the threads of one process, one OpenCL context each (several devices of one
+// machine without MPI). Both give every replica bit-identical sums, in an order fixed by the rank
+// count, so a run is reproducible for a given count; against one process with the whole batch the
+// parameters agree to fp32 rounding (docs/scale-out.md states the measured tolerance).
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace coamd::train {
+
+class Replicas {
+ public:
+  virtual ~Replicas() = default;
+  virtual int rank() const = 0;   // 0 writes checkpoints and logs
+  virtual int count() const = 0;
+  // Sums `values` (the same length on every replica) elementwise over the replicas, in place;
+  // every replica gets the same bits. Status::io_error naming `what` when a replica does not take
+  // part within the timeout; the replicas are unusable after that.
+  virtual void sum(std::vector<float>& values, const std::string& what) = 0;
+};
+
+// The samples [first, first + size) of a global batch that one replica computes.
+struct Shard {
+  int first = 0;
+  int size = 0;
+};
+// Replica `replicas`'s shard of a global batch of `batch` samples (no replicas: all of it).
+// Status::invalid_argument prefixed by `name` unless the replica count divides the batch.
+Shard batch_shard(const Replicas* replicas, int batch, const std::string& name);
+
+// The default wait for a peer in a collective: long enough for the slowest first step (kernel
+// builds on PoCL) of the largest preset, short against a lost day.
+constexpr double kDefaultPeerTimeoutSeconds = 600;
+
+// True when this process was started by an MPI launcher (mpirun, srun): its environment names a
+// rank. Such a process must train as one rank of the job, or fail.
+bool launched_by_mpi();
+// Joins the MPI job this process belongs to (MPI_Init; MPI_Finalize when the object is destroyed,
+// unless a collective failed or an exception is unwinding: then the launcher is left to end the
+// job, which it does when this process exits non-zero). Status::invalid_argument when this
+// library was built without MPI (COAMD_MPI off). One per process.
+std::unique_ptr<Replicas> join_mpi(double peer_timeout_seconds = kDefaultPeerTimeoutSeconds);
+// Whether this library was built with MPI.
+bool mpi_available();
+
+// `count` replicas inside this process, one per thread that trains: element r is rank r.
+// Each sum waits at most `peer_timeout_seconds` for the others.
+std::vector<std::unique_ptr<Replicas>> local_replicas(int count,
+                                                      double peer_timeout_seconds = kDefaultPeerTimeoutSeconds);
+
+}  // namespace coamd::train

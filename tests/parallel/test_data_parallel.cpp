@@ -1,0 +1,307 @@
+// Data-parallel training (issue 17, train/replicas.h) on the autoencoder's trainer, tiny preset:
+// replicas of one run against one process with the same global batch, resume across replica
+// counts, the batch's divisibility, and a replica that stops. Under mpirun (ctest's
+// parallel_mpi2: `mpirun -np 2 test_parallel`) the replicas are the job's ranks; run plainly they
+// are threads of this process with a context each (several devices of one machine).
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <thread>
+
+#include "expect_error.h"
+#include "io/safetensors.h"
+#include "op_test.h"
+#include "runtime/context.h"
+#include "synth_fixture.h"
+#include "train/ae_trainer.h"
+#include "train/replicas.h"
+
+namespace coamd::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The job's replicas when mpirun started this process (joined before the tests, left after).
+std::unique_ptr<train::Replicas>& mpi_world() {
+  static std::unique_ptr<train::Replicas> world;
+  return world;
+}
+
+class MpiEnvironment : public ::testing::Environment {
+ public:
+  void SetUp() override {
+    if (train::launched_by_mpi()) mpi_world() = train::join_mpi(60);
+  }
+  void TearDown() override { mpi_world().reset(); }
+};
+const auto* const kMpiEnvironment = ::testing::AddGlobalTestEnvironment(new MpiEnvironment);
+
+// Every replica's barrier: a sum of nothing.
+void barrier() {
+  std::vector<float> none(1, 0.0f);
+  if (mpi_world()) mpi_world()->sum(none, "test barrier");
+}
+
+int rank() { return mpi_world() ? mpi_world()->rank() : 0; }
+
+// One directory for every rank of a job (they share the launcher as parent), written by rank 0.
+const fs::path& scratch() {
+  static const fs::path dir = [] {
+    const fs::path d = fs::path(COAMD_BINARY_DIR) / "test-scratch" / ("parallel-" + std::to_string(::getppid()));
+    if (rank() == 0) {
+      fs::remove_all(d);
+      fs::create_directories(d);
+      write_test_synth(d, 40, 5, 96);
+    }
+    barrier();
+    return d;
+  }();
+  return dir;
+}
+
+train::AeTrainOptions tiny_run(const std::string& name, int steps, int batch = 4) {
+  train::AeTrainOptions o;
+  o.data_dir = (scratch() / "synth").string();
+  o.preset = "tiny";
+  o.dropout = 0.0f;  // device randomness is per replica: without it the runs compute the same function
+  o.steps = steps;
+  o.batch = batch;
+  o.window = 16;
+  o.warmup = 2;
+  o.lr = 2e-3f;
+  o.max_grad_norm = 1.0f;  // the clipped norm must be the whole batch's
+  o.ema_decay = 0.9f;
+  o.seed = 21 + GTEST_FLAG_GET(random_seed);  // the same on every rank (they get the same flags)
+  o.log_every = 0;
+  o.out = (scratch() / (name + ".safetensors")).string();
+  return o;
+}
+
+// Runs `body` as every replica of a run of `count`: under mpirun as this rank (the job has
+// `count` ranks), else on `count` threads with a context each. The replicas' errors, by rank
+// (only this rank's under mpirun).
+std::vector<std::exception_ptr> on_replicas(int count, const std::function<void(train::Replicas*, Context&)>& body,
+                                            double timeout_s = 60) {
+  auto guarded = [&](train::Replicas* r, Context& c) -> std::exception_ptr {
+    try {
+      body(r, c);
+    } catch (...) {
+      return std::current_exception();
+    }
+    return nullptr;
+  };
+  if (mpi_world()) {
+    EXPECT_EQ(mpi_world()->count(), count) << "run this test under mpirun -np " << count;
+    return {guarded(mpi_world().get(), ctx())};
+  }
+  std::vector<std::unique_ptr<train::Replicas>> replicas = train::local_replicas(count, timeout_s);
+  std::vector<std::exception_ptr> errors(count);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < count; ++r)
+    threads.emplace_back([&, r] {
+      Context c;
+      errors[r] = guarded(replicas[r].get(), c);
+    });
+  for (std::thread& t : threads) t.join();
+  return errors;
+}
+
+void rethrow_any(const std::vector<std::exception_ptr>& errors) {
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
+}
+
+// The trained parameters of a checkpoint, in name order (the optimizer's moments and the EMA apart).
+std::vector<double> parameters(const std::string& path) {
+  const io::Safetensors f = io::read_safetensors(path);
+  std::vector<double> out;
+  for (const auto& [name, t] : f.tensors())
+    if (name.rfind("optim.", 0) != 0 && name.rfind("ema.", 0) != 0) out.insert(out.end(), t.f32.begin(), t.f32.end());
+  return out;
+}
+
+double distance(const std::vector<double>& a, const std::vector<double>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double s = 0;
+  for (size_t i = 0; i < a.size() && i < b.size(); ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(s);
+}
+
+// The stated tolerance (docs/scale-out.md): replicas and one process differ by the fp32 rounding of
+// their sums (measured ~1e-6 of the update), which AdamW can amplify where a gradient is near 0;
+// the parameters stay within 1e-5 of the run's whole update in L2, the losses within 1e-5 relative.
+constexpr double kParameterTolerance = 1e-5, kLossTolerance = 1e-5;
+
+void expect_same_run(const std::string& a, const std::string& b, const std::string& init) {
+  const std::vector<double> pa = parameters(a), pb = parameters(b), p0 = parameters(init);
+  const double update = distance(pb, p0);
+  ASSERT_GT(update, 0.0) << "the run did not move the parameters";
+  const double off = distance(pa, pb) / update;
+  std::printf("%s vs %s: |difference| / |update| = %.3g\n", fs::path(a).filename().c_str(),
+              fs::path(b).filename().c_str(), off);
+  EXPECT_LT(off, kParameterTolerance) << a << " vs " << b << ": update " << update;
+}
+
+void expect_bitwise_equal(const std::string& a, const std::string& b) {
+  const io::Safetensors x = io::read_safetensors(a), y = io::read_safetensors(b);
+  ASSERT_EQ(x.tensors().size(), y.tensors().size());
+  for (const auto& [name, t] : x.tensors()) EXPECT_TRUE(t.f32 == y.tensor(name).f32) << name;
+  EXPECT_EQ(x.meta("train.rng"), y.meta("train.rng"));
+}
+
+void expect_close_losses(const std::vector<float>& a, const std::vector<float>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], kLossTolerance * std::fabs(b[i])) << "step " << i;
+}
+
+constexpr int kSteps = 6, kReplicas = 2;
+
+// One process, the whole batch: the reference (rank 0 computes it, the others wait).
+train::AeTrainReport alone(const train::AeTrainOptions& o) {
+  train::AeTrainReport report;
+  if (rank() == 0) report = train::train_autoencoder(ctx(), o);
+  barrier();
+  return report;
+}
+
+TEST(DataParallel, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
+  const train::AeTrainOptions init = tiny_run("init", 0);
+  const train::AeTrainOptions whole = tiny_run("whole", kSteps), split = tiny_run("split", kSteps);
+  alone(init);
+  const train::AeTrainReport reference = alone(whole);
+  train::AeTrainReport report;
+  rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+    train::AeTrainOptions o = split;
+    o.replicas = r;
+    const train::AeTrainReport got = train::train_autoencoder(c, o);
+    if (r->rank() == 0) report = got;
+  }));
+  barrier();
+  if (rank() != 0) return;
+  EXPECT_EQ(report.replicas, kReplicas);
+  EXPECT_GT(report.sum_seconds, 0.0);
+  expect_close_losses(report.losses, reference.losses);  // the mean over the global batch
+  expect_same_run(split.out, whole.out, init.out);
+}
+
+TEST(DataParallel, RunsWithTheSameReplicaCountAreBitIdentical) {
+  for (const char* name : {"first", "second"})
+    rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+      train::AeTrainOptions o = tiny_run(name, 4);
+      o.replicas = r;
+      train::train_autoencoder(c, o);
+    }));
+  barrier();
+  if (rank() == 0) expect_bitwise_equal(tiny_run("first", 4).out, tiny_run("second", 4).out);
+}
+
+TEST(DataParallel, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
+  const train::AeTrainOptions init = tiny_run("resume-init", 0);
+  alone(init);
+  const train::AeTrainOptions whole = tiny_run("resume-whole", kSteps);
+  train::AeTrainOptions half = tiny_run("resume-half", kSteps / 2);
+  std::vector<float> whole_losses, resumed_losses;
+  auto train_on = [&](const train::AeTrainOptions& options, std::vector<float>* losses) {
+    rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+      train::AeTrainOptions o = options;
+      o.replicas = r;
+      const train::AeTrainReport got = train::train_autoencoder(c, o);
+      if (r->rank() == 0 && losses) *losses = got.losses;
+    }));
+    barrier();
+  };
+  train_on(whole, &whole_losses);
+  train_on(half, nullptr);
+  train::AeTrainOptions on_two = tiny_run("resume-two", kSteps);
+  on_two.resume = half.out;
+  train_on(on_two, &resumed_losses);
+  train::AeTrainOptions on_one = tiny_run("resume-one", kSteps);
+  on_one.resume = half.out;
+  const train::AeTrainReport one = alone(on_one);
+  if (rank() != 0) return;
+  expect_bitwise_equal(on_two.out, whole.out);
+  ASSERT_EQ(resumed_losses.size(), size_t(kSteps - kSteps / 2));
+  for (size_t i = 0; i < resumed_losses.size(); ++i)
+    EXPECT_EQ(0, std::memcmp(&resumed_losses[i], &whole_losses[kSteps / 2 + i], 4)) << "step " << kSteps / 2 + i;
+  EXPECT_EQ(one.first_step, kSteps / 2);
+  EXPECT_EQ(one.replicas, 1);
+  expect_close_losses(one.losses, {whole_losses.begin() + kSteps / 2, whole_losses.end()});
+  expect_same_run(on_one.out, whole.out, init.out);
+}
+
+TEST(DataParallel, TheGlobalBatchMustBeAMultipleOfTheReplicas) {
+  const std::vector<std::exception_ptr> errors = on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+    train::AeTrainOptions o = tiny_run("odd", 2, 3);
+    o.replicas = r;
+    train::train_autoencoder(c, o);
+  });
+  for (const std::exception_ptr& e : errors)
+    expect_error([&] { std::rethrow_exception(e); }, Status::invalid_argument,
+                 {"train ae", "global batch (3)", "multiple of the 2 replicas"});
+  barrier();
+  EXPECT_FALSE(fs::exists(tiny_run("odd", 2, 3).out));
+}
+
+// A replica that dies at its `dies_at`-th sum: it never arrives there (nor anywhere after).
+class DyingReplica final : public train::Replicas {
+ public:
+  DyingReplica(train::Replicas& inner, int dies_at) : inner_(inner), dies_at_(dies_at) {}
+  int rank() const override { return inner_.rank(); }
+  int count() const override { return inner_.count(); }
+  void sum(std::vector<float>& values, const std::string& what) override {
+    if (++sums_ == dies_at_) throw std::runtime_error("replica " + std::to_string(rank()) + " died");
+    inner_.sum(values, what);
+  }
+
+ private:
+  train::Replicas& inner_;
+  int dies_at_, sums_ = 0;
+};
+
+// In-process replicas only: a rank of an MPI job that stops is the CLI's test (parallel_mpi2_stalled_rank).
+TEST(DataParallel, AReplicaThatDiesMidRunMakesTheOthersFailWithinTheTimeout) {
+  if (mpi_world()) GTEST_SKIP() << "under mpirun the CLI test parallel_mpi2_stalled_rank covers a rank that stops";
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::exception_ptr> errors = on_replicas(
+      kReplicas,
+      [&](train::Replicas* r, Context& c) {
+        DyingReplica dying(*r, r->rank() == 1 ? 3 : 0);  // replica 1 dies at step 2's gradient sum
+        train::AeTrainOptions o = tiny_run("dies-" + std::to_string(r->rank()), 8);
+        o.replicas = &dying;
+        train::train_autoencoder(c, o);
+      },
+      2.0);
+  ASSERT_TRUE(errors[1]);
+  expect_error([&] { if (errors[0]) std::rethrow_exception(errors[0]); }, Status::io_error,
+               {"gradients of step 2", "replica 0 of 2 waited", "stopped"});
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60.0);
+  EXPECT_FALSE(fs::exists(tiny_run("dies-0", 8).out));
+}
+
+TEST(DataParallel, LocalSumsAreTheSameBitsOnEveryReplicaInRankOrder) {
+  std::vector<std::unique_ptr<train::Replicas>> replicas = train::local_replicas(3, 10);
+  // (1e8 + 1) - 1e8 is 0 in fp32, (1e8 - 1e8) + 1 is 1: the sum is in rank order whoever arrives last.
+  const float values[3] = {1e8f, 1.0f, -1e8f};
+  std::vector<std::vector<float>> got(3);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < 3; ++r)
+    threads.emplace_back([&, r] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10 * (2 - r)));  // the last rank arrives first
+      got[r] = {values[r], float(r)};
+      replicas[r]->sum(got[r], "test sum");
+    });
+  for (std::thread& t : threads) t.join();
+  for (int r = 0; r < 3; ++r) EXPECT_EQ(got[r], (std::vector<float>{0.0f, 3.0f})) << "replica " << r;
+}
+
+}  // namespace
+}  // namespace coamd::test
