@@ -326,6 +326,10 @@ int main(int argc, char** argv) {
     }
     const int count = static_cast<int>(replica_devices.size());
     const auto replicas = coamd::train::local_replicas(count, peer_timeout);
+    // The contexts one after another: the OpenCL platform's first initialisation is not safe to race.
+    std::vector<std::unique_ptr<coamd::Context>> contexts;
+    for (const std::string& d : replica_devices)
+      contexts.push_back(std::make_unique<coamd::Context>(coamd::ContextOptions{d, false}));
     std::vector<std::exception_ptr> errors(count);
     std::vector<std::thread> threads;
     for (int r = 0; r < count; ++r)
@@ -333,8 +337,7 @@ int main(int argc, char** argv) {
         try {
           auto own = options;
           own.replicas = replicas[r].get();
-          coamd::Context ctx(coamd::ContextOptions{replica_devices[r], false});
-          train(ctx, own, r == 0 ? &std::cout : nullptr);
+          train(*contexts[r], own, r == 0 ? &std::cout : nullptr);
         } catch (...) {
           errors[r] = std::current_exception();
         }
