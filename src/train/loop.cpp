@@ -16,12 +16,6 @@
 namespace coamd::train {
 namespace {
 
-// The losses of the steps since the last read: each step's [1] total (when the network gives one)
-// and terms are copied on the device into one row, and the rows are read back in one transfer at
-// log and checkpoint steps, at the end, and every kCapacity steps. A step thus never waits for its
-// forward pass before the backward is enqueued; the non-finite check runs on each read, naming the
-// first bad step, and happens before any checkpoint is written. Data-parallel, the rows are the
-// replicas' mean, so every replica logs and checks the same losses.
 // values = the mean of every replica's values.
 void mean_over(Replicas& replicas, std::vector<float>& values, const std::string& what) {
   replicas.sum(values, what);
@@ -29,6 +23,18 @@ void mean_over(Replicas& replicas, std::vector<float>& values, const std::string
   for (float& v : values) v *= scale;
 }
 
+// The device randomness of a replica's shard: replica 0 keeps the step seed (one replica is a
+// plain run), the others derive their own so that shards draw independent masks.
+uint64_t replica_seed(uint64_t step_seed, int rank) {
+  return rank == 0 ? step_seed : splitmix64(step_seed ^ uint64_t(rank));
+}
+
+// The losses of the steps since the last read: each step's [1] total (when the network gives one)
+// and terms are copied on the device into one row, and the rows are read back in one transfer at
+// log and checkpoint steps, at the end, and every kCapacity steps. A step thus never waits for its
+// forward pass before the backward is enqueued; the non-finite check runs on each read, naming the
+// first bad step, and happens before any checkpoint is written. Data-parallel, the rows are the
+// replicas' mean, so every replica logs and checks the same losses.
 class PendingLosses {
  public:
   static constexpr int kCapacity = 32;
@@ -262,26 +268,27 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
   // back as the replicas' mean.
   std::vector<float> grads;
   auto sum_gradients = [&](int64_t step) {
+    ctx.finish();  // the step's compute, apart from the sum's time
     const auto start = std::chrono::steady_clock::now();
+    auto transfer = [&](bool to_host) {  // the stores' gradients end to end in `grads`
+      size_t at = 0;
+      for (const Trained& t : stores) {
+        const Tensor g = t.params.flat_grads();
+        cl::CommandQueue& q = ctx.queue();
+        const size_t offset = g.offset * 4;
+        check_cl(to_host ? q.enqueueReadBuffer(g.buffer, CL_TRUE, offset, g.bytes(), grads.data() + at)
+                         : q.enqueueWriteBuffer(g.buffer, CL_TRUE, offset, g.bytes(), grads.data() + at),
+                 to_host ? "clEnqueueReadBuffer" : "clEnqueueWriteBuffer", n.name + ": gradients '" + g.name + "'");
+        if (!to_host) mark_written(g);
+        at += size_t(g.numel());
+      }
+    };
     size_t total = 0;
     for (const Trained& t : stores) total += t.params.size();
     grads.resize(total);
-    size_t at = 0;
-    for (const Trained& t : stores) {
-      const Tensor g = t.params.flat_grads();
-      check_cl(ctx.queue().enqueueReadBuffer(g.buffer, CL_TRUE, g.offset * 4, g.bytes(), grads.data() + at),
-               "clEnqueueReadBuffer", n.name + ": gradients '" + g.name + "'");
-      at += size_t(g.numel());
-    }
+    transfer(true);
     mean_over(*replicas, grads, n.name + ": the gradients of step " + std::to_string(step));
-    at = 0;
-    for (const Trained& t : stores) {
-      const Tensor g = t.params.flat_grads();
-      check_cl(ctx.queue().enqueueWriteBuffer(g.buffer, CL_TRUE, g.offset * 4, g.bytes(), grads.data() + at),
-               "clEnqueueWriteBuffer", n.name + ": gradients '" + g.name + "'");
-      mark_written(g);
-      at += size_t(g.numel());
-    }
+    transfer(false);
     if (step > report.first_step)  // the first sum also waits out the replicas' unequal start-up
       report.sum_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   };
@@ -290,8 +297,7 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
   while (step < o.steps) {
     n.batch(rng, step);
     for (Trained& t : stores) t.params.zero_grads(ctx);
-    const uint64_t device_seed = step_seed(seed, step);
-    const bool full = pending.push(n.forward(rank == 0 ? device_seed : splitmix64(device_seed ^ uint64_t(rank))), step);
+    const bool full = pending.push(n.forward(replica_seed(step_seed(seed, step), rank)), step);
     n.backward();
     if (replicas) sum_gradients(step);
     const float lr = o.schedule.at(step);

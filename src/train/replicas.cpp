@@ -196,4 +196,24 @@ std::vector<std::unique_ptr<Replicas>> local_replicas(int count, double peer_tim
   return out;
 }
 
+std::vector<std::exception_ptr> run_local_replicas(const std::vector<std::string>& devices, double peer_timeout_seconds,
+                                                   const std::function<void(Replicas&, Context&)>& body) {
+  const int count = static_cast<int>(devices.size());
+  const std::vector<std::unique_ptr<Replicas>> replicas = local_replicas(count, peer_timeout_seconds);
+  std::vector<std::unique_ptr<Context>> contexts;
+  for (const std::string& device : devices) contexts.push_back(std::make_unique<Context>(ContextOptions{device, false}));
+  std::vector<std::exception_ptr> errors(count);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < count; ++r)
+    threads.emplace_back([&, r] {
+      try {
+        body(*replicas[r], *contexts[r]);
+      } catch (...) {
+        errors[r] = std::current_exception();
+      }
+    });
+  for (std::thread& t : threads) t.join();
+  return errors;
+}
+
 }  // namespace coamd::train

@@ -12,9 +12,13 @@
 #pragma once
 
 #include <cstddef>
+#include <exception>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "runtime/context.h"
 
 namespace coamd::train {
 
@@ -57,5 +61,11 @@ bool mpi_available();
 // Each sum waits at most `peer_timeout_seconds` for the others.
 std::vector<std::unique_ptr<Replicas>> local_replicas(int count,
                                                       double peer_timeout_seconds = kDefaultPeerTimeoutSeconds);
+// Runs `body` as each of devices.size() local replicas: a thread each, on its own context of that
+// device (ContextOptions::device; made one after another first, since the OpenCL platform's first
+// initialisation is not safe to race). Returns when all have ended: their errors by rank, null
+// where a replica ended normally.
+std::vector<std::exception_ptr> run_local_replicas(const std::vector<std::string>& devices, double peer_timeout_seconds,
+                                                   const std::function<void(Replicas&, Context&)>& body);
 
 }  // namespace coamd::train

@@ -10,7 +10,6 @@
 #include <memory>
 #include <iostream>
 #include <string>
-#include <thread>
 
 #include "runtime/context.h"
 #include "runtime/device.h"
@@ -324,25 +323,12 @@ int main(int argc, char** argv) {
       with_context([&](coamd::Context& ctx) { train(ctx, options, &std::cout); });
       return;
     }
-    const int count = static_cast<int>(replica_devices.size());
-    const auto replicas = coamd::train::local_replicas(count, peer_timeout);
-    // The contexts one after another: the OpenCL platform's first initialisation is not safe to race.
-    std::vector<std::unique_ptr<coamd::Context>> contexts;
-    for (const std::string& d : replica_devices)
-      contexts.push_back(std::make_unique<coamd::Context>(coamd::ContextOptions{d, false}));
-    std::vector<std::exception_ptr> errors(count);
-    std::vector<std::thread> threads;
-    for (int r = 0; r < count; ++r)
-      threads.emplace_back([&, r] {
-        try {
+    const auto errors = coamd::train::run_local_replicas(
+        replica_devices, peer_timeout, [&](coamd::train::Replicas& replica, coamd::Context& ctx) {
           auto own = options;
-          own.replicas = replicas[r].get();
-          train(*contexts[r], own, r == 0 ? &std::cout : nullptr);
-        } catch (...) {
-          errors[r] = std::current_exception();
-        }
-      });
-    for (std::thread& t : threads) t.join();
+          own.replicas = &replica;
+          train(ctx, own, replica.rank() == 0 ? &std::cout : nullptr);
+        });
     for (const std::exception_ptr& e : errors)  // the first replica's error: the others' follow from it
       if (e) std::rethrow_exception(e);
   };
