@@ -23,6 +23,31 @@ void mean_over(Replicas& replicas, std::vector<float>& values, const std::string
   for (float& v : values) v *= scale;
 }
 
+// Fails unless every replica starts the same run: the same step count, start step and initial
+// parameters (a rank given another seed, preset or checkpoint would train apart, or wait forever
+// on sums of other lengths). Each fact is summed in 8-bit pieces (exact in fp32 up to 65793
+// replicas): the replica whose fact is the largest sees a sum below count x its own.
+void check_same_run(Context& ctx, Replicas& replicas, const std::vector<const ParamStore*>& stores, int64_t steps,
+                    int64_t first_step, const std::string& name) {
+  uint64_t values = 0, digest = 0;
+  for (const ParamStore* store : stores) {
+    const std::vector<float> p = download(ctx, store->flat_params());
+    digest = splitmix64(digest ^ fnv1a(std::string(reinterpret_cast<const char*>(p.data()), p.size() * sizeof(float))));
+    values += p.size();
+  }
+  const uint64_t facts[] = {uint64_t(steps), uint64_t(first_step), values, digest};
+  std::vector<float> pieces;
+  for (const uint64_t fact : facts)
+    for (int k = 0; k < 8; ++k) pieces.push_back(static_cast<float>((fact >> (8 * k)) & 0xff));
+  std::vector<float> sums = pieces;
+  replicas.sum(sums, name + ": the replicas' runs");
+  for (size_t i = 0; i < pieces.size(); ++i)
+    if (sums[i] != pieces[i] * static_cast<float>(replicas.count()))
+      fail(Status::invalid_argument, name + ": replica " + std::to_string(replicas.rank()) +
+                                         " starts another run than the others (step count, start step or initial "
+                                         "parameters differ): every rank needs the same options, seed and checkpoint");
+}
+
 // The device randomness of a replica's shard: replica 0 keeps the step seed (one replica is a
 // plain run), the others derive their own so that shards draw independent masks.
 uint64_t replica_seed(uint64_t step_seed, int rank) {
@@ -234,6 +259,11 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
     }
     step = stores.front().opt.steps();
     rng = read_rng(f);
+  }
+  if (replicas) {
+    std::vector<const ParamStore*> params;
+    for (const Trained& t : stores) params.push_back(&t.params);
+    check_same_run(ctx, *replicas, params, o.steps, step, n.name);
   }
   std::ofstream csv;
   if (root) csv = open_log(o, n);

@@ -273,7 +273,7 @@ TEST(DataParallel, AReplicaThatDiesMidRunMakesTheOthersFailWithinTheTimeout) {
   const std::vector<std::exception_ptr> errors = on_replicas(
       kReplicas,
       [&](train::Replicas* r, Context& c) {
-        DyingReplica dying(*r, r->rank() == 1 ? 3 : 0);  // replica 1 dies at step 2's gradient sum
+        DyingReplica dying(*r, r->rank() == 1 ? 4 : 0);  // after the start check and 2 steps: at step 2
         train::AeTrainOptions o = tiny_run("dies-" + std::to_string(r->rank()), 8);
         o.replicas = &dying;
         train::train_autoencoder(c, o);
@@ -284,6 +284,37 @@ TEST(DataParallel, AReplicaThatDiesMidRunMakesTheOthersFailWithinTheTimeout) {
                {"gradients of step 2", "replica 0 of 2 waited", "stopped"});
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60.0);
   EXPECT_FALSE(fs::exists(tiny_run("dies-0", 8).out));
+}
+
+// In-process only: under mpirun the rank that does not see the disagreement would time out.
+TEST(DataParallel, ReplicasThatStartDifferentRunsAreRefused) {
+  if (mpi_world()) GTEST_SKIP() << "the replica that does not see the disagreement waits out its timeout";
+  const std::vector<std::exception_ptr> errors = on_replicas(
+      kReplicas,
+      [&](train::Replicas* r, Context& c) {
+        train::AeTrainOptions o = tiny_run("disagree-" + std::to_string(r->rank()), 4);
+        o.seed += r->rank();  // other initial parameters
+        o.replicas = r;
+        train::train_autoencoder(c, o);
+      },
+      2.0);
+  int refused = 0;
+  for (const std::exception_ptr& e : errors) {
+    ASSERT_TRUE(e) << "every replica fails: one refuses, the other waits out its timeout";
+    try {
+      std::rethrow_exception(e);
+    } catch (const Error& error) {
+      const std::string what = error.what();
+      if (what.find("starts another run than the others") != std::string::npos) {
+        EXPECT_EQ(error.status(), Status::invalid_argument) << what;
+        ++refused;
+      } else {
+        EXPECT_NE(what.find("waited"), std::string::npos) << what;
+      }
+    }
+  }
+  EXPECT_GE(refused, 1);
+  EXPECT_FALSE(fs::exists(tiny_run("disagree-0", 4).out));
 }
 
 TEST(DataParallel, LocalSumsAreTheSameBitsOnEveryReplicaInRankOrder) {
