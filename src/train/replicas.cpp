@@ -119,11 +119,17 @@ class LocalReplica final : public Replicas {
   LocalReplica(std::shared_ptr<LocalGroup> group, int rank) : group_(std::move(group)), rank_(rank) {}
   int rank() const override { return rank_; }
   int count() const override { return group_->count; }
+  // This replica has failed: the others stop at their next sum instead of waiting it out.
+  void abandon() {
+    std::lock_guard<std::mutex> lock(group_->mutex);
+    group_->broken = true;
+    group_->done.notify_all();
+  }
 
   void sum(std::vector<float>& values, const std::string& what) override {
     LocalGroup& g = *group_;
     std::unique_lock<std::mutex> lock(g.mutex);
-    require(!g.broken, what + ": an earlier sum of these replicas failed");
+    if (g.broken) fail(Status::io_error, abandoned_message(what));
     g.slots[rank_] = &values;
     const uint64_t generation = g.generation;
     if (++g.arrived < g.count) {
@@ -134,7 +140,7 @@ class LocalReplica final : public Replicas {
         fail(Status::io_error, stalled_message(what, rank_, g.count,
                                                std::chrono::duration<double>(Clock::now() - start).count()));
       }
-      require(!g.broken, what + ": another replica's sum failed");
+      if (g.generation == generation) fail(Status::io_error, abandoned_message(what));  // the sum did not happen
       return;
     }
     for (const std::vector<float>* slot : g.slots)
@@ -153,6 +159,10 @@ class LocalReplica final : public Replicas {
   }
 
  private:
+  std::string abandoned_message(const std::string& what) const {
+    return what + ": replica " + std::to_string(rank_) + " of " + std::to_string(group_->count) +
+           " stops: another replica failed";
+  }
   std::shared_ptr<LocalGroup> group_;
   int rank_;
 };
@@ -199,7 +209,10 @@ std::vector<std::unique_ptr<Replicas>> local_replicas(int count, double peer_tim
 std::vector<std::exception_ptr> run_local_replicas(const std::vector<std::string>& devices, double peer_timeout_seconds,
                                                    const std::function<void(Replicas&, Context&)>& body) {
   const int count = static_cast<int>(devices.size());
-  const std::vector<std::unique_ptr<Replicas>> replicas = local_replicas(count, peer_timeout_seconds);
+  require(count >= 1 && peer_timeout_seconds > 0, "replicas: at least one device and a positive peer timeout");
+  auto group = std::make_shared<LocalGroup>(count, peer_timeout_seconds);
+  std::vector<LocalReplica> replicas;
+  for (int r = 0; r < count; ++r) replicas.emplace_back(group, r);
   std::vector<std::unique_ptr<Context>> contexts;
   for (const std::string& device : devices) contexts.push_back(std::make_unique<Context>(ContextOptions{device, false}));
   std::vector<std::exception_ptr> errors(count);
@@ -207,9 +220,10 @@ std::vector<std::exception_ptr> run_local_replicas(const std::vector<std::string
   for (int r = 0; r < count; ++r)
     threads.emplace_back([&, r] {
       try {
-        body(*replicas[r], *contexts[r]);
+        body(replicas[r], *contexts[r]);
       } catch (...) {
         errors[r] = std::current_exception();
+        replicas[r].abandon();
       }
     });
   for (std::thread& t : threads) t.join();

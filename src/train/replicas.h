@@ -63,7 +63,8 @@ std::vector<std::unique_ptr<Replicas>> local_replicas(int count,
                                                       double peer_timeout_seconds = kDefaultPeerTimeoutSeconds);
 // Runs `body` as each of devices.size() local replicas: a thread each, on its own context of that
 // device (ContextOptions::device; made one after another first, since the OpenCL platform's first
-// initialisation is not safe to race). Returns when all have ended: their errors by rank, null
+// initialisation is not safe to race). A replica whose body throws stops the others at their next
+// sum (io_error "another replica failed"). Returns when all have ended: their errors by rank, null
 // where a replica ended normally.
 std::vector<std::exception_ptr> run_local_replicas(const std::vector<std::string>& devices, double peer_timeout_seconds,
                                                    const std::function<void(Replicas&, Context&)>& body);

@@ -250,32 +250,39 @@ TEST(DataParallel, TheGlobalBatchMustBeAMultipleOfTheReplicas) {
   EXPECT_FALSE(fs::exists(tiny_run("odd", 2, 3).out));
 }
 
-// A replica that dies at its `dies_at`-th sum: it never arrives there (nor anywhere after).
-class DyingReplica final : public train::Replicas {
+// A replica that hangs at its `hangs_at`-th sum (a lost machine): it never arrives there, and
+// fails only after `seconds`.
+class HangingReplica final : public train::Replicas {
  public:
-  DyingReplica(train::Replicas& inner, int dies_at) : inner_(inner), dies_at_(dies_at) {}
+  HangingReplica(train::Replicas& inner, int hangs_at, double seconds)
+      : inner_(inner), hangs_at_(hangs_at), seconds_(seconds) {}
   int rank() const override { return inner_.rank(); }
   int count() const override { return inner_.count(); }
   void sum(std::vector<float>& values, const std::string& what) override {
-    if (++sums_ == dies_at_) throw std::runtime_error("replica " + std::to_string(rank()) + " died");
+    if (++sums_ == hangs_at_) {
+      std::this_thread::sleep_for(std::chrono::duration<double>(seconds_));
+      throw std::runtime_error("replica " + std::to_string(rank()) + " hung");
+    }
     inner_.sum(values, what);
   }
 
  private:
   train::Replicas& inner_;
-  int dies_at_, sums_ = 0;
+  int hangs_at_;
+  double seconds_;
+  int sums_ = 0;
 };
 
-// In-process replicas only: a rank of an MPI job that stops is the CLI's test (parallel_mpi2_stalled_rank).
-TEST(DataParallel, AReplicaThatDiesMidRunMakesTheOthersFailWithinTheTimeout) {
-  if (mpi_world()) GTEST_SKIP() << "under mpirun the CLI test parallel_mpi2_stalled_rank covers a rank that stops";
+// In-process replicas only: a rank of an MPI job that hangs is the CLI's test (parallel_mpi2_stalled_rank).
+TEST(DataParallel, AReplicaThatHangsMidRunMakesTheOthersFailWithinTheTimeout) {
+  if (mpi_world()) GTEST_SKIP() << "under mpirun the CLI test parallel_mpi2_stalled_rank covers a rank that hangs";
   const auto start = std::chrono::steady_clock::now();
   const std::vector<std::exception_ptr> errors = on_replicas(
       kReplicas,
       [&](train::Replicas* r, Context& c) {
-        DyingReplica dying(*r, r->rank() == 1 ? 4 : 0);  // after the start check and 2 steps: at step 2
-        train::AeTrainOptions o = tiny_run("dies-" + std::to_string(r->rank()), 8);
-        o.replicas = &dying;
+        HangingReplica hanging(*r, r->rank() == 1 ? 4 : 0, 4.0);  // after the start check and 2 steps
+        train::AeTrainOptions o = tiny_run("hangs-" + std::to_string(r->rank()), 8);
+        o.replicas = &hanging;
         train::train_autoencoder(c, o);
       },
       2.0);
@@ -283,7 +290,26 @@ TEST(DataParallel, AReplicaThatDiesMidRunMakesTheOthersFailWithinTheTimeout) {
   expect_error([&] { if (errors[0]) std::rethrow_exception(errors[0]); }, Status::io_error,
                {"gradients of step 2", "replica 0 of 2 waited", "stopped"});
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60.0);
-  EXPECT_FALSE(fs::exists(tiny_run("dies-0", 8).out));
+  EXPECT_FALSE(fs::exists(tiny_run("hangs-0", 8).out));
+}
+
+TEST(DataParallel, AReplicaThatFailsStopsTheOthersAtOnce) {
+  if (mpi_world()) GTEST_SKIP() << "in-process replicas: under mpirun the launcher ends the job";
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::exception_ptr> errors = on_replicas(
+      kReplicas,
+      [&](train::Replicas* r, Context& c) {
+        train::AeTrainOptions o = tiny_run("fails-" + std::to_string(r->rank()), 8);
+        if (r->rank() == 1) o.data_dir = (scratch() / "no such data").string();
+        o.replicas = r;
+        train::train_autoencoder(c, o);
+      },
+      600.0);
+  ASSERT_TRUE(errors[1]);
+  expect_error([&] { if (errors[0]) std::rethrow_exception(errors[0]); }, Status::io_error,
+               {"replica 0 of 2 stops", "another replica failed"});
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60.0)
+      << "not the 600 s timeout";
 }
 
 // In-process only: under mpirun the rank that does not see the disagreement would time out.
