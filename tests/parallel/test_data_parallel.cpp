@@ -65,7 +65,8 @@ const fs::path& scratch() {
 class MpiEnvironment : public ::testing::Environment {
  public:
   void SetUp() override {
-    if (train::launched_by_mpi()) mpi_world() = train::join_mpi(60);
+    // Generous: a rank waits at barriers while rank 0 alone trains the one-process references.
+    if (train::launched_by_mpi()) mpi_world() = train::join_mpi(300);
   }
   void TearDown() override {
     if (scratch_made) {
