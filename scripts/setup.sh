@@ -10,6 +10,7 @@ packages=(build-essential cmake git pkg-config
           libgtest-dev libbenchmark-dev libopenblas-dev
           libcairo2-dev libgif-dev fonts-dejavu-core
           python3-numpy python3-pip python3-setuptools  # the Python binding's tests and its pip install (python/)
+          libopenmpi-dev openmpi-bin  # data-parallel training (mpirun -np N coamd train)
           clang-15)  # libFuzzer + ASan/UBSan runtimes (libclang-common-15-dev) for scripts/fuzz.sh
 missing=()
 for p in "${packages[@]}"; do

@@ -1,0 +1,364 @@
+// Data-parallel training (issue 17, train/replicas.h) on the autoencoder's trainer, tiny preset:
+// replicas of one run against one process with the same global batch, resume across replica
+// counts, the batch's divisibility, and a replica that stops. Under mpirun (ctest's
+// parallel_mpi2: `mpirun -np 2 test_parallel`) the replicas are the job's ranks; run plainly they
+// are threads of this process with a context each (several devices of one machine).
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <thread>
+
+#include "expect_error.h"
+#include "io/safetensors.h"
+#include "op_test.h"
+#include "runtime/context.h"
+#include "synth_fixture.h"
+#include "train/ae_trainer.h"
+#include "train/replicas.h"
+
+namespace coamd::test {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The job's replicas when mpirun started this process (joined before the tests, left after).
+std::unique_ptr<train::Replicas>& mpi_world() {
+  static std::unique_ptr<train::Replicas> world;
+  return world;
+}
+
+// Every replica's barrier: a sum of nothing.
+void barrier() {
+  std::vector<float> none(1, 0.0f);
+  if (mpi_world()) mpi_world()->sum(none, "test barrier");
+}
+
+int rank() { return mpi_world() ? mpi_world()->rank() : 0; }
+
+// One directory for every rank of a job (they share the launcher as parent), written by rank 0
+// and removed by it when the tests end.
+bool scratch_made = false;
+const fs::path& scratch() {
+  static const fs::path dir = [] {
+    const fs::path d = fs::path(COAMD_BINARY_DIR) / "test-scratch" / ("parallel-" + std::to_string(::getppid()));
+    if (rank() == 0) {
+      fs::remove_all(d);
+      fs::create_directories(d);
+      write_test_synth(d, 40, 5, 96);
+    }
+    barrier();
+    scratch_made = true;
+    return d;
+  }();
+  return dir;
+}
+
+class MpiEnvironment : public ::testing::Environment {
+ public:
+  void SetUp() override {
+    // Generous: a rank waits at barriers while rank 0 alone trains the one-process references.
+    if (train::launched_by_mpi()) mpi_world() = train::join_mpi(300);
+  }
+  void TearDown() override {
+    if (scratch_made) {
+      barrier();  // every rank is done with it
+      if (rank() == 0) fs::remove_all(scratch());
+    }
+    mpi_world().reset();
+  }
+};
+const auto* const kMpiEnvironment = ::testing::AddGlobalTestEnvironment(new MpiEnvironment);
+
+train::AeTrainOptions tiny_run(const std::string& name, int steps, int batch = 4) {
+  train::AeTrainOptions o;
+  o.data_dir = (scratch() / "synth").string();
+  o.preset = "tiny";
+  o.dropout = 0.0f;  // device randomness is per replica: without it the runs compute the same function
+  o.steps = steps;
+  o.batch = batch;
+  o.window = 16;
+  o.warmup = 2;
+  o.lr = 2e-3f;
+  o.max_grad_norm = 1.0f;  // the clipped norm must be the whole batch's
+  o.ema_decay = 0.9f;
+  o.seed = 21 + GTEST_FLAG_GET(random_seed);  // the same on every rank (they get the same flags)
+  o.log_every = 0;
+  o.out = (scratch() / (name + ".safetensors")).string();
+  return o;
+}
+
+// Runs `body` as every replica of a run of `count`: under mpirun as this rank (the job has
+// `count` ranks), else on `count` threads with a context each. The replicas' errors, by rank
+// (only this rank's under mpirun).
+std::vector<std::exception_ptr> on_replicas(int count, const std::function<void(train::Replicas*, Context&)>& body,
+                                            double timeout_s = 60) {
+  if (mpi_world()) {
+    EXPECT_EQ(mpi_world()->count(), count) << "run this test under mpirun -np " << count;
+    try {
+      body(mpi_world().get(), ctx());
+    } catch (...) {
+      return {std::current_exception()};
+    }
+    return {nullptr};
+  }
+  return train::run_local_replicas(std::vector<std::string>(count), timeout_s,
+                                   [&](train::Replicas& r, Context& c) { body(&r, c); });
+}
+
+void rethrow_any(const std::vector<std::exception_ptr>& errors) {
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
+}
+
+// The trained parameters of a checkpoint, in name order (the optimizer's moments and the EMA apart).
+std::vector<double> parameters(const std::string& path) {
+  const io::Safetensors f = io::read_safetensors(path);
+  std::vector<double> out;
+  for (const auto& [name, t] : f.tensors())
+    if (name.rfind("optim.", 0) != 0 && name.rfind("ema.", 0) != 0) out.insert(out.end(), t.f32.begin(), t.f32.end());
+  return out;
+}
+
+double distance(const std::vector<double>& a, const std::vector<double>& b) {
+  EXPECT_EQ(a.size(), b.size());
+  double s = 0;
+  for (size_t i = 0; i < a.size() && i < b.size(); ++i) s += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(s);
+}
+
+// The stated tolerance (docs/scale-out.md): replicas and one process differ by the fp32 rounding of
+// their sums. The losses stay within 1e-5 relative. AdamW's first steps are about lr x sign(g), so
+// where a gradient is at rounding level its sign, and that element's step, can flip: the
+// parameters stay within 5e-2 of the run's whole update in L2 (measured 7e-7 to 1e-2 over seeds).
+constexpr double kParameterTolerance = 5e-2, kLossTolerance = 1e-5;
+
+void expect_same_run(const std::string& a, const std::string& b, const std::string& init) {
+  const std::vector<double> pa = parameters(a), pb = parameters(b), p0 = parameters(init);
+  const double update = distance(pb, p0);
+  ASSERT_GT(update, 0.0) << "the run did not move the parameters";
+  const double off = distance(pa, pb) / update;
+  std::printf("%s vs %s: |difference| / |update| = %.3g\n", fs::path(a).filename().c_str(),
+              fs::path(b).filename().c_str(), off);
+  EXPECT_LT(off, kParameterTolerance) << a << " vs " << b << ": update " << update;
+}
+
+void expect_bitwise_equal(const std::string& a, const std::string& b) {
+  const io::Safetensors x = io::read_safetensors(a), y = io::read_safetensors(b);
+  ASSERT_EQ(x.tensors().size(), y.tensors().size());
+  for (const auto& [name, t] : x.tensors()) EXPECT_TRUE(t.f32 == y.tensor(name).f32) << name;
+  EXPECT_EQ(x.meta("train.rng"), y.meta("train.rng"));
+}
+
+void expect_close_losses(const std::vector<float>& a, const std::vector<float>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], kLossTolerance * std::fabs(b[i])) << "step " << i;
+}
+
+constexpr int kSteps = 6, kReplicas = 2;
+
+// One process, the whole batch: the reference (rank 0 computes it, the others wait).
+train::AeTrainReport alone(const train::AeTrainOptions& o) {
+  train::AeTrainReport report;
+  if (rank() == 0) report = train::train_autoencoder(ctx(), o);
+  barrier();
+  return report;
+}
+
+TEST(DataParallel, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
+  const train::AeTrainOptions init = tiny_run("init", 0);
+  const train::AeTrainOptions whole = tiny_run("whole", kSteps), split = tiny_run("split", kSteps);
+  alone(init);
+  const train::AeTrainReport reference = alone(whole);
+  train::AeTrainReport report;
+  rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+    train::AeTrainOptions o = split;
+    o.replicas = r;
+    const train::AeTrainReport got = train::train_autoencoder(c, o);
+    if (r->rank() == 0) report = got;
+  }));
+  barrier();
+  if (rank() != 0) return;
+  EXPECT_EQ(report.replicas, kReplicas);
+  EXPECT_GT(report.sum_seconds, 0.0);
+  expect_close_losses(report.losses, reference.losses);  // the mean over the global batch
+  expect_same_run(split.out, whole.out, init.out);
+}
+
+TEST(DataParallel, RunsWithTheSameReplicaCountAreBitIdentical) {
+  for (const char* name : {"first", "second"})
+    rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+      train::AeTrainOptions o = tiny_run(name, 4);
+      o.replicas = r;
+      train::train_autoencoder(c, o);
+    }));
+  barrier();
+  if (rank() == 0) expect_bitwise_equal(tiny_run("first", 4).out, tiny_run("second", 4).out);
+}
+
+TEST(DataParallel, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
+  const train::AeTrainOptions init = tiny_run("resume-init", 0);
+  alone(init);
+  const train::AeTrainOptions whole = tiny_run("resume-whole", kSteps);
+  train::AeTrainOptions half = tiny_run("resume-half", kSteps / 2);
+  std::vector<float> whole_losses, resumed_losses;
+  auto train_on = [&](const train::AeTrainOptions& options, std::vector<float>* losses) {
+    rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+      train::AeTrainOptions o = options;
+      o.replicas = r;
+      const train::AeTrainReport got = train::train_autoencoder(c, o);
+      if (r->rank() == 0 && losses) *losses = got.losses;
+    }));
+    barrier();
+  };
+  train_on(whole, &whole_losses);
+  train_on(half, nullptr);
+  train::AeTrainOptions on_two = tiny_run("resume-two", kSteps);
+  on_two.resume = half.out;
+  train_on(on_two, &resumed_losses);
+  train::AeTrainOptions on_one = tiny_run("resume-one", kSteps);
+  on_one.resume = half.out;
+  const train::AeTrainReport one = alone(on_one);
+  if (rank() != 0) return;
+  expect_bitwise_equal(on_two.out, whole.out);
+  ASSERT_EQ(resumed_losses.size(), size_t(kSteps - kSteps / 2));
+  for (size_t i = 0; i < resumed_losses.size(); ++i)
+    EXPECT_EQ(0, std::memcmp(&resumed_losses[i], &whole_losses[kSteps / 2 + i], 4)) << "step " << kSteps / 2 + i;
+  EXPECT_EQ(one.first_step, kSteps / 2);
+  EXPECT_EQ(one.replicas, 1);
+  expect_close_losses(one.losses, {whole_losses.begin() + kSteps / 2, whole_losses.end()});
+  expect_same_run(on_one.out, whole.out, init.out);
+}
+
+TEST(DataParallel, TheGlobalBatchMustBeAMultipleOfTheReplicas) {
+  const std::vector<std::exception_ptr> errors = on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
+    train::AeTrainOptions o = tiny_run("odd", 2, 3);
+    o.replicas = r;
+    train::train_autoencoder(c, o);
+  });
+  for (const std::exception_ptr& e : errors)
+    expect_error([&] { std::rethrow_exception(e); }, Status::invalid_argument,
+                 {"train ae", "global batch (3)", "multiple of the 2 replicas"});
+  barrier();
+  EXPECT_FALSE(fs::exists(tiny_run("odd", 2, 3).out));
+}
+
+// A replica that hangs at its `hangs_at`-th sum (a lost machine): it never arrives there, and
+// fails only after `seconds`.
+class HangingReplica final : public train::Replicas {
+ public:
+  HangingReplica(train::Replicas& inner, int hangs_at, double seconds)
+      : inner_(inner), hangs_at_(hangs_at), seconds_(seconds) {}
+  int rank() const override { return inner_.rank(); }
+  int count() const override { return inner_.count(); }
+  void sum(std::vector<float>& values, const std::string& what) override {
+    if (++sums_ == hangs_at_) {
+      std::this_thread::sleep_for(std::chrono::duration<double>(seconds_));
+      throw std::runtime_error("replica " + std::to_string(rank()) + " hung");
+    }
+    inner_.sum(values, what);
+  }
+
+ private:
+  train::Replicas& inner_;
+  int hangs_at_;
+  double seconds_;
+  int sums_ = 0;
+};
+
+// In-process replicas only: a rank of an MPI job that hangs is the CLI's test (parallel_mpi2_stalled_rank).
+TEST(DataParallel, AReplicaThatHangsMidRunMakesTheOthersFailWithinTheTimeout) {
+  if (mpi_world()) GTEST_SKIP() << "under mpirun the CLI test parallel_mpi2_stalled_rank covers a rank that hangs";
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::exception_ptr> errors = on_replicas(
+      kReplicas,
+      [&](train::Replicas* r, Context& c) {
+        HangingReplica hanging(*r, r->rank() == 1 ? 4 : 0, 4.0);  // after the start check and 2 steps
+        train::AeTrainOptions o = tiny_run("hangs-" + std::to_string(r->rank()), 8);
+        o.replicas = &hanging;
+        train::train_autoencoder(c, o);
+      },
+      2.0);
+  ASSERT_TRUE(errors[1]);
+  expect_error([&] { if (errors[0]) std::rethrow_exception(errors[0]); }, Status::io_error,
+               {"gradients of step 2", "replica 0 of 2 waited", "stopped"});
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60.0);
+  EXPECT_FALSE(fs::exists(tiny_run("hangs-0", 8).out));
+}
+
+TEST(DataParallel, AReplicaThatFailsStopsTheOthersAtOnce) {
+  if (mpi_world()) GTEST_SKIP() << "in-process replicas: under mpirun the launcher ends the job";
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<std::exception_ptr> errors = on_replicas(
+      kReplicas,
+      [&](train::Replicas* r, Context& c) {
+        train::AeTrainOptions o = tiny_run("fails-" + std::to_string(r->rank()), 8);
+        if (r->rank() == 1) o.data_dir = (scratch() / "no such data").string();
+        o.replicas = r;
+        train::train_autoencoder(c, o);
+      },
+      600.0);
+  ASSERT_TRUE(errors[1]);
+  expect_error([&] { if (errors[0]) std::rethrow_exception(errors[0]); }, Status::io_error,
+               {"replica 0 of 2 stops", "another replica failed"});
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 60.0)
+      << "not the 600 s timeout";
+}
+
+// In-process only: under mpirun the rank that does not see the disagreement would time out.
+TEST(DataParallel, ReplicasThatStartDifferentRunsAreRefused) {
+  if (mpi_world()) GTEST_SKIP() << "the replica that does not see the disagreement waits out its timeout";
+  const std::vector<std::exception_ptr> errors = on_replicas(
+      kReplicas,
+      [&](train::Replicas* r, Context& c) {
+        train::AeTrainOptions o = tiny_run("disagree-" + std::to_string(r->rank()), 4);
+        o.seed += r->rank();  // other initial parameters
+        o.replicas = r;
+        train::train_autoencoder(c, o);
+      },
+      2.0);
+  int refused = 0;
+  for (const std::exception_ptr& e : errors) {
+    ASSERT_TRUE(e) << "every replica fails: one refuses, the other waits out its timeout";
+    try {
+      std::rethrow_exception(e);
+    } catch (const Error& error) {
+      const std::string what = error.what();
+      if (what.find("starts another run than the others") != std::string::npos) {
+        EXPECT_EQ(error.status(), Status::invalid_argument) << what;
+        ++refused;
+      } else {
+        EXPECT_NE(what.find("waited"), std::string::npos) << what;
+      }
+    }
+  }
+  EXPECT_GE(refused, 1);
+  EXPECT_FALSE(fs::exists(tiny_run("disagree-0", 4).out));
+}
+
+TEST(DataParallel, LocalSumsAreTheSameBitsOnEveryReplicaInRankOrder) {
+  std::vector<std::unique_ptr<train::Replicas>> replicas = train::local_replicas(3, 10);
+  // (1e8 + 1) - 1e8 is 0 in fp32, (1e8 - 1e8) + 1 is 1: the sum is in rank order whoever arrives last.
+  const float values[3] = {1e8f, 1.0f, -1e8f};
+  std::vector<std::vector<float>> got(3);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < 3; ++r)
+    threads.emplace_back([&, r] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10 * (2 - r)));  // the last rank arrives first
+      got[r] = {values[r], float(r)};
+      replicas[r]->sum(got[r], "test sum");
+    });
+  for (std::thread& t : threads) t.join();
+  for (int r = 0; r < 3; ++r) EXPECT_EQ(got[r], (std::vector<float>{0.0f, 3.0f})) << "replica " << r;
+}
+
+}  // namespace
+}  // namespace coamd::test
