@@ -13,6 +13,14 @@ endif()
 option(COAMD_BUILD_TESTS "Build the test suite" ON)
 option(COAMD_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(COAMD_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang; scripts/fuzz.sh)" OFF)
+# Sanitizer builds (scripts/sanitize.sh): every target of this build compiled and linked with
+# -fsanitize=<list>, e.g. address,undefined or thread. Reports are fatal (no recovery), so a test
+# that trips one fails.
+set(COAMD_SANITIZE "" CACHE STRING "Sanitizers to build with, e.g. address,undefined or thread (scripts/sanitize.sh)")
+if(COAMD_SANITIZE)
+  add_compile_options(-fsanitize=${COAMD_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${COAMD_SANITIZE})
+endif()
 
 find_package(OpenCLHeaders REQUIRED)
 find_package(OpenCLHeadersCpp REQUIRED)

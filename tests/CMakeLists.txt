@@ -110,3 +110,13 @@ add_test(NAME install COMMAND ${CMAKE_COMMAND}
   -DINCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR} -DDATADIR=${CMAKE_INSTALL_DATADIR}
   -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
 set_tests_properties(install PROPERTIES ENVIRONMENT "POCL_CACHE_DIR=${COAMD_POCL_CACHE}" TIMEOUT 300)
+
+# The host-side tests: data, io, runtime, procedural data, trainer logic and checkpoints, the C API.
+# scripts/sanitize.sh builds `host_tests` with ASan + UBSan and runs `ctest -L host`.
+set(COAMD_HOST_TESTS data io runtime synth train capi capi_c capi_tiny_bundle capi_example)
+foreach(source IN LISTS COAMD_CAPI_C_TESTS)
+  get_filename_component(name ${source} NAME_WE)
+  list(APPEND COAMD_HOST_TESTS ${name})
+endforeach()
+set_tests_properties(${COAMD_HOST_TESTS} PROPERTIES LABELS host)
+add_custom_target(host_tests DEPENDS test_data test_io test_runtime test_synth test_train coamd_cli capi_tests)

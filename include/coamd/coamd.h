@@ -19,7 +19,10 @@
  * parallel work give each thread its own context and model; contexts share nothing but the
  * read-only default model, the OpenCL platform and CLBlast's locked caches. Motions are immutable
  * once made and may be read by any thread. coamd_last_error() is per thread. Free a context's
- * models before the context, and free nothing while another thread uses it. */
+ * models before the context, and free nothing while another thread uses it.
+ * A handle given after its _free is COAMD_INVALID_ARGUMENT ("not a live handle") rather than a
+ * use after free, where detectable: until a new handle of the same kind gets the same address.
+ * Freeing twice is ignored, and freeing a context frees the models still on it. */
 #ifndef COAMD_COAMD_H
 #define COAMD_COAMD_H
 

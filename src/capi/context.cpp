@@ -67,24 +67,32 @@ coamd_status coamd_context_init(const char* device, coamd_context** out) {
     *out = nullptr;
     auto handle = std::make_unique<coamd_context>();
     handle->context = std::make_unique<Context>(ContextOptions{device ? device : "", false});
-    *out = handle.release();
+    *out = Handles<coamd_context>::adopt(std::move(handle));
   });
 }
 
-void coamd_context_free(coamd_context* ctx) { delete ctx; }
+// A context freed twice, or a pointer that is not one, is ignored (there is no status to return).
+// Models still live on it are freed first, so a live model's context is always live.
+void coamd_context_free(coamd_context* ctx) {
+  if (!Handles<coamd_context>::forget(ctx)) return;
+  for (coamd_model* model : Handles<coamd_model>::forget_if([&](const coamd_model& m) { return m.owner == ctx; })) {
+    std::lock_guard<std::mutex> lock(ctx->lock);
+    delete model;
+  }
+  delete ctx;
+}
 
 coamd_status coamd_context_device_name(const coamd_context* ctx, char* buf, size_t size,
                                        size_t* needed) {
   return guarded([&] {
-    require_not_null(ctx, "ctx");
-    std::lock_guard<std::mutex> lock(ctx->lock);
+    std::lock_guard<std::mutex> lock(live(ctx, "ctx").lock);
     copy_string(ctx->context->info().name, buf, size, needed);
   });
 }
 
 coamd_status coamd_context_selftest(coamd_context* ctx, int* passed) {
   return guarded([&] {
-    require_not_null(ctx, "ctx");
+    live(ctx, "ctx");
     require_not_null(passed, "passed");
     std::lock_guard<std::mutex> lock(ctx->lock);
     std::ostringstream log;

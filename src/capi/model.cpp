@@ -19,9 +19,9 @@ namespace {
 
 const char* const kEditModes[] = {"inpaint", "outpaint", "prefix", "suffix"};
 
-coamd_model& checked(coamd_model* model) {
-  require_not_null(model, "model");
-  return *model;
+template <class Model>
+Model& checked(Model* model) {
+  return live(model, "model");
 }
 
 std::string indexed(const char* what, int i) { return std::string(what) + "[" + std::to_string(i) + "]"; }
@@ -40,31 +40,32 @@ generate::GenerateOptions options_of(const coamd_generate_options* given) {
   require(o.steps >= 1 && o.steps <= 1000, "options.steps is " + std::to_string(o.steps) + "; give 1 to 1000");
   require(o.ode_steps >= 1 && o.ode_steps <= 1000,
           "options.ode_steps is " + std::to_string(o.ode_steps) + "; give 1 to 1000");
-  require(o.ode == COAMD_ODE_EULER || o.ode == COAMD_ODE_HEUN,
-          "options.ode is " + std::to_string(int(o.ode)) + "; give COAMD_ODE_EULER or COAMD_ODE_HEUN");
+  const int ode = enum_value(o.ode), weights = enum_value(o.weights);
+  require(ode == COAMD_ODE_EULER || ode == COAMD_ODE_HEUN,
+          "options.ode is " + std::to_string(ode) + "; give COAMD_ODE_EULER or COAMD_ODE_HEUN");
   require(std::isfinite(o.cfg_scale), "options.cfg_scale is not finite");
   require(std::isfinite(o.gamma), "options.gamma is not finite");
   require(o.guidance == 0 || o.guidance == 1, "options.guidance is " + std::to_string(o.guidance) + "; give 0 or 1");
   require(o.guidance_once == 0 || o.guidance_once == 1,
           "options.guidance_once is " + std::to_string(o.guidance_once) + "; give 0 or 1");
-  require(o.weights == COAMD_GUIDANCE_JBM || o.weights == COAMD_GUIDANCE_JOINT_ONLY,
-          "options.weights is " + std::to_string(int(o.weights)) +
+  require(weights == COAMD_GUIDANCE_JBM || weights == COAMD_GUIDANCE_JOINT_ONLY,
+          "options.weights is " + std::to_string(weights) +
               "; give COAMD_GUIDANCE_JBM or COAMD_GUIDANCE_JOINT_ONLY");
   generate::GenerateOptions out;
   out.seed = o.seed;
   out.steps = o.steps;
   out.flow.steps = o.ode_steps;
-  out.flow.solver = o.ode == COAMD_ODE_HEUN ? models::OdeSolver::heun : models::OdeSolver::euler;
+  out.flow.solver = ode == COAMD_ODE_HEUN ? models::OdeSolver::heun : models::OdeSolver::euler;
   out.flow.guidance_scale = o.cfg_scale;
   out.guidance = o.guidance == 1;
   out.gamma = o.gamma;
-  if (o.weights == COAMD_GUIDANCE_JOINT_ONLY) out.weights = models::GuidanceWeights::joint_only();
+  if (weights == COAMD_GUIDANCE_JOINT_ONLY) out.weights = models::GuidanceWeights::joint_only();
   out.guidance_at_end = o.guidance_once == 1;
   return out;
 }
 
 std::unique_ptr<coamd_model> load(coamd_context* ctx, const generate::BundleFiles& files) {
-  require_not_null(ctx, "ctx");
+  live(ctx, "ctx");
   auto handle = std::make_unique<coamd_model>();
   handle->owner = ctx;
   std::lock_guard<std::mutex> lock(ctx->lock);
@@ -97,7 +98,7 @@ coamd_status coamd_model_init(coamd_context* ctx, const char* bundle_dir, coamd_
     require_not_null(out, "out");
     *out = nullptr;
     const std::string dir = path_or_default(bundle_dir);
-    *out = load(ctx, dir.empty() ? generate::BundleFiles{} : generate::bundle_in(dir)).release();
+    *out = Handles<coamd_model>::adopt(load(ctx, dir.empty() ? generate::BundleFiles{} : generate::bundle_in(dir)));
   });
 }
 
@@ -106,19 +107,21 @@ coamd_status coamd_model_init_files(coamd_context* ctx, const char* ae, const ch
   return guarded([&] {
     require_not_null(out, "out");
     *out = nullptr;
-    *out = load(ctx, {path_or_default(ae), path_or_default(recognizer), path_or_default(generator)}).release();
+    *out = Handles<coamd_model>::adopt(
+        load(ctx, {path_or_default(ae), path_or_default(recognizer), path_or_default(generator)}));
   });
 }
 
+// A model freed twice, or a pointer that is not one, is ignored (there is no status to return).
 void coamd_model_free(coamd_model* model) {
-  if (model == nullptr) return;
+  if (!Handles<coamd_model>::forget(model)) return;
   std::lock_guard<std::mutex> lock(model->owner->lock);  // its device buffers go back to the context
   delete model;
 }
 
 coamd_status coamd_model_has_length_predictor(const coamd_model* model, int* has) {
   return guarded([&] {
-    require_not_null(model, "model");
+    checked(model);
     require_not_null(has, "has");
     *has = model->loaded.length_predictor ? 1 : 0;
   });
@@ -126,7 +129,7 @@ coamd_status coamd_model_has_length_predictor(const coamd_model* model, int* has
 
 coamd_status coamd_model_embedding_size(const coamd_model* model, int* size) {
   return guarded([&] {
-    require_not_null(model, "model");
+    checked(model);
     require_not_null(size, "size");
     *size = model->loaded.mar_checkpoint.config.embed;
   });
@@ -134,7 +137,7 @@ coamd_status coamd_model_embedding_size(const coamd_model* model, int* size) {
 
 coamd_status coamd_model_class_count(const coamd_model* model, int* count) {
   return guarded([&] {
-    require_not_null(model, "model");
+    checked(model);
     require_not_null(count, "count");
     *count = static_cast<int>(model->loaded.mar_checkpoint.classes.size());
   });
@@ -142,7 +145,7 @@ coamd_status coamd_model_class_count(const coamd_model* model, int* count) {
 
 coamd_status coamd_model_class_name(const coamd_model* model, int index, char* buf, size_t size, size_t* needed) {
   return guarded([&] {
-    require_not_null(model, "model");
+    checked(model);
     const auto& classes = model->loaded.mar_checkpoint.classes;
     require(index >= 0 && index < static_cast<int>(classes.size()),
             "class index " + std::to_string(index) + " is outside 0 to " + std::to_string(int(classes.size()) - 1));
@@ -187,7 +190,7 @@ coamd_status coamd_model_generate(coamd_model* model, const char* const* texts, 
     const auto samples = generate::generate(ctx, m.loaded.models(), requests, o);
     std::vector<std::unique_ptr<coamd_motion>> made;
     for (const auto& s : samples) made.push_back(std::make_unique<coamd_motion>(coamd_motion{s.motion}));
-    for (int i = 0; i < count; ++i) motions[i] = made[i].release();
+    for (int i = 0; i < count; ++i) motions[i] = Handles<coamd_motion>::adopt(std::move(made[i]));
   });
 }
 
@@ -197,22 +200,23 @@ coamd_status coamd_model_edit(coamd_model* model, const coamd_motion* motion, co
     require_not_null(out, "out");
     *out = nullptr;
     coamd_model& m = checked(model);
-    require_not_null(motion, "motion");
+    live(motion, "motion");
     const std::string prompt = required_text(text, "text");
     std::string mode_name, range_text;
-    if (mode == COAMD_EDIT_RANGES) {
+    const int edit_mode = enum_value(mode);
+    if (edit_mode == COAMD_EDIT_RANGES) {
       range_text = required_text(ranges, "ranges");
     } else {
-      require(mode >= COAMD_EDIT_INPAINT && mode <= COAMD_EDIT_SUFFIX,
-              "mode is " + std::to_string(int(mode)) + "; give a coamd_edit_mode");
+      require(edit_mode >= COAMD_EDIT_INPAINT && edit_mode <= COAMD_EDIT_SUFFIX,
+              "mode is " + std::to_string(edit_mode) + "; give a coamd_edit_mode");
       require(ranges == nullptr, "ranges must be NULL unless mode is COAMD_EDIT_RANGES");
-      mode_name = kEditModes[mode];
+      mode_name = kEditModes[edit_mode];
     }
     const auto edited = generate::edit_region(motion->motion, mode_name, range_text, data::smpl22().fps);
     const auto o = options_of(options);
     std::lock_guard<std::mutex> lock(m.owner->lock);
     auto r = generate::edit_motion(*m.owner->context, m.loaded.models(), motion->motion, prompt, edited, o);
-    *out = new coamd_motion{std::move(r.motion)};
+    *out = Handles<coamd_motion>::adopt(std::make_unique<coamd_motion>(coamd_motion{std::move(r.motion)}));
   });
 }
 
@@ -221,7 +225,7 @@ coamd_status coamd_model_recognize(coamd_model* model, const coamd_motion* motio
   return guarded([&] {
     if (found != nullptr) *found = 0;
     coamd_model& m = checked(model);
-    require_not_null(motion, "motion");
+    live(motion, "motion");
     require_not_null(indices, "indices");
     require_not_null(scores, "scores");
     require(top >= 1, "top is " + std::to_string(top) + "; give at least 1");
@@ -259,12 +263,13 @@ coamd_status coamd_model_embed_motions(coamd_model* model, const coamd_motion* c
     coamd_model& m = checked(model);
     require(count >= 1, "count is " + std::to_string(count) + "; give at least one motion");
     require_not_null(motions, "motions");
-    require(which >= COAMD_EMBEDDING_FUSED && which <= COAMD_EMBEDDING_MOTION,
-            "which is " + std::to_string(int(which)) + "; give a coamd_embedding");
+    const int embedding = enum_value(which);
+    require(embedding >= COAMD_EMBEDDING_FUSED && embedding <= COAMD_EMBEDDING_MOTION,
+            "which is " + std::to_string(embedding) + "; give a coamd_embedding");
     const auto& c = m.loaded.mar_checkpoint;
     std::vector<const data::Motion*> clips;
     for (int i = 0; i < count; ++i) {
-      require_not_null(motions[i], indexed("motions", i).c_str());
+      live(motions[i], indexed("motions", i));
       eval::check_recognizer_motion(motions[i]->motion, c.config.joints, eval::recognizer_max_frames(c),
                                     indexed("motions", i));
       clips.push_back(&motions[i]->motion);

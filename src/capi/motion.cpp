@@ -11,10 +11,7 @@ using namespace coamd::capi;
 
 namespace {
 
-const coamd_motion& checked(const coamd_motion* motion) {
-  require_not_null(motion, "motion");
-  return *motion;
-}
+const coamd_motion& checked(const coamd_motion* motion) { return live(motion, "motion"); }
 
 // One motion through the CLI's writer (generate/pipeline.h), so the files are the same: `format`
 // picks which of its outputs `path` is.
@@ -44,7 +41,7 @@ coamd_status coamd_motion_init(const float* xyz, int frames, int joints, coamd_m
     handle->motion.joints = joints;
     handle->motion.xyz.assign(xyz, xyz + size_t(frames) * joints * 3);
     data::check_motion(handle->motion, data::smpl22(), "coamd_motion_init");
-    *out = handle.release();
+    *out = Handles<coamd_motion>::adopt(std::move(handle));
   });
 }
 
@@ -58,11 +55,14 @@ coamd_status coamd_motion_read(const char* path, const char* bvh_joint_map, coam
     require(handle->motion.frames <= COAMD_MAX_MOTION_FRAMES,
             "'" + file + "' has " + std::to_string(handle->motion.frames) + " frames, more than " +
                 std::to_string(COAMD_MAX_MOTION_FRAMES));
-    *out = handle.release();
+    *out = Handles<coamd_motion>::adopt(std::move(handle));
   });
 }
 
-void coamd_motion_free(coamd_motion* motion) { delete motion; }
+// A motion freed twice, or a pointer that is not one, is ignored (there is no status to return).
+void coamd_motion_free(coamd_motion* motion) {
+  if (Handles<coamd_motion>::forget(motion)) delete motion;
+}
 
 coamd_status coamd_motion_frames(const coamd_motion* motion, int* frames) {
   return guarded([&] {

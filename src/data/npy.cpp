@@ -243,10 +243,12 @@ NpyFile::NpyFile(const std::string& path) : path_(path), in_(path, std::ios::bin
 
 template <class T>
 Array<T> NpyFile::read_rows(int64_t first, int64_t count) {
-  if (first < 0 || count < 0 || first > rows() || count > rows() - first)
-    fail(Status::invalid_argument, "'" + path_ + "': rows [" + std::to_string(first) + ", " +
-                                       std::to_string(first + count) + ") are outside [0, " +
-                                       std::to_string(rows()) + ")");
+  if (first < 0 || count < 0 || first > rows() || count > rows() - first) {
+    int64_t end = 0;  // first + count may overflow (UBSan)
+    const std::string last = __builtin_add_overflow(first, count, &end) ? "beyond int64" : std::to_string(end);
+    fail(Status::invalid_argument, "'" + path_ + "': rows [" + std::to_string(first) + ", " + last +
+                                       ") are outside [0, " + std::to_string(rows()) + ")");
+  }
   Array<T> array;
   array.shape = header_.shape;
   if (!array.shape.empty()) array.shape[0] = count;

@@ -1,7 +1,9 @@
 #include "runtime/context.h"
 
 #include <cstdlib>
+#include <filesystem>
 
+#include "io/atomic_file.h"
 #include "runtime/kernel_sources.h"
 
 namespace coamd {
@@ -21,13 +23,28 @@ bool env_flag(const char* name) {
   return v != nullptr && *v != '\0' && std::string(v) != "0";
 }
 
-// Replaces each `#include "x.clh"` line with the embedded kernels/x.clh, since an installed
-// binary has no kernels/ directory for the OpenCL compiler to search.
-std::string expand_includes(const std::string& source, const std::string& label, int depth) {
+// The text of kernel file `file`: <kernel_dir>/<file> when that exists (COAMD_KERNEL_DIR, for
+// editing kernels without rebuilding), else the embedded kernels/<file>; empty when neither has it.
+std::string kernel_file(const std::string& kernel_dir, const std::string& file) {
+  if (!kernel_dir.empty()) {
+    const std::string path = kernel_dir + "/" + file;
+    if (std::filesystem::is_regular_file(path)) return io::read_file(path);
+  }
+  const char* embedded = find_kernel_source(file);
+  return embedded == nullptr ? std::string() : std::string(embedded);
+}
+
+// Replaces each `#include "x.clh"` line with kernels/x.clh (kernel_file), since an installed
+// binary has no kernels/ directory for the OpenCL compiler to search. #line directives around
+// each inclusion keep the build log's file names and line numbers those of the kernel files.
+std::string expand_includes(const std::string& source, const std::string& label,
+                            const std::string& kernel_dir, int depth) {
   if (depth > 8) fail(Status::internal, "includes nested too deeply in " + label);
   std::string out;
   size_t pos = 0;
+  int line_number = 0;
   while (pos < source.size()) {
+    ++line_number;
     size_t end = source.find('\n', pos);
     if (end == std::string::npos) end = source.size();
     const std::string line = source.substr(pos, end - pos);
@@ -35,11 +52,12 @@ std::string expand_includes(const std::string& source, const std::string& label,
     if (line.rfind(directive, 0) == 0) {
       const size_t close = line.find('"', directive.size());
       const std::string file = line.substr(directive.size(), close - directive.size());
-      const char* included = find_kernel_source(file);
-      if (included == nullptr)
-        fail(Status::build_error, label + ": #include \"" + file + "\" is not an embedded kernel file");
-      out += expand_includes(included, file, depth + 1);
-      out += "\n";
+      const std::string included = kernel_file(kernel_dir, file);
+      if (included.empty())
+        fail(Status::build_error, label + ": #include \"" + file + "\" is not a kernel file");
+      out += "#line 1 \"" + file + "\"\n";
+      out += expand_includes(included, file, kernel_dir, depth + 1);
+      out += "#line " + std::to_string(line_number + 1) + " \"" + label + "\"\n";
     } else {
       out += line;
       out += "\n";
@@ -62,6 +80,7 @@ double seconds_since(std::chrono::steady_clock::time_point t) {
 Context::Context(const ContextOptions& options)
     : created_(std::chrono::steady_clock::now()), info_(select_device(options.device)) {
   profiling_ = options.profiling || env_flag("COAMD_PROFILE");
+  if (const char* dir = std::getenv("COAMD_KERNEL_DIR")) kernel_dir_ = dir;
   cl_int err = CL_SUCCESS;
   context_ = cl::Context(info_.device, nullptr, nullptr, nullptr, &err);
   check_cl(err, "clCreateContext", "device " + info_.name);
@@ -80,9 +99,10 @@ Context::~Context() {
 }
 
 cl::Program Context::build_program(const std::string& label, const std::string& source) {
-  const std::string text = "#include \"" + std::string(kCommonHeader) + "\"\n#line 1\n" + source;
+  const std::string text = expand_includes("#include \"" + std::string(kCommonHeader) + "\"\n", label, kernel_dir_, 0) +
+                           "#line 1 \"" + label + "\"\n" + expand_includes(source, label, kernel_dir_, 0);
   cl_int err = CL_SUCCESS;
-  cl::Program program(context_, expand_includes(text, label, 0), false, &err);
+  cl::Program program(context_, text, false, &err);
   check_cl(err, "clCreateProgramWithSource", "program " + label);
   const auto build_start = std::chrono::steady_clock::now();
   err = program.build(std::vector<cl::Device>{info_.device}, build_options_.c_str());
@@ -103,10 +123,17 @@ cl::Kernel& Context::kernel(const std::string& program_name, const std::string& 
 
   auto program = programs_.find(program_name);
   if (program == programs_.end()) {
-    const char* source = find_kernel_source(program_name + ".cl");
-    if (source == nullptr)
-      fail(Status::internal, "no embedded kernel file kernels/" + program_name + ".cl");
-    program = programs_.emplace(program_name, build_program(program_name + ".cl", source)).first;
+    const std::string file = program_name + ".cl";
+    const std::string source = kernel_file(kernel_dir_, file);
+    if (source.empty()) fail(Status::internal, "no kernel file kernels/" + file);
+    try {
+      program = programs_.emplace(program_name, build_program(file, source)).first;
+    } catch (const Error& e) {
+      const bool replaced = !kernel_dir_.empty() && std::filesystem::exists(kernel_dir_ + "/" + file);
+      fail(e.status(), "kernel " + name + " of " +
+                           (replaced ? kernel_dir_ + "/" + file + " (COAMD_KERNEL_DIR)" : "kernels/" + file) +
+                           ": " + e.what());
+    }
   }
   cl_int err = CL_SUCCESS;
   cl::Kernel k(program->second, name.c_str(), &err);

@@ -71,7 +71,8 @@ class Context {
   const cl::Device& device() const { return info_.device; }
 
   // The kernel `name` of kernels/<program>.cl, building the program on first use. A failed build
-  // is Status::build_error with the program, the kernel and the full build log.
+  // is Status::build_error with the program, the kernel and the full build log. Kernel files in
+  // the directory COAMD_KERNEL_DIR (read when the context is made) replace the embedded ones.
   cl::Kernel& kernel(const std::string& program, const std::string& name);
 
   // Builds a program from a source string (tests, user extensions); common.clh is prepended.
@@ -115,6 +116,7 @@ class Context {
   cl::Context context_;
   cl::CommandQueue queue_;
   std::string build_options_;
+  std::string kernel_dir_;  // COAMD_KERNEL_DIR: kernel files there replace the embedded ones
   std::map<std::string, cl::Program> programs_;
   std::map<std::string, cl::Kernel> kernels_;
   std::map<std::string, size_t> kernel_max_local_;

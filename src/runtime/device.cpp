@@ -29,6 +29,19 @@ auto device_query(const cl::Device& d) {
   return value;
 }
 
+// COAMD_MAX_ALLOC_MB: a cap on the largest single device allocation, below the device's own
+// (a device shared with other work; tests simulate a small device with it). 0 or unset: none.
+cl_ulong allocation_cap() {
+  const char* env = std::getenv("COAMD_MAX_ALLOC_MB");
+  if (env == nullptr || *env == '\0') return 0;
+  char* end = nullptr;
+  const long long mib = std::strtoll(env, &end, 10);
+  if (*end != '\0' || mib < 0)
+    fail(Status::invalid_argument,
+         "COAMD_MAX_ALLOC_MB is '" + std::string(env) + "'; give a whole number of MiB (0: no cap)");
+  return static_cast<cl_ulong>(mib) << 20;
+}
+
 }  // namespace
 
 bool DeviceInfo::is_pocl() const {
@@ -49,6 +62,7 @@ std::vector<DeviceInfo> list_devices() {
   if (err == CL_PLATFORM_NOT_FOUND_KHR) return {};
   check_cl(err, "clGetPlatformIDs", "enumerating OpenCL platforms");
   std::vector<DeviceInfo> result;
+  const cl_ulong cap = allocation_cap();
   for (const auto& platform : platforms) {
     std::vector<cl::Device> devices;
     if (platform.getDevices(CL_DEVICE_TYPE_ALL, &devices) != CL_SUCCESS) continue;
@@ -67,6 +81,7 @@ std::vector<DeviceInfo> list_devices() {
       info.global_memory = device_query<CL_DEVICE_GLOBAL_MEM_SIZE>(d);
       info.local_memory = device_query<CL_DEVICE_LOCAL_MEM_SIZE>(d);
       info.max_allocation = device_query<CL_DEVICE_MAX_MEM_ALLOC_SIZE>(d);
+      if (cap != 0) info.max_allocation = std::min(info.max_allocation, cap);
       info.max_work_group_size = device_query<CL_DEVICE_MAX_WORK_GROUP_SIZE>(d);
       info.mem_base_addr_align_bits = device_query<CL_DEVICE_MEM_BASE_ADDR_ALIGN>(d);
       const std::string extensions = device_query<CL_DEVICE_EXTENSIONS>(d);

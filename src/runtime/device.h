@@ -20,7 +20,7 @@ struct DeviceInfo {
   cl_uint compute_units = 0;
   cl_ulong global_memory = 0;
   cl_ulong local_memory = 0;
-  cl_ulong max_allocation = 0;
+  cl_ulong max_allocation = 0;  // CL_DEVICE_MAX_MEM_ALLOC_SIZE, or COAMD_MAX_ALLOC_MB when lower
   size_t max_work_group_size = 0;
   cl_uint mem_base_addr_align_bits = 0;
   bool fp16 = false;

@@ -17,10 +17,14 @@ size_t align_up(size_t n, size_t a) { return (n + a - 1) / a * a; }
 
 cl::Buffer create_buffer(Context& ctx, size_t bytes, const std::string& name) {
   if (bytes == 0) bytes = 4;  // OpenCL rejects empty buffers; a 0-element tensor still gets one
+  // Checked here, not left to clCreateBuffer: its CL_INVALID_BUFFER_SIZE would say neither the
+  // tensor nor the limit, and some drivers only fail at the first use of the buffer.
   if (bytes > ctx.info().max_allocation)
-    fail(Status::out_of_memory, "tensor '" + name + "' needs " + std::to_string(bytes >> 20) +
-                                    " MiB, more than the largest allocation of " + ctx.info().name +
-                                    " (" + std::to_string(ctx.info().max_allocation >> 20) + " MiB)");
+    fail(Status::out_of_memory,
+         "tensor '" + name + "' needs " + std::to_string(bytes) + " bytes (" + std::to_string(bytes >> 20) +
+             " MiB), more than the largest allocation of " + ctx.info().name + ": " +
+             std::to_string(ctx.info().max_allocation) +
+             " bytes (CL_DEVICE_MAX_MEM_ALLOC_SIZE, or COAMD_MAX_ALLOC_MB when lower)");
   cl_int err = CL_SUCCESS;
   cl::Buffer buffer(ctx.cl_context(), CL_MEM_READ_WRITE, bytes, nullptr, &err);
   check_cl(err, "clCreateBuffer", "tensor '" + name + "' of " + std::to_string(bytes) + " bytes");
@@ -248,8 +252,10 @@ size_t ParamStore::add(const std::string& name, const Shape& shape) {
 
 void ParamStore::allocate(Context& ctx) {
   size_ = align_up(size_, kParamAlign);
-  buffer_ = create_buffer(ctx, size_ * 4, "parameters");
-  grad_buffer_ = create_buffer(ctx, size_ * 4, "gradients");
+  // Named by their first entry, so that an allocation failure says which model's parameters.
+  const std::string which = entries_.empty() ? std::string() : " from '" + entries_.front().name + "'";
+  buffer_ = create_buffer(ctx, size_ * 4, "parameters" + which);
+  grad_buffer_ = create_buffer(ctx, size_ * 4, "gradients" + which);
   versions_ = std::make_shared<ParamVersions>(entries_.size());
   // Padding between entries must be zero so that flat reductions (norms) ignore it.
   fill(ctx, flat_params(), 0.0f);

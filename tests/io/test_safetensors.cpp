@@ -66,7 +66,8 @@ TEST(Safetensors, RoundTripKeepsEveryTensorAndMetadataBitExact) {
     EXPECT_EQ(u.shape, t.shape) << name;
     EXPECT_EQ(u.i32, t.i32) << name;
     ASSERT_EQ(u.f32.size(), t.f32.size()) << name;
-    EXPECT_EQ(0, std::memcmp(u.f32.data(), t.f32.data(), t.f32.size() * 4)) << name;
+    if (!t.f32.empty())  // memcmp of an empty vector's null data is undefined (UBSan)
+      EXPECT_EQ(0, std::memcmp(u.f32.data(), t.f32.data(), t.f32.size() * 4)) << name;
   }
   EXPECT_EQ(g.f32("encoder.weight", {2, 3, 5}).size(), 30u);
   EXPECT_EQ(g.source(), path);

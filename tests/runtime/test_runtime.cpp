@@ -1,10 +1,13 @@
 // Runtime: device discovery and selection, program builds, tensors, arenas, the parameter store.
+#include <algorithm>
 #include <cstdlib>
 
+#include "io/atomic_file.h"
 #include "op_test.h"
 #include "ops/elementwise.h"
 #include "runtime/context.h"
 #include "runtime/kernel_sources.h"
+#include "scratch.h"
 
 namespace coamd::test {
 namespace {
@@ -71,6 +74,67 @@ TEST(Programs, SyntaxErrorCarriesTheBuildLog) {
   EXPECT_NE(message.find("error"), std::string::npos) << message;
 }
 
+// Sets an environment variable for one scope (contexts read COAMD_KERNEL_DIR and
+// COAMD_MAX_ALLOC_MB when made).
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) { ::setenv(name, value.c_str(), 1); }
+  ~ScopedEnv() { ::unsetenv(name_); }
+
+ private:
+  const char* name_;
+};
+
+int line_count(const std::string& text) { return static_cast<int>(std::count(text.begin(), text.end(), '\n')); }
+
+TEST(Programs, KernelDirReplacesAnEmbeddedFile) {
+  ScratchDir dir("kernel-dir");
+  io::write_file_atomic((dir.path() / "activation.cl").string(),
+                        std::string(find_kernel_source("activation.cl")) +
+                            "\n__kernel void kernel_dir_probe(__global float* x) { x[0] = 1.0f; }\n");
+  ScopedEnv env("COAMD_KERNEL_DIR", dir.path().string());
+  Context replaced;
+  EXPECT_NO_THROW(replaced.kernel("activation", "kernel_dir_probe"));
+  EXPECT_NO_THROW(replaced.kernel("activation", "relu_forward"));
+  EXPECT_NO_THROW(replaced.kernel("layernorm", "layernorm_forward"));  // not in the directory: embedded
+  expect_error([] { ctx().kernel("activation", "kernel_dir_probe"); }, Status::opencl_error);
+}
+
+// A kernel file that fails to compile, as someone editing kernels meets it: the error names the
+// kernel asked for, the file, the OpenCL error, and carries the compiler's log with the file's own
+// line numbers (kernels/ files and the headers they include).
+TEST(Programs, BrokenKernelFileIsABuildErrorWithFileKernelAndLog) {
+  ScratchDir dir("kernel-dir-broken");
+  const std::string original = find_kernel_source("activation.cl");
+  io::write_file_atomic((dir.path() / "activation.cl").string(),
+                        original + "__kernel void broken(__global float* x) { x[0] = undeclared_name; }\n");
+  ScopedEnv env("COAMD_KERNEL_DIR", dir.path().string());
+  Context replaced;
+  Error e = expect_error([&] { replaced.kernel("activation", "relu_forward"); }, Status::build_error);
+  const std::string message = e.what();
+  for (const std::string& part :
+       {std::string("kernel relu_forward of ") + (dir.path() / "activation.cl").string() + " (COAMD_KERNEL_DIR)",
+        std::string("CL_BUILD_PROGRAM_FAILURE"), std::string("Build log"),
+        "activation.cl:" + std::to_string(line_count(original) + 1) + ":", std::string("undeclared_name")})
+    EXPECT_NE(message.find(part), std::string::npos) << "no '" << part << "' in: " << message;
+  // The context stays usable for the programs that build.
+  EXPECT_NO_THROW(replaced.kernel("layernorm", "layernorm_forward"));
+}
+
+TEST(Programs, BrokenHeaderIsNamedWithItsLineInTheBuildLog) {
+  ScratchDir dir("kernel-dir-header");
+  const std::string original = find_kernel_source("common.clh");
+  io::write_file_atomic((dir.path() / "common.clh").string(), original + "#error a broken common header\n");
+  ScopedEnv env("COAMD_KERNEL_DIR", dir.path().string());
+  Context replaced;
+  Error e = expect_error([&] { replaced.kernel("layernorm", "layernorm_forward"); }, Status::build_error);
+  const std::string message = e.what();
+  EXPECT_NE(message.find("kernel layernorm_forward of kernels/layernorm.cl"), std::string::npos) << message;
+  EXPECT_NE(message.find("common.clh:" + std::to_string(line_count(original) + 1) + ":"), std::string::npos)
+      << message;
+  EXPECT_NE(message.find("a broken common header"), std::string::npos) << message;
+}
+
 TEST(Programs, UnknownKernelNameIsAnError) {
   expect_error([] { ctx().kernel("activation", "no_such_kernel"); }, Status::opencl_error);
 }
@@ -109,7 +173,27 @@ TEST(Tensors, ShapeErrorsNameTheTensor) {
 
 TEST(Tensors, HugeAllocationIsOutOfMemoryNotACrash) {
   const int64_t too_many = static_cast<int64_t>(ctx().info().max_allocation / 4) + 1024;
-  expect_error([&] { make_tensor(ctx(), {too_many}, "huge"); }, Status::out_of_memory);
+  Error e = expect_error([&] { make_tensor(ctx(), {too_many}, "huge"); }, Status::out_of_memory);
+  EXPECT_NE(std::string(e.what()).find("tensor 'huge'"), std::string::npos) << e.what();
+  EXPECT_NE(std::string(e.what()).find("CL_DEVICE_MAX_MEM_ALLOC_SIZE"), std::string::npos) << e.what();
+}
+
+// COAMD_MAX_ALLOC_MB caps the largest allocation (a small device, simulated): a tensor over it is
+// out of memory naming the tensor and the limit, and nothing is allocated.
+TEST(Tensors, AllocationCapMakesALargerTensorOutOfMemory) {
+  ScopedEnv env("COAMD_MAX_ALLOC_MB", "1");
+  Context small;
+  EXPECT_EQ(small.info().max_allocation, cl_ulong{1} << 20);
+  EXPECT_NO_THROW(make_tensor(small, {(1 << 20) / 4}, "fits"));
+  Error e = expect_error([&] { make_tensor(small, {(1 << 20) / 4 + 1}, "activations"); }, Status::out_of_memory);
+  EXPECT_NE(std::string(e.what()).find("tensor 'activations' needs 1048580 bytes"), std::string::npos) << e.what();
+  EXPECT_NE(std::string(e.what()).find("1048576 bytes (CL_DEVICE_MAX_MEM_ALLOC_SIZE"), std::string::npos) << e.what();
+}
+
+TEST(Tensors, MalformedAllocationCapIsAnError) {
+  ScopedEnv env("COAMD_MAX_ALLOC_MB", "12x");
+  Error e = expect_error([] { Context bad; }, Status::invalid_argument);
+  EXPECT_NE(std::string(e.what()).find("COAMD_MAX_ALLOC_MB is '12x'"), std::string::npos) << e.what();
 }
 
 TEST(Arena, AlignsAndReportsExhaustion) {
