@@ -5,6 +5,7 @@
 #include <map>
 #include <numeric>
 
+#include "data/files.h"
 #include "eval/recognition.h"
 #include "ops/embedding.h"
 #include "ops/philox.h"
@@ -166,6 +167,8 @@ std::vector<Sample> generate(Context& ctx, const Models& m, const std::vector<Re
     const Request& r = requests[b];
     const std::string which = "generate: prompt " + std::to_string(b + 1);
     require(r.text.find_first_not_of(" \t\r\n") != std::string::npos, which + " is empty");
+    const size_t bad_byte = data::invalid_utf8_at(r.text);
+    require(bad_byte == std::string::npos, which + " is not UTF-8 (byte " + std::to_string(bad_byte) + ")");
     require(r.tokens >= 1 && r.tokens <= max_tokens, which + ": " + std::to_string(r.tokens) + " tokens (" +
                                                          std::to_string(4 * r.tokens) + " frames) outside [1, " +
                                                          std::to_string(max_tokens) + "] tokens");

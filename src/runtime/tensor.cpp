@@ -253,7 +253,7 @@ size_t ParamStore::add(const std::string& name, const Shape& shape) {
 void ParamStore::allocate(Context& ctx) {
   size_ = align_up(size_, kParamAlign);
   // Named by their first entry, so that an allocation failure says which model's parameters.
-  const std::string which = entries_.empty() ? std::string() : " from '" + entries_.front().name + "'";
+  const std::string which = entries_.empty() ? std::string() : " from " + entries_.front().name;
   buffer_ = create_buffer(ctx, size_ * 4, "parameters" + which);
   grad_buffer_ = create_buffer(ctx, size_ * 4, "gradients" + which);
   versions_ = std::make_shared<ParamVersions>(entries_.size());

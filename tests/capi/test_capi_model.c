@@ -79,6 +79,7 @@ static void check_generate_arguments(coamd_model* model) {
   const char* texts[] = {"a person walks forward", "a person jumps up"};
   const char* with_null[] = {"a person walks forward", NULL};
   const char* with_blank[] = {"a person walks forward", "  "};
+  const char* not_utf8[] = {"a person walks forward", "a person \xff walks"};
   coamd_motion* out[2] = {(coamd_motion*)0x1, (coamd_motion*)0x1};
   const int too_short[] = {40, 3}, too_long[] = {COAMD_MAX_FRAMES + 1, 40}, negative[] = {-4, 40};
   coamd_generate_options o = fast_options(1);
@@ -89,6 +90,8 @@ static void check_generate_arguments(coamd_model* model) {
   CHECK_STATUS(coamd_model_generate(model, texts, NULL, 2, &o, NULL), COAMD_INVALID_ARGUMENT, "motions");
   CHECK_STATUS(coamd_model_generate(model, with_null, NULL, 2, &o, out), COAMD_INVALID_ARGUMENT, "texts[1]");
   CHECK_STATUS(coamd_model_generate(model, with_blank, NULL, 2, &o, out), COAMD_INVALID_ARGUMENT, "texts[1] is empty");
+  CHECK_STATUS(coamd_model_generate(model, not_utf8, NULL, 2, &o, out), COAMD_INVALID_ARGUMENT,
+               "prompt 2 is not UTF-8 (byte 9)");
   CHECK_STATUS(coamd_model_generate(model, texts, too_short, 2, &o, out), COAMD_INVALID_ARGUMENT, "frames[1] is 3");
   CHECK_STATUS(coamd_model_generate(model, texts, too_long, 2, &o, out), COAMD_INVALID_ARGUMENT, "frames[0] is 197");
   CHECK_STATUS(coamd_model_generate(model, texts, negative, 2, &o, out), COAMD_INVALID_ARGUMENT, "frames[0]");
