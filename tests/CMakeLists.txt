@@ -139,3 +139,13 @@ if(COAMD_MPI)
                        ENVIRONMENT "${COAMD_MPI_ENV}" RESOURCE_LOCK opencl TIMEOUT 180
                        PASS_REGULAR_EXPRESSION "replica 0 of 2 waited [0-9.]+ s for the others")
 endif()
+
+# The host-side tests: data, io, runtime, procedural data, trainer logic and checkpoints, the C API.
+# scripts/sanitize.sh builds `host_tests` with ASan + UBSan and runs `ctest -L host`.
+set(COAMD_HOST_TESTS data io runtime synth train capi capi_c capi_tiny_bundle capi_example)
+foreach(source IN LISTS COAMD_CAPI_C_TESTS)
+  get_filename_component(name ${source} NAME_WE)
+  list(APPEND COAMD_HOST_TESTS ${name})
+endforeach()
+set_tests_properties(${COAMD_HOST_TESTS} PROPERTIES LABELS host)
+add_custom_target(host_tests DEPENDS test_data test_io test_runtime test_synth test_train coamd_cli capi_tests)
