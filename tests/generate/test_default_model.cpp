@@ -23,12 +23,13 @@ namespace {
 constexpr int kRecipeClips = 2000;
 constexpr uint64_t kRecipeSeed = 1;
 
-// Stated accuracy and motion bounds. Measured on the shipped model (README "Default model"):
-// top-1 0.847 on the 300 test clips; over generation seeds 1..8 "walks forward" travelled 2.6-6.9 m
-// in 4 s with the wrists within 0.09 m of their start, a raise prompt lifted the wrist 0.48-0.61 m
-// and stayed within 0.13 m of its place, the worst bone varied 0.10-0.19 m, no frame floated or
-// went below the floor. The tiny model does not tell left from right: a raise prompt lifts both
-// wrists alike (left and right within 0.01 m), so sidedness is not asserted here (issue 13).
+// Stated accuracy and motion bounds. Measured on the shipped model (model/README.md): top-1 0.850
+// on the 300 test clips; over generation seeds 1..10 "walks forward" travelled 2.4-8.4 m in 4 s
+// with the wrists within 0.13 m of their start, a raise prompt lifted the wrist 0.43-0.64 m and
+// stayed within 0.14 m of its place, the worst bone varied 0.07-0.22 m, at most 2 of 80 frames
+// floated and none went below the floor. The tiny model does not tell left from right: a raise
+// prompt lifts both wrists alike (left and right within 0.01 m), so sidedness is not asserted here
+// (issue 13).
 constexpr double kMinTop1 = 0.80;
 constexpr double kMinWalkForward = 1.0;     // m travelled by the pelvis in 4 s of "walks forward"
 constexpr double kMaxIdleLift = 0.2;        // m a wrist rises when the prompt does not ask
