@@ -191,6 +191,11 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/generated/coamdConfig.cmake
 # The .pc file finds its prefix from its own place, so `cmake --install --prefix` may move it.
 file(RELATIVE_PATH COAMD_PC_TO_PREFIX /prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig /prefix)
 string(REGEX REPLACE "/$" "" COAMD_PC_TO_PREFIX ${COAMD_PC_TO_PREFIX})
+# Debian's mpi-c.pc names the default MPI implementation's C library.
+set(COAMD_PC_MPI "")
+if(COAMD_MPI)
+  set(COAMD_PC_MPI " mpi-c")
+endif()
 configure_file(cmake/coamd.pc.in ${CMAKE_CURRENT_BINARY_DIR}/generated/coamd.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/generated/coamd.pc
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
