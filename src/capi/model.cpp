@@ -267,7 +267,7 @@ coamd_status coamd_model_retrieve(coamd_model* model, const char* text, const co
   return guarded([&] {
     if (found != nullptr) *found = 0;
     coamd_model& m = checked(model);
-    const std::string query = texts_of(&text, 1, "text").front();
+    const std::string query = required_text(text, "text");
     require(count >= 1, "count is " + std::to_string(count) + "; give at least one motion");
     const auto clips = recognizer_motions(m, motions, count);
     require_not_null(indices, "indices");
