@@ -221,6 +221,19 @@ std::vector<std::string> read_label_file(const std::string& path) {
   return labels;
 }
 
+std::vector<data::Motion> entry_motions(const data::Dataset& dataset, int max_frames) {
+  std::vector<data::Motion> motions;
+  for (const data::Entry& e : dataset.entries) {
+    const data::Motion& clip = dataset.clips[e.clip];
+    data::Motion m;
+    m.joints = clip.joints;
+    m.frames = std::min(e.frames, max_frames);
+    m.xyz.assign(clip.at(e.start, 0), clip.at(e.start, 0) + size_t(m.frames) * m.joints * 3);
+    motions.push_back(std::move(m));
+  }
+  return motions;
+}
+
 MarEvalReport evaluate_recognizer(Context& ctx, const MarEvalOptions& o) {
   require(o.batch >= 2, "eval recognizer: retrieval batches need at least 2 clips");
   const train::MarCheckpoint ckpt = generate::read_bundle_recognizer(o.checkpoint);
@@ -233,16 +246,9 @@ MarEvalReport evaluate_recognizer(Context& ctx, const MarEvalOptions& o) {
                                                       : data::read_entry_classes(o.labels, dataset);
   const int max_frames = ckpt.max_frames;
 
-  // Every entry from its start, at most max_frames long, and its first caption.
-  std::vector<data::Motion> clips;
-  std::vector<std::string> captions;
+  const std::vector<data::Motion> clips = entry_motions(dataset, max_frames);
+  std::vector<std::string> captions;  // each entry's first
   for (const data::Entry& e : dataset.entries) {
-    const data::Motion& clip = dataset.clips[e.clip];
-    data::Motion m;
-    m.joints = clip.joints;
-    m.frames = std::min(e.frames, max_frames);
-    m.xyz.assign(clip.at(e.start, 0), clip.at(e.start, 0) + size_t(m.frames) * m.joints * 3);
-    clips.push_back(std::move(m));
     require(!e.captions.empty(), "eval recognizer: entry '" + e.name + "' has no caption");
     captions.push_back(e.captions.front().text);
   }

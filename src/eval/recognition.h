@@ -55,6 +55,9 @@ std::array<Embeddings, models::kMarEmbeddings> embed_motions_all(Context& ctx, m
 Embeddings embed_texts(Context& ctx, models::Recognizer& mar, const std::vector<std::string>& texts,
                        int batch = 256);
 
+// Every entry of a dataset from its start, at most max_frames long (what the recognizer reads).
+std::vector<data::Motion> entry_motions(const data::Dataset& dataset, int max_frames);
+
 struct Match {
   int index = 0;
   float score = 0;  // cosine similarity

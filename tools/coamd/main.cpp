@@ -31,6 +31,7 @@
 #include "data/motion_split.h"
 #include "data/npy.h"
 #include "eval/kinematics.h"
+#include "eval/linear_probe.h"
 #include "eval/recognition.h"
 #include "train/mar_trainer.h"
 #include "train/gen_trainer.h"
@@ -444,6 +445,33 @@ int main(int argc, char** argv) {
                [&](const coamd::eval::MarEvalReport& r) { return coamd::eval::retrieval_markdown(r, mar_eval.batch); });
   add_mar_eval("recognizer", "Recognition and retrieval of the recognizer as plain text",
                [&](const coamd::eval::MarEvalReport& r) { return coamd::eval::format_report(r, mar_eval.batch); });
+
+  // `eval probe` (table 4): a linear classifier on the frozen recognizer's embeddings.
+  coamd::eval::ProbeOptions probe;
+  bool probe_no_ema = false;
+  std::string probe_json;
+  auto* eval_probe = group("eval", "Evaluate a model")->add_subcommand(
+      "probe", "Table 4: linear probe of the frozen recognizer's J and J+B+M embeddings on a labelled dataset");
+  eval_probe->add_option("--data", probe.data_dir, "Labelled dataset directory (Bandai-2, or with labels.json)")->required();
+  eval_probe->add_option("--ckpt", probe.checkpoint, "Recognizer checkpoint (default: the default model's)");
+  eval_probe->add_option("--train-split", probe.train_split, "Split the probe is trained on")->capture_default_str();
+  eval_probe->add_option("--test-split", probe.test_split, "Split it is measured on")->capture_default_str();
+  eval_probe->add_option("--limit", probe.limit, "Use only the first N entries of each split (0: all)");
+  eval_probe->add_option("--labels", probe.labels, "Class file (default: the directory's)");
+  eval_probe->add_option("--held-out-styles", probe.held_out_styles, "Bandai-2: the leave-styles-out split")->delimiter(',');
+  eval_probe->add_option("--l2", probe.selection.l2, "Weight decays to choose from by cross-validation on the train split (one: no choice)")
+      ->delimiter(',')->capture_default_str();
+  eval_probe->add_option("--folds", probe.selection.folds, "Folds of the cross-validation")->capture_default_str();
+  eval_probe->add_option("--baseline-seed", probe.baseline_seed, "Initial parameters of the untrained baseline")->capture_default_str();
+  eval_probe->add_flag("--no-ema", probe_no_ema, "Use the raw parameters even when the checkpoint has an EMA");
+  eval_probe->add_option("--json", probe_json, "Also write the results as JSON (with the command line and the checkpoint's SHA-256)");
+  eval_probe->callback([&] { with_context([&](coamd::Context& ctx) {
+    probe.ema = !probe_no_ema;
+    const auto report = coamd::eval::evaluate_linear_probe(ctx, probe);
+    std::cout << coamd::eval::probe_markdown(report);
+    if (!probe_json.empty())
+      write_eval_json(coamd::eval::json_report(report), probe_json, argc, argv, {{"recognizer", probe.checkpoint, "recognizer"}});
+  }); });
 
   // Shared by recognize / retrieve / embed: the checkpoint (the default bundle's recognizer when
   // neither --ckpt nor --model is given), and motion files' BVH joint map.
