@@ -84,6 +84,9 @@ void meet_kept_frames(const data::Motion& decoded, const std::vector<uint8_t>& e
           "meet_kept_frames: " + std::to_string(decoded.frames) + " decoded frames of " +
               std::to_string(decoded.joints) + " joints for " + std::to_string(L) + " tokens of a " +
               std::to_string(out.frames) + "-frame motion of " + std::to_string(out.joints) + " joints");
+  // The floor the input stands on: y = 0, or its lowest joint where it goes lower.
+  double floor = 0;
+  for (size_t k = 1; k < out.xyz.size(); k += 3) floor = std::min(floor, double(out.xyz[k]));
   for (int l0 = 0; l0 < L;) {
     if (!edited[l0]) {
       ++l0;
@@ -102,6 +105,11 @@ void meet_kept_frames(const data::Motion& decoded, const std::vector<uint8_t>& e
         if (right) shift += w * (double(out.xyz[size_t(b) * dims + i]) - decoded.xyz[size_t(b) * dims + i]);
         out.xyz[size_t(t) * dims + i] = static_cast<float>(decoded.xyz[size_t(t) * dims + i] + shift);
       }
+      float* frame = &out.xyz[size_t(t) * dims];
+      double lowest = frame[1];
+      for (int j = 1; j < out.joints; ++j) lowest = std::min(lowest, double(frame[3 * j + 1]));
+      if (lowest < floor)  // the whole pose up, so that it keeps its shape
+        for (int j = 0; j < out.joints; ++j) frame[3 * j + 1] = static_cast<float>(frame[3 * j + 1] + (floor - lowest));
     }
     l0 = l1;
   }

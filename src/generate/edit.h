@@ -37,8 +37,10 @@ std::vector<uint8_t> edit_region(const data::Motion& motion, const std::string& 
 // with an error of its own (mostly a global offset), which the regenerated frames share, and which
 // would otherwise show as a jump at each seam. The shift is input - decoded at the kept frame
 // beside each end of the run, blended linearly across it (one end's shift where the run reaches
-// the motion's start or the decoded frames' end; none where every token is edited). `decoded`
-// has 4 * edited.size() frames of the input's joints.
+// the motion's start or the decoded frames' end; none where every token is edited). A shifted
+// frame whose lowest joint is below the input's floor (y = 0, or the input's lowest joint where it
+// goes lower) is lifted onto it whole, so that an edit never puts the body under the input's floor.
+// `decoded` has 4 * edited.size() frames of the input's joints.
 void meet_kept_frames(const data::Motion& decoded, const std::vector<uint8_t>& edited, data::Motion& out);
 
 struct Seam {

@@ -349,8 +349,10 @@ TEST(GenerateEdit, RegionOfAMotionIsItsModeOrRangesOverWholeTokens) {
 TEST(GenerateEdit, DecodedRunsMeetTheKeptFrames) {
   const uint64_t seed = fresh_seed();
   SCOPED_TRACE("seed " + std::to_string(seed));
-  const data::Motion input = test_motion(42, seed);  // 10 whole tokens and 2 frames past them
+  data::Motion input = test_motion(42, seed);  // 10 whole tokens and 2 frames past them
   const int L = 10, frames = 40, dims = 66;
+  // High enough above the floor that no decoded frame is lifted (DecodedRunsDoNotGoUnderTheInputsFloor).
+  for (size_t k = 1; k < input.xyz.size(); k += 3) input.xyz[k] += 2.0f;
   const auto offset = random_vec(dims, seed + 1, -0.5, 0.5), drift = random_vec(dims, seed + 2, -0.02, 0.02);
   data::Motion decoded{frames, 22, {}};
   for (int t = 0; t < frames; ++t)
@@ -379,6 +381,41 @@ TEST(GenerateEdit, DecodedRunsMeetTheKeptFrames) {
   decoded.frames = 36;
   expect_error([&] { generate::meet_kept_frames(decoded, edited, out); }, Status::invalid_argument,
                {"36 decoded frames", "10 tokens"});
+}
+
+// A decoded run that sinks under the floor the input stands on is lifted onto it whole: each
+// frame's pose keeps its shape (one vertical offset for every joint) and its lowest joint ends on
+// the floor; the frames that stay above it are the shifted decoded ones.
+TEST(GenerateEdit, DecodedRunsDoNotGoUnderTheInputsFloor) {
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE("seed " + std::to_string(seed));
+  data::Motion input = test_motion(40, seed);
+  const int dims = 66;
+  for (int t = 0; t < input.frames; ++t) {  // onto the floor, frame by frame
+    float lowest = input.xyz[size_t(t) * dims + 1];
+    for (int j = 0; j < 22; ++j) lowest = std::min(lowest, input.xyz[size_t(t) * dims + 3 * j + 1]);
+    for (int j = 0; j < 22; ++j) input.xyz[size_t(t) * dims + 3 * j + 1] -= lowest;
+  }
+  data::Motion decoded = input;  // equal at the anchors: no shift; sinking in between
+  const auto sink = random_vec(40, seed + 1, 0.0, 0.3);
+  for (int t = 12; t < 28; ++t)
+    for (int j = 0; j < 22; ++j) decoded.xyz[size_t(t) * dims + 3 * j + 1] -= static_cast<float>(sink[t] * (j % 2 ? 1.0 : 0.5));
+  const std::vector<uint8_t> edited{0, 0, 0, 1, 1, 1, 1, 0, 0, 0};
+  data::Motion out = input;
+  generate::meet_kept_frames(decoded, edited, out);
+  for (int t = 12; t < 28; ++t) {
+    const float* o = &out.xyz[size_t(t) * dims];
+    const float* d = &decoded.xyz[size_t(t) * dims];
+    double lowest = o[1], lift = o[1] - d[1];
+    for (int j = 0; j < 22; ++j) {
+      lowest = std::min(lowest, double(o[3 * j + 1]));
+      ASSERT_EQ(o[3 * j], d[3 * j]) << "frame " << t << " joint " << j;
+      ASSERT_EQ(o[3 * j + 2], d[3 * j + 2]) << "frame " << t << " joint " << j;
+      ASSERT_NEAR(o[3 * j + 1] - d[3 * j + 1], lift, 1e-5) << "frame " << t << " joint " << j;
+    }
+    EXPECT_NEAR(lowest, 0.0, 1e-5) << "frame " << t;
+    EXPECT_GT(lift, 0.0) << "frame " << t;
+  }
 }
 
 // The measures `coamd generate` and `coamd edit` print (eval/kinematics.h) on a rigid translation of
