@@ -309,6 +309,10 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   g.duty = 0.57 - 0.04 * v[0];
   g.width = 0.75;
   g.clearance = (0.055 + 0.03 * v[2]) * style.clearance;
+  // The lift peaks early, as the heel rises after toe-off (peaking at mid-swing, lift_early 0.4,
+  // the knee flexed and extended fast: with the push-off below, walk frames with a knee over
+  // Bandai-2's acceleration p99.9 2.0 % at 0.4, 0.3 % here; swing ankle peak up by 1 cm).
+  g.lift_early = 1.0;
   g.heel_pitch = 0.3 * style.roll;
   g.toe_pitch = -0.65 * style.roll;
   g.bob = 0.05 * style.bob;  // Bandai-2 walks rise and fall 8-10 cm
@@ -502,8 +506,12 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.speed = 2 * g.cadence * (run ? 0.85 + 0.45 * v[0] : 0.6 + 0.25 * v[0]) * style.stride;
       g.duty = run ? 0.26 : 0.33;
       g.width = 0.6;
-      // The heel kicks up behind the body and passes under the hip lower, knee forward.
-      g.clearance = (run ? 0.1 + 0.08 * v[2] : 0.08 + 0.04 * v[2]) * style.clearance;
+      // The push-off raises the heel behind the body and the swing adds a small lift: a lift of
+      // 0.1-0.18 m on top of the faster push-off flexed the knee to 130 degrees and straightened
+      // it within three frames before the strike (run frames with a knee over Bandai-2's
+      // acceleration p99.9: 9.7 % with that lift, 4.3 % with none, 5.7 % with this one; swing
+      // ankle peak p5-p95 0.28-0.32 m, Bandai-2 0.21-0.53).
+      g.clearance = (run ? 0.03 + 0.024 * v[2] : 0.024 + 0.012 * v[2]) * style.clearance;
       g.lift_early = 1.0;
       g.heel_pitch = 0.1 * style.roll;
       g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
@@ -777,7 +785,11 @@ constexpr double kSettle = 0.35;       // a run that stops stands still this lon
 constexpr double kToeOut[2] = {0.08, -0.08};
 constexpr int kDropRadius = 3;         // frames of the pelvis drop's envelope and smoothing
 constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike
-constexpr double kMaxPushRate = 5.0;   // rad/s at a toe-off
+// rad/s at a toe-off: a run's push-off lifts the heel this fast so that the ankle rises with the
+// pelvis instead of falling behind it (at 5 rad/s a fast run's leg left toe-off stretched to the
+// IK's reach, its knee held at the soft reach's bend for three frames and then flexed in two; at
+// 10 rad/s the ankle left some toe-offs at 4.1 m/s, over SynthGait's bound from Bandai-2).
+constexpr double kMaxPushRate = 8.0;
 constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further for a leg's reach
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a lifted foot's IK reaches exactly
@@ -1470,8 +1482,8 @@ class Animator {
   // Moves the leg's knee and ankle so the ankle reaches `target` (relative to the root), keeping
   // the bone lengths; the knee bends towards `pole`. A leg that a swing foot pulls beyond
   // `soft_reach` (> 0) straightens smoothly towards kPulledKneeShare of its bend there instead of
-  // snapping straight, where
-  // the knee would move ever faster for a small change of reach (knee accelerations in runs).
+  // snapping straight, where the knee would move ever faster for a small change of reach (knee
+  // accelerations in runs).
   // Planted legs stay within it (the pelvis envelope), so a contact change is seamless.
   void leg_ik(int f, V3 target, V3 pole, double soft_reach = 0) {
     const int hip = kHip[f], knee = kKnee[f], ankle = kAnkle[f], toe = kToe[f];

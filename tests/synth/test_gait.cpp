@@ -2,6 +2,7 @@
 // change of every locomotion action, alone and cross-faded with other actions; no one-frame spikes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <string>
@@ -18,6 +19,7 @@ constexpr double kFps = 20.0;
 // 3.9 m/s in runs (p99 2.2 / 2.6), and accelerate at most 61 / 84 m/s^2 (p99 40 / 56).
 constexpr double kMaxContactSpeed = 4.0;   // m/s
 constexpr double kMaxContactAccel = 90.0;  // m/s^2
+constexpr int kKnee[2] = {4, 5};  // left, right
 
 const SynthAction kLocomotion[] = {SynthAction::walk_forward, SynthAction::walk_backward,
                                    SynthAction::walk_sideways, SynthAction::walk_circle,
@@ -118,6 +120,34 @@ TEST(SynthGait, FeetContinuousThroughCrossFadesBetweenActions) {
       check_contact_changes(clip, what, changes);
       if (::testing::Test::HasFatalFailure()) return;
     }
+  }
+}
+
+// Knee accelerations of walks and runs against Bandai-2's 99.9th percentile of each knee's
+// acceleration (eval/kinematics.h): 25-26 m/s^2 in walks, 42-45 in runs. Pooled over 64 clips per
+// seed, under seeds 1..80: walks exceeded it in 2.0-6.6 % of frames before their swing lifted early
+// and the push-off turned at up to 8 rad/s (5 before), 0-1.2 % since; runs 6.1-14.8 % before,
+// 3.1-9.5 % since (their swing lift was lowered too). Bandai-2 itself: 0.2 % per knee.
+TEST(SynthGait, KneesAccelerateLikeMotionCaptureInWalksAndRuns) {
+  SCOPED_TRACE("synth seed " + std::to_string(synth_seed()));
+  std::mt19937_64 rng(13 + 1000 * synth_seed());
+  struct Limit {
+    SynthAction kind;
+    double accel, share;  // m/s^2, share of frames
+  };
+  for (const Limit& limit : {Limit{SynthAction::walk_forward, 26.0, 0.015}, Limit{SynthAction::run, 45.0, 0.11}}) {
+    int frames = 0, over = 0;
+    for (int draw = 0; draw < 64; ++draw) {
+      const ActionInstance a = action(limit.kind, draw % 2 ? Side::right : Side::left, 0, 6.0, rng);
+      const SynthClip clip = animate_actions({a}, 120, rng());
+      const auto k = eval::clip_kinematics(clip.motion, kFps);
+      const auto &left = k.accel[kKnee[0]], &right = k.accel[kKnee[1]];
+      for (size_t t = 0; t < left.size(); ++t) over += std::max(left[t], right[t]) > limit.accel;
+      frames += static_cast<int>(left.size());
+    }
+    const std::string what = action_labels(ActionInstance{limit.kind})[0];
+    EXPECT_LE(static_cast<double>(over) / frames, limit.share)
+        << what << ": frames with a knee accelerating faster than " << limit.accel << " m/s^2";
   }
 }
 
