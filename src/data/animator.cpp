@@ -171,6 +171,8 @@ struct GaitParams {
   double lift_early = 0.4; // 0..1: how early in the swing the lift peaks (u = 0.5 .. 0.29)
   double heel_pitch = 0.3; // foot pitch at the strike (> 0: toe up, rolling from the heel)
   double toe_pitch = -0.6; // foot pitch at toe-off (< 0: heel up, pushing off from the toe)
+  double push_rate = 5;    // rad/s: the fastest the foot pitches at toe-off
+  double push_ease = 0;    // 0..1: how much of its angular acceleration the foot sheds by toe-off
   double bob = 0.03;       // pelvis rise at mid-stance over double support (< 0: lowest in stance)
   double sway = 0.02;      // pelvis shift towards the stance foot
   double pelvis_yaw = 0.05, crouch = 0.02, lean = 0.04, twist = 0.06;
@@ -199,6 +201,8 @@ GaitParams blend(const GaitParams& a, const GaitParams& b, double w) {
   r.lift_early = lerp(a.lift_early, b.lift_early, w);
   r.heel_pitch = lerp(a.heel_pitch, b.heel_pitch, w);
   r.toe_pitch = lerp(a.toe_pitch, b.toe_pitch, w);
+  r.push_rate = lerp(a.push_rate, b.push_rate, w);
+  r.push_ease = lerp(a.push_ease, b.push_ease, w);
   r.bob = lerp(a.bob, b.bob, w);
   r.sway = lerp(a.sway, b.sway, w);
   r.pelvis_yaw = lerp(a.pelvis_yaw, b.pelvis_yaw, w);
@@ -309,10 +313,11 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   g.duty = 0.57 - 0.04 * v[0];
   g.width = 0.75;
   g.clearance = (0.055 + 0.03 * v[2]) * style.clearance;
-  // The lift peaks early, as the heel rises after toe-off (peaking at mid-swing, lift_early 0.4,
-  // the knee flexed and extended fast: with the push-off below, walk frames with a knee over
-  // Bandai-2's acceleration p99.9 2.0 % at 0.4, 0.3 % here; swing ankle peak up by 1 cm).
-  g.lift_early = 1.0;
+  // The lift peaks early, as the heel rises after toe-off: peaking nearer mid-swing (lift_early
+  // 0.4) the knee flexed and extended fast (walk frames with a knee over Bandai-2's acceleration
+  // p99.9, seed 5, 2000 clips: 3.1 % at 0.4, 1.2 % here; 1.0 gave 0.8 % but flicked the toe of a
+  // turning swing foot in one frame, SynthGait seed 53).
+  g.lift_early = 0.8;
   g.heel_pitch = 0.3 * style.roll;
   g.toe_pitch = -0.65 * style.roll;
   g.bob = 0.05 * style.bob;  // Bandai-2 walks rise and fall 8-10 cm
@@ -507,14 +512,23 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.duty = run ? 0.26 : 0.33;
       g.width = 0.6;
       // The push-off raises the heel behind the body and the swing adds a small lift: a lift of
-      // 0.1-0.18 m on top of the faster push-off flexed the knee to 130 degrees and straightened
-      // it within three frames before the strike (run frames with a knee over Bandai-2's
-      // acceleration p99.9: 9.7 % with that lift, 4.3 % with none, 5.7 % with this one; swing
-      // ankle peak p5-p95 0.28-0.32 m, Bandai-2 0.21-0.53).
+      // 0.1-0.18 m on top of it flexed the knee to 130 degrees and straightened it within three
+      // frames before the strike. Seed 5, 2000 clips: run frames with a knee over Bandai-2's
+      // acceleration p99.9 2.4 % with this lift, 3.0 % with 0.09-0.16 m; floating frames 22.9 %
+      // and 27.4 % (Bandai-2 21.7 %); swing ankle peak p5-p95 0.21-0.25 m and 0.27-0.35 m
+      // (Bandai-2 0.21-0.53).
       g.clearance = (run ? 0.03 + 0.024 * v[2] : 0.024 + 0.012 * v[2]) * style.clearance;
       g.lift_early = 1.0;
       g.heel_pitch = 0.1 * style.roll;
       g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
+      // The heel lifts fast enough for the ankle to rise with the pelvis instead of falling behind
+      // it (at a walk's 5 rad/s a fast run's leg left toe-off stretched to the IK's reach, its knee
+      // held at the soft reach's bend for three frames and then flexed in two), and turns with 30 %
+      // of its angular acceleration left at toe-off, so that the swing does not start with the
+      // ankle whipping forward (at 10 rad/s with all of it, fast runs' ankles left toe-off at
+      // 4.1 m/s, over SynthGait's bound from Bandai-2's contact changes).
+      g.push_rate = 12;
+      g.push_ease = 0.7;
       g.bob = (run ? -0.055 : -0.04) * style.bob;
       // Planted legs reach at most 0.93 of their length (knee bent 43 degrees or more at the strike
       // and toe-off): from straighter, the knee snaps from extending to flexing at each contact
@@ -785,11 +799,6 @@ constexpr double kSettle = 0.35;       // a run that stops stands still this lon
 constexpr double kToeOut[2] = {0.08, -0.08};
 constexpr int kDropRadius = 3;         // frames of the pelvis drop's envelope and smoothing
 constexpr double kMaxRollRate = 6.0;   // rad/s of the foot's pitch at a strike
-// rad/s at a toe-off: a run's push-off lifts the heel this fast so that the ankle rises with the
-// pelvis instead of falling behind it (at 5 rad/s a fast run's leg left toe-off stretched to the
-// IK's reach, its knee held at the soft reach's bend for three frames and then flexed in two; at
-// 10 rad/s the ankle left some toe-offs at 4.1 m/s, over SynthGait's bound from Bandai-2).
-constexpr double kMaxPushRate = 8.0;
 constexpr double kMaxDrop = 0.15;      // m: the pelvis is never lowered further for a leg's reach
 constexpr double kMaxSwingDrop = 0.04; // m: nor further for a swing foot that its leg can pull
 constexpr double kPulledReach = 0.99;  // share of the leg's length that a lifted foot's IK reaches exactly
@@ -843,7 +852,7 @@ struct FootPose {
 struct Stance {
   double t_land = -1e30, t_off = 1e30;
   V3 print;
-  double yaw = 0, heel_pitch = 0, toe_pitch = 0;
+  double yaw = 0, heel_pitch = 0, toe_pitch = 0, push_rate = 5, push_ease = 0;
   double lift = 0, lift_early = 0;  // of the swing that ends in this stance
 };
 
@@ -1112,6 +1121,8 @@ class Stepper {
       if (t_land - t_off < 0.6 * (1 - duty) / g.cadence) continue;  // too short a swing: wait a stride
       prev.t_off = t_off;
       prev.toe_pitch = params(t_off).toe_pitch * intensity(t_off);
+      prev.push_rate = params(t_off).push_rate;
+      prev.push_ease = params(t_off).push_ease;
       Stance s;
       s.t_land = t_land;
       const double t_mid = std::min(t_land + 0.5 * g.duty / g.cadence, t_b_);
@@ -1165,13 +1176,19 @@ class Stepper {
     // The foot rotates fastest at the strike and at toe-off and comes to flat smoothly, so the
     // swing starts and ends with the foot's own velocity.
     const double roll = std::min(0.18, 0.35 * len), push = std::min(0.32, 0.5 * len);
-    // Short stances roll less: the foot turns at most kMaxRollRate at the strike, kMaxPushRate at
+    // Short stances roll less: the foot turns at most kMaxRollRate at the strike, its push rate at
     // toe-off.
     const double strike = std::clamp(s.heel_pitch, -kMaxRollRate * roll / 3, kMaxRollRate * roll / 3);
-    const double leave = std::clamp(s.toe_pitch, -kMaxPushRate * push / 3, kMaxPushRate * push / 3);
+    const double most_leave = s.push_rate * push / (3 - s.push_ease);
+    const double leave = std::clamp(s.toe_pitch, -most_leave, most_leave);
     double pitch = 0;
     if (t < s.t_land + roll) pitch = strike * std::pow(1 - std::clamp((t - s.t_land) / roll, 0.0, 1.0), 3);
-    if (t > s.t_off - push) pitch = leave * std::pow(std::clamp((t - (s.t_off - push)) / push, 0.0, 1.0), 3);
+    if (t > s.t_off - push) {
+      // u^3 (1 + e - e u): zero rate and curvature as the heel leaves the floor; at toe-off the
+      // rate (3 - e) / push of the pitch and (1 - e) of a cubic's angular acceleration.
+      const double u = std::clamp((t - (s.t_off - push)) / push, 0.0, 1.0);
+      pitch = leave * u * u * u * (1 + s.push_ease - s.push_ease * u);
+    }
     const Quat yaw = axis_angle(1, s.yaw);
     const V3 toe = s.print + rotate(yaw, off_[kToe[f]]);
     const V3 heel = V3{s.print.x, kToeClearance, s.print.z} - 0.03 * ahead(s.yaw);
