@@ -93,19 +93,35 @@ inline void gemm_store_row(__global float* crow, const int cols, const int cs, c
   }
 }
 
-#define GEMM_ROW_DECL(r) float16 c##r##a = 0.0f, c##r##b = 0.0f;
+// A tile's accumulators start at zero in the first depth block, from the work-item's saved
+// partial sums (part, 16 vectors per X panel of its group) in the later ones.
+#define GEMM_ROW_DECL(r)                                                  \
+  float16 c##r##a = first_block ? 0.0f : part[q * 2 * PANEL_ROWS + 2 * r], \
+          c##r##b = first_block ? 0.0f : part[q * 2 * PANEL_ROWS + 2 * r + 1];
+#define GEMM_ROW_SAVE(r)                         \
+  part[q * 2 * PANEL_ROWS + 2 * r] = c##r##a;     \
+  part[q * 2 * PANEL_ROWS + 2 * r + 1] = c##r##b;
 // X_AT(r) is X(row + r, p), read as a scalar so that the compiler broadcasts it straight from
 // memory (a load port); one vector load of the 8 values needs a lane shuffle per row on the port
 // the FMAs use, which made the tiles 20-25 % slower.
 #define GEMM_ROW_FMA(r)                            \
   c##r##a = fma((float16)(X_AT(r)), y0, c##r##a); \
   c##r##b = fma((float16)(X_AT(r)), y1, c##r##b);
-#define GEMM_K_LOOP                                                 \
-  for (int p = 0; p < kb; ++p) {                                    \
-    const float16 y0 = vload16(0, yp + (size_t)p * y_ps);           \
-    const float16 y1 = vload16(1, yp + (size_t)p * y_ps);           \
-    GEMM_ROW_FMA(0) GEMM_ROW_FMA(1) GEMM_ROW_FMA(2) GEMM_ROW_FMA(3) \
-    GEMM_ROW_FMA(4) GEMM_ROW_FMA(5) GEMM_ROW_FMA(6) GEMM_ROW_FMA(7) \
+#define GEMM_K_LOOP(rows)                                 \
+  for (int p = 0; p < bk; ++p) {                          \
+    const float16 y0 = vload16(0, yp + (size_t)p * y_ps); \
+    const float16 y1 = vload16(1, yp + (size_t)p * y_ps); \
+    rows                                                  \
+  }
+#define GEMM_FMA_HALF GEMM_ROW_FMA(0) GEMM_ROW_FMA(1) GEMM_ROW_FMA(2) GEMM_ROW_FMA(3)
+#define GEMM_FMA_ALL GEMM_FMA_HALF GEMM_ROW_FMA(4) GEMM_ROW_FMA(5) GEMM_ROW_FMA(6) GEMM_ROW_FMA(7)
+// A panel holding at most 4 of m's rows (the last one, as at m = 49, 98, 196) does only their
+// half of the FMAs; the other accumulators stay unused and are never stored.
+#define GEMM_PANEL_LOOP                                   \
+  if (m - row <= PANEL_ROWS / 2) {                        \
+    GEMM_K_LOOP(GEMM_FMA_HALF)                            \
+  } else {                                                \
+    GEMM_K_LOOP(GEMM_FMA_ALL)                             \
   }
 // Gathered X: row r of the tile, clamped to the last row (its results are not stored).
 #define GEMM_X_ROW(r) const __global float* x##r = xp + (size_t)min(r, last) * x_rs;
@@ -115,52 +131,48 @@ inline void gemm_store_row(__global float* crow, const int cols, const int cs, c
                    b_lo + (bias_mode == 2 ? bias[row + r] : 0.0f),                         \
                    b_hi + (bias_mode == 2 ? bias[row + r] : 0.0f));
 
-// One K-block [k0, k0 + kb) of C = alpha * X Y + beta * C (+ bias) for one 8 x 32 tile of one
-// batch item, X m x k and Y k x n; later blocks pass beta = 1 and no bias. X panel iq starts at
+// Panels of X a work-item may walk (its group) and so keep partial sums of.
+#define MAX_GROUP 8
+
+// One K-block [k0, k0 + kb) of C = alpha * X Y + beta * C (+ bias) for `group` consecutive 8 x 32
+// tiles (one Y panel, `group` X panels) of one batch item, X m x k and Y k x n; later K-blocks
+// pass beta = 1 and no bias. Within the K-block the work-item goes over its group in depth blocks
+// of depth_block, so that the Y panel's block (depth_block x 32 values) stays in L1 while each X
+// panel passes it, keeping each tile's partial sums between blocks; group 1 with depth_block >= kb
+// is one tile over the whole K-block. X panel iq starts at
 // x + iq * x_panel and holds X(row + r, p) at [r * x_rs + p * x_cs]: packed panels, or X in place.
 // x_vec says the 8 values for one p are adjacent (x_rs = 1) and all 8 may be read (zero padding,
 // or rows past m that exist in the buffer); otherwise they are gathered, rows clamped to m. Y
 // panel jq starts at y + jq * y_panel and holds Y(p, col + j) at [p * y_ps + j]; all 32 values
 // may always be read (the host packs Y when they could not), so that columns past n only feed
 // accumulators that are never stored. Consecutive work-items share one panel and
-// stream the other operand's panels: with x_fast they walk X panels (work-item (X panel, Y panel
+// stream the other operand's panels: with x_fast they walk X groups (work-item (X group, Y panel
 // + y_panels * item)), otherwise Y panels. Element (i, j) goes to c[i * c_rs + j * c_cs]: c_cs = 1
 // normally, c_rs = 1 when the host computes C^T = B^T A^T. bias_mode 1 adds bias[j] to column j,
 // 2 adds bias[i] to row i, 0 adds nothing.
-__kernel void gemm_packed_tile(TENSOR(c), TENSOR(x), TENSOR(y), TENSOR(bias), const int m,
-                               const int n, const int k0, const int kb, const int c_rs,
-                               const int c_cs, const int x_panels, const int y_panels,
-                               const int items, const int x_fast, const int x_vec,
-                               const ulong x_panel, const int x_rs, const int x_cs,
-                               const ulong y_panel, const int y_ps, const ulong c_stride,
-                               const ulong x_stride, const ulong y_stride, const int bias_mode,
-                               const float alpha, const float beta) {
+#define GEMM_TILE_PARAMS                                                                        \
+  TENSOR(c), TENSOR(x), TENSOR(y), TENSOR(bias), const int m, const int n, const int k0,        \
+      const int kb, const int c_rs, const int c_cs, const int x_panels, const int y_panels,      \
+      const int items, const int x_fast, const int x_vec, const ulong x_panel, const int x_rs,  \
+      const int x_cs, const ulong y_panel, const int y_ps, const ulong c_stride,                \
+      const ulong x_stride, const ulong y_stride, const int bias_mode, const float alpha,       \
+      const float beta
+#define GEMM_TILE_ARGS                                                                          \
+  c_base, c_off, x_base, x_off, y_base, y_off, bias_base, bias_off, m, n, k0, kb, c_rs, c_cs,   \
+      x_panels, y_panels, items, x_fast, x_vec, x_panel, x_rs, x_cs, y_panel, y_ps, c_stride,   \
+      x_stride, y_stride, bias_mode, alpha, beta
+inline void gemm_tiles(GEMM_TILE_PARAMS, const int group, const int depth_block) {
   BIND(c); BIND(x); BIND(y); BIND(bias);
   const int fast = get_global_id(0);
   const int g = get_global_id(1);
-  const int slow_panels = x_fast ? y_panels : x_panels;
+  const int x_groups = (x_panels + group - 1) / group;
+  const int slow_panels = x_fast ? y_panels : x_groups;
   const int item = g / slow_panels;
-  const int iq = x_fast ? fast : g % slow_panels;
+  const int iq0 = (x_fast ? fast : g % slow_panels) * group;
   const int jq = x_fast ? g % slow_panels : fast;
-  if (item >= items || iq >= x_panels || jq >= y_panels) return;
-  const int row = iq * PANEL_ROWS;
+  if (item >= items || iq0 >= x_panels || jq >= y_panels) return;
+  const int panels = min(group, x_panels - iq0);
   const int col = jq * PANEL_COLS;
-  const __global float* yp = y + item * y_stride + jq * y_panel + (size_t)k0 * y_ps;
-  const __global float* xp = x + item * x_stride + iq * x_panel + (size_t)k0 * x_cs;
-  GEMM_ROW_DECL(0) GEMM_ROW_DECL(1) GEMM_ROW_DECL(2) GEMM_ROW_DECL(3)
-  GEMM_ROW_DECL(4) GEMM_ROW_DECL(5) GEMM_ROW_DECL(6) GEMM_ROW_DECL(7)
-  if (x_vec) {
-#define X_AT(r) xp[(size_t)p * x_cs + r]
-    GEMM_K_LOOP
-#undef X_AT
-  } else {
-    const int last = min(PANEL_ROWS, m - row) - 1;
-    GEMM_X_ROW(0) GEMM_X_ROW(1) GEMM_X_ROW(2) GEMM_X_ROW(3)
-    GEMM_X_ROW(4) GEMM_X_ROW(5) GEMM_X_ROW(6) GEMM_X_ROW(7)
-#define X_AT(r) x##r[p * x_cs]
-    GEMM_K_LOOP
-#undef X_AT
-  }
   const int cols = min(PANEL_COLS, n - col);
   float16 b_lo = 0.0f, b_hi = 0.0f;
   if (bias_mode == 1) {
@@ -169,7 +181,49 @@ __kernel void gemm_packed_tile(TENSOR(c), TENSOR(x), TENSOR(y), TENSOR(bias), co
     b_lo = vload16(0, v);
     b_hi = vload16(1, v);
   }
-  __global float* crow = c + item * c_stride + (size_t)row * c_rs + (size_t)col * c_cs;
-  GEMM_ROW_STORE(0) GEMM_ROW_STORE(1) GEMM_ROW_STORE(2) GEMM_ROW_STORE(3)
-  GEMM_ROW_STORE(4) GEMM_ROW_STORE(5) GEMM_ROW_STORE(6) GEMM_ROW_STORE(7)
+  float16 part[2 * PANEL_ROWS * MAX_GROUP];
+  for (int d0 = 0; d0 == 0 || d0 < kb; d0 += depth_block) {  // K = 0: one empty block
+    const int bk = min(depth_block, kb - d0);
+    const bool first_block = d0 == 0, last_block = d0 + bk >= kb;
+    const __global float* yp =
+        y + item * y_stride + jq * y_panel + (size_t)(k0 + d0) * y_ps;
+    for (int q = 0; q < panels; ++q) {
+      const int iq = iq0 + q;
+      const int row = iq * PANEL_ROWS;
+      const __global float* xp = x + item * x_stride + iq * x_panel + (size_t)(k0 + d0) * x_cs;
+      GEMM_ROW_DECL(0) GEMM_ROW_DECL(1) GEMM_ROW_DECL(2) GEMM_ROW_DECL(3)
+      GEMM_ROW_DECL(4) GEMM_ROW_DECL(5) GEMM_ROW_DECL(6) GEMM_ROW_DECL(7)
+      if (x_vec) {
+#define X_AT(r) xp[(size_t)p * x_cs + r]
+        GEMM_PANEL_LOOP
+#undef X_AT
+      } else {
+        const int last = min(PANEL_ROWS, m - row) - 1;
+        GEMM_X_ROW(0) GEMM_X_ROW(1) GEMM_X_ROW(2) GEMM_X_ROW(3)
+        GEMM_X_ROW(4) GEMM_X_ROW(5) GEMM_X_ROW(6) GEMM_X_ROW(7)
+#define X_AT(r) x##r[p * x_cs]
+        GEMM_PANEL_LOOP
+#undef X_AT
+      }
+      if (!last_block) {
+        GEMM_ROW_SAVE(0) GEMM_ROW_SAVE(1) GEMM_ROW_SAVE(2) GEMM_ROW_SAVE(3)
+        GEMM_ROW_SAVE(4) GEMM_ROW_SAVE(5) GEMM_ROW_SAVE(6) GEMM_ROW_SAVE(7)
+        continue;
+      }
+      __global float* crow = c + item * c_stride + (size_t)row * c_rs + (size_t)col * c_cs;
+      GEMM_ROW_STORE(0) GEMM_ROW_STORE(1) GEMM_ROW_STORE(2) GEMM_ROW_STORE(3)
+      GEMM_ROW_STORE(4) GEMM_ROW_STORE(5) GEMM_ROW_STORE(6) GEMM_ROW_STORE(7)
+    }
+  }
+}
+
+// One tile per work-item over the whole K-block: group 1 and a single depth block are constants
+// here, so the compiler drops the group loop and the partial sums. group and depth_block are
+// unused (both kernels take the same arguments).
+__kernel void gemm_packed_tile(GEMM_TILE_PARAMS, const int group, const int depth_block) {
+  gemm_tiles(GEMM_TILE_ARGS, 1, INT_MAX);
+}
+
+__kernel void gemm_packed_group(GEMM_TILE_PARAMS, const int group, const int depth_block) {
+  gemm_tiles(GEMM_TILE_ARGS, group, depth_block);
 }

@@ -36,6 +36,17 @@ constexpr size_t kFewRereadsY = 16;
 // packing B otherwise).
 constexpr size_t kSwapRows = 32;
 
+// With fewer rows than columns, a work-item computes the tiles of up to kMaxGroup X panels
+// (MAX_GROUP in the kernel: their partial sums) against one Y panel, in depth blocks of
+// kGroupDepth: the Y panel's block (32 KiB) stays in L1 (48 KiB) beside one X panel's block while
+// the group's X panels pass it, instead of streaming all of K from L2 for every tile. The launch
+// keeps at least kItemsPerUnit work-items per compute unit so that PoCL's scheduler can balance
+// the cores (64 x 198 x 4096 as 7 work-items of 8 panels took 1.2x the process CPU time of 56
+// single tiles, one run under load).
+constexpr size_t kMaxGroup = 8;
+constexpr size_t kGroupDepth = 256;
+constexpr size_t kItemsPerUnit = 8;
+
 // Depth of p handled by one work-item of the packing kernels (PACK_DEPTH in the kernel).
 constexpr size_t kPackDepth = 16;
 
@@ -288,21 +299,39 @@ Side in_place_side(const Tensor& z, size_t rows, size_t depth, Strides x, size_t
   return {read_only(z), panels, width * x.rs, x.rs, x.cs, stride, false};
 }
 
+// X panels per work-item (the kernel's group) when X has fewer rows than Y has columns: as many
+// as fit its partial sums (kMaxGroup), fewer where the launch would otherwise have under
+// kItemsPerUnit work-items per compute unit, split evenly (13 panels: 7 and 6, not 8 and 5).
+size_t tile_group(size_t x_panels, size_t y_panels, size_t batch, size_t units) {
+  const size_t enough = kItemsPerUnit * std::max<size_t>(units, 1);
+  size_t groups = ceil_div(x_panels, kMaxGroup);
+  while (groups < x_panels && groups * y_panels * batch < enough) ++groups;
+  return ceil_div(x_panels, groups);
+}
+
 // alpha * X Y (rows x cols, depth k) + beta * C, element (i, j) to c[i * cx.rs + j * cx.cs];
 // bias_mode as in the kernel.
 void tiles(Context& ctx, size_t rows, size_t cols, size_t k, float alpha, const Side& x,
            const Side& y, float beta, const Tensor& c, Strides cx, size_t stride_c, size_t batch,
            const Tensor& bias, int bias_mode) {
   // Stream the operand with fewer rows (its K-block stays in L2); the other's panel stays in L1.
+  // With fewer rows, a work-item takes a group of X panels and goes over them in depth blocks,
+  // the Y panel's block staying in L1 (one launch over all of K).
   const bool x_fast = rows < cols;
-  const size_t fast = x_fast ? x.panels : y.panels;
-  const size_t slow = static_cast<size_t>(as_int((x_fast ? y.panels : x.panels) * batch));
+  const size_t group =
+      x_fast ? tile_group(x.panels, y.panels, batch, ctx.info().compute_units) : 1;
+  const size_t x_groups = ceil_div(x.panels, group);
+  const size_t fast = x_fast ? x_groups : y.panels;
+  const size_t slow = static_cast<size_t>(as_int((x_fast ? y.panels : x_groups) * batch));
   const size_t streamed = (x_fast ? x.panels * kPanelRows : y.panels * kPanelCols) * 4;
-  const size_t block = streamed * k <= kStreamBytes ? std::max<size_t>(k, 1) : kDepthBlock;
+  const size_t whole = std::max<size_t>(k, 1);
+  const size_t block = group > 1 || streamed * k <= kStreamBytes ? whole : kDepthBlock;
+  const size_t depth_block = group > 1 ? kGroupDepth : whole;
   // K = 0 still runs one (empty) block: C = beta * C (+ bias).
   for (size_t k0 = 0; k0 == 0 || k0 < k; k0 += block) {
     const bool first = k0 == 0;
-    ctx.launch("gemm_packed", "gemm_packed_tile", Range::grid(fast, slow, 1, 1), c, x.data, y.data,
+    ctx.launch("gemm_packed", group > 1 ? "gemm_packed_group" : "gemm_packed_tile",
+               Range::grid(fast, slow, 1, 1), c, x.data, y.data,
                bias.empty() ? c : bias, as_int(rows), as_int(cols), as_int(k0),
                as_int(std::min(block, k - k0)), as_int(cx.rs), as_int(cx.cs), as_int(x.panels),
                as_int(y.panels), as_int(batch), static_cast<int>(x_fast),
@@ -310,7 +339,7 @@ void tiles(Context& ctx, size_t rows, size_t cols, size_t k, float alpha, const 
                as_int(x.cs), static_cast<uint64_t>(y.panel), as_int(y.cs),
                static_cast<uint64_t>(stride_c), static_cast<uint64_t>(x.item_stride),
                static_cast<uint64_t>(y.item_stride), first ? bias_mode : 0, alpha,
-               first ? beta : 1.0f);
+               first ? beta : 1.0f, as_int(group), as_int(depth_block));
   }
 }
 
@@ -359,7 +388,13 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
   bool x_full = false;
   Side x = in_place_side(xt, rows, s.k, xs, kPanelRows, x_stride, batch, &x_full);
   x.vec = xs.rs == 1 && x_full;
-  if (rows * s.k > kInPlace && y.panels > kFewRereadsX) {
+  // X is packed when it is large and re-read by many Y panels, except for the grouped tiles
+  // (fewer rows than columns) over contiguous rows of X (x W^T, x W): the in-place gather costs as
+  // many loads as packed panels, and packing costs a launch and a pass over X (generation's 49-392
+  // rows). Where instead the 8 values per k are adjacent (op(A) = A^T), a panel in place spans
+  // twice the cache lines and packing still pays.
+  const bool x_rows_in_place = rows < cols && xs.cs == 1;
+  if (!x_rows_in_place && rows * s.k > kInPlace && y.panels > kFewRereadsX) {
     const PackedOperand layout_x = layout(rows, s.k, kPanelRows, x_stride, batch);
     x = packed_side(pack_operand(ctx, layout_x, xt, xs.rs, xs.cs, x_stride, 0));
   }

@@ -15,7 +15,7 @@
 namespace coamd::test {
 namespace {
 
-// Float accumulation over K <= 260 against a double reference (the bound of tests/ops/test_gemm).
+// Float accumulation over K <= 600 against a double reference (the bound of tests/ops/test_gemm).
 constexpr double kBound = 1e-11;
 
 // How the weight W enters the product. b_nt: C (m x n) = X W^T, W [n, k] is op(B), packed
@@ -237,14 +237,17 @@ TEST(GemmPackCache, ANewStoreNeverSeesAnOldStoresPacking) {
 }
 
 // Few rows times a parameter weight, as generation multiplies: x W^T (a linear layer) and x W, at
-// m through the 8-row tile edges and n, k through the 32- and 16-wide vector edges, against the
+// m through the 8-row tile edges (and the 4-row half of the last panel; 49 and 98 are a motion's
+// tokens without and with guidance) and n, k through the 32- and 16-wide vector edges, against the
 // double reference. These take the direct product over W (not C^T = W x^T, whose 32-column tiles
-// would hold m useful columns); x W^T packs W once and then reuses it. C starts as NaN (beta = 0,
-// with a bias) or random values (beta = 0.5), and the guards around it must stay intact.
+// would hold m useful columns); x W^T packs W once and then reuses it. n = 520, k = 600 run the
+// grouped tiles (up to 8 row panels per work-item) over three depth blocks, the last one partial.
+// C starts as NaN (beta = 0, with a bias) or random values (beta = 0.5), and the guards around it
+// must stay intact.
 TEST(GemmPackCache, FewRowsTimesAWeightMatchTheReferenceAtTileEdges) {
   const Trans N = Trans::no, T = Trans::yes;
-  const int nk[][2] = {{33, 17}, {31, 70}, {100, 16}};
-  for (const int m : {1, 2, 7, 8, 9, 15, 16, 17, 31, 32, 33, 63, 64, 65})
+  const int nk[][2] = {{33, 17}, {31, 70}, {100, 16}, {520, 600}};
+  for (const int m : {1, 2, 7, 8, 9, 15, 16, 17, 31, 32, 33, 48, 49, 50, 63, 64, 65, 97, 98, 99})
     for (const auto& [n, k] : nk)
       for (const Trans tb : {T, N}) {
         const bool bias = m % 2 == 1;

@@ -105,10 +105,16 @@ class GemmTest : public ::testing::TestWithParam<GemmBackend> {
   }
 };
 
-// Each dimension in turn runs through the tile edges (8-row and 32-column tiles) while the others
-// stay at awkward sizes; the transposes rotate along.
+// Each dimension in turn runs through the tile edges (8-row and 32-column tiles, and the 4-row
+// half of the last row panel) while the others stay at awkward sizes; the transposes rotate
+// along. Then the rows again (generation's 49 and 98 among them) beside more columns than rows and
+// a K of two depth blocks (256 + 44): the packed kernel's grouped tiles, several row panels per
+// work-item with partial sums kept between the blocks, in groups of 1-8 panels (n = 200 makes
+// groups smaller so that the launch has enough work-items, n = 520 allows 8), with bias and NaN
+// in C or beta = 0.5 in turn.
 TEST_P(GemmTest, MatchesReferenceAtEdgeSizes) {
-  const std::vector<int> sizes = {1, 15, 16, 17, 31, 32, 33, 63, 64, 65, 127, 129};
+  const std::vector<int> sizes = {1,  15, 16, 17, 31, 32, 33, 48,  49,  50,
+                                  63, 64, 65, 97, 98, 99, 127, 129};
   const Trans t[4][2] = {{Trans::no, Trans::no},
                          {Trans::no, Trans::yes},
                          {Trans::yes, Trans::no},
@@ -122,6 +128,14 @@ TEST_P(GemmTest, MatchesReferenceAtEdgeSizes) {
       ++turn;
       check(c);
     }
+  for (int rows : sizes) {
+    if (rows > 99) continue;
+    Case c{rows, turn % 2 == 0 ? 200 : 520, 300, t[turn % 4][0], t[turn % 4][1]};
+    c.bias = turn % 3 == 0;
+    c.beta = c.bias ? 0.0f : 0.5f;
+    ++turn;
+    check(c);
+  }
 }
 
 // m = 13 takes the packed kernel's C^T = B^T A^T path (few rows), m = 37 the direct one.
@@ -150,11 +164,16 @@ TEST_P(GemmTest, CoversEveryOperandPath) {
                   {70, 45, 300, N, N},    // X gathered; Y's last panel would overrun: packed
                   {13, 160, 90, N, N},    // C^T: X = B^T as vectors, Y = A^T packed
                   {13, 161, 90, T, T},    // C^T: X = B^T gathered, Y = A^T in place (padded)
-                  {65, 40, 4200, N, T}};  // K-blocks
+                  {65, 40, 4200, N, T},   // K-blocks
+                  {98, 161, 600, N, T},   // grouped tiles, depth blocks: X gathered in place
+                  {49, 161, 600, T, N},   // ... X (A^T) in place as vectors (padding past m)
+                  {64, 198, 1100, T, N}}; // ... few columns: groups of 3, one launch over K
   cases[3].pad = 2;
   cases[6].pad = 19;
   cases[7].bias = true;
   cases[7].beta = 0.0f;
+  cases[9].pad = 7;
+  cases[10].beta = 1.0f;
   for (const Case& c : cases) check(c);
   Case accumulate = cases[7];
   accumulate.bias = false;
@@ -217,14 +236,17 @@ TEST_P(GemmTest, StridedBatchedMatchesReference) {
     bool shared_b;  // stride_b = 0: every item multiplies by the same B
     float beta;
   };
-  // Attention shapes (scores Q K^T and weights times V) plus edges, a broadcast operand and items
-  // large enough for the packed kernel to pack A.
+  // Attention shapes (scores Q K^T and weights times V) plus edges, a broadcast operand, items
+  // large enough for the packed kernel to pack A, and grouped tiles over two depth blocks (one
+  // with a shared B).
   const BatchCase cases[] = {{6, 49, 49, 64, Trans::no, Trans::yes, false, 0.0f},
                              {3, 49, 64, 49, Trans::no, Trans::no, false, 1.0f},
                              {4, 17, 33, 65, Trans::yes, Trans::yes, false, 0.5f},
                              {5, 40, 9, 15, Trans::yes, Trans::no, true, 0.0f},
                              {3, 7, 50, 20, Trans::no, Trans::yes, true, 0.5f},
-                             {2, 65, 33, 1100, Trans::no, Trans::no, false, 1.0f}};
+                             {2, 65, 33, 1100, Trans::no, Trans::no, false, 1.0f},
+                             {3, 98, 200, 300, Trans::yes, Trans::no, false, 0.5f},
+                             {4, 49, 520, 300, Trans::no, Trans::yes, true, 0.0f}};
   for (const auto& bc : cases) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE("batch=" + std::to_string(bc.batch) + " m=" + std::to_string(bc.m) +
