@@ -46,6 +46,16 @@ constexpr size_t kSwapRows = 32;
 constexpr size_t kMaxGroup = 8;
 constexpr size_t kGroupDepth = 256;
 constexpr size_t kItemsPerUnit = 8;
+// Grouped tiles only while the column operand (the weight) is at most this large: they measured
+// 1.15-1.39x faster than single tiles at 49-196 x 512 x 1536 (6 MiB and under), mixed (0.59-1.9x
+// by run order) at 1792 x 1792 and slower in every run at 4096 x 1024 (49 rows: 7.07 against
+// 5.11 ms), on the shared machine at load 9-12.
+constexpr size_t kGroupMaxWeightBytes = size_t(6) << 20;
+
+// The grouped-tile path: fewer rows than columns and a weight within kGroupMaxWeightBytes.
+bool grouped_tiles(size_t rows, size_t cols, size_t k) {
+  return rows < cols && cols * k * sizeof(float) <= kGroupMaxWeightBytes;
+}
 
 // Depth of p handled by one work-item of the packing kernels (PACK_DEPTH in the kernel).
 constexpr size_t kPackDepth = 16;
@@ -319,7 +329,7 @@ void tiles(Context& ctx, size_t rows, size_t cols, size_t k, float alpha, const 
   // the Y panel's block staying in L1 (one launch over all of K).
   const bool x_fast = rows < cols;
   const size_t group =
-      x_fast ? tile_group(x.panels, y.panels, batch, ctx.info().compute_units) : 1;
+      grouped_tiles(rows, cols, k) ? tile_group(x.panels, y.panels, batch, ctx.info().compute_units) : 1;
   const size_t x_groups = ceil_div(x.panels, group);
   const size_t fast = x_fast ? x_groups : y.panels;
   const size_t slow = static_cast<size_t>(as_int((x_fast ? y.panels : x_groups) * batch));
@@ -393,7 +403,7 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
   // many loads as packed panels, and packing costs a launch and a pass over X (generation's 49-392
   // rows). Where instead the 8 values per k are adjacent (op(A) = A^T), a panel in place spans
   // twice the cache lines and packing still pays.
-  const bool x_rows_in_place = rows < cols && xs.cs == 1;
+  const bool x_rows_in_place = grouped_tiles(rows, cols, s.k) && xs.cs == 1;
   if (!x_rows_in_place && rows * s.k > kInPlace && y.panels > kFewRereadsX) {
     const PackedOperand layout_x = layout(rows, s.k, kPanelRows, x_stride, batch);
     x = packed_side(pack_operand(ctx, layout_x, xt, xs.rs, xs.cs, x_stride, 0));
