@@ -195,6 +195,7 @@ struct Generator::Impl {
   StagedUpload<int32_t> up_lengths, up_rows;
   TrainingMask mask;
   uint64_t transformer_seed = 0;
+  float loss_scale = 1.0f;  // a shard's weight in its global batch's loss (GeneratorShard)
   bool has_forward = false;
 
   // Inference transformer over S = B or 2B samples.
@@ -300,7 +301,7 @@ int64_t Generator::transformer_parameters() const {
 
 int64_t Generator::head_parameters() const { return params_.parameter_count() - transformer_parameters(); }
 
-void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool train) {
+void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool train, const GeneratorShard& shard) {
   const int B = batch.batch, L = batch.length, D = config_.transformer.channels,
             C = config_.transformer.condition, K = config_.multiplier;
   require(B > 0 && L > 0, "generator forward: batch and length must be positive (got " +
@@ -317,7 +318,20 @@ void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool tr
           "generator forward: " + std::to_string(batch.lengths.size()) + " lengths for a batch of " +
               std::to_string(B));
   Impl& m = *impl_;
-  m.mask = training_mask(config_, batch.lengths, L, step_seed);
+  // The whole batch's mask (the batch itself, or the shard's global batch), and the shard's part.
+  const bool whole = shard.lengths.empty();
+  const int first = whole ? 0 : shard.first;
+  require(whole || (first >= 0 && first + B <= static_cast<int>(shard.lengths.size()) &&
+                    std::equal(batch.lengths.begin(), batch.lengths.end(), shard.lengths.begin() + first)),
+          "generator forward: the batch's lengths are not samples [" + std::to_string(first) + ", " +
+              std::to_string(first + B) + ") of its shard's global batch of " + std::to_string(shard.lengths.size()));
+  require(shard.replicas >= 1, "generator forward: a shard needs a positive replica count");
+  TrainingMask global = training_mask(config_, whole ? batch.lengths : shard.lengths, L, step_seed);
+  const auto shard_rows = global.roles.begin() + int64_t(first) * L;
+  const int64_t loss_before = std::count_if(global.roles.begin(), shard_rows, in_loss),
+                loss_total = std::count_if(global.roles.begin(), global.roles.end(), in_loss);
+  m.mask.roles.assign(shard_rows, shard_rows + int64_t(B) * L);
+  m.mask.text_dropped.assign(global.text_dropped.begin() + first, global.text_dropped.begin() + first + B);
   if (B != m.batch || L != m.length) {
     const size_t elements = slots_size(train_slots(config_, B, L)) +
                             masked_transformer_acts_size(config_.transformer, B, L) +
@@ -342,8 +356,9 @@ void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool tr
     std::copy_n(latent, D, tokens.begin() + r * D);
     keep[r] = role == TokenRole::mask_token ? 0.0f : 1.0f;
     masked[r] = role == TokenRole::mask_token ? 1.0f : 0.0f;
-    if (role == TokenRole::noise)
-      for (int c = 0; c < D; ++c) tokens[r * D + c] = static_cast<float>(philox::normal(noise_seed, r * D + c));
+    if (role == TokenRole::noise)  // drawn at the token's place in the whole batch
+      for (int c = 0; c < D; ++c)
+        tokens[r * D + c] = static_cast<float>(philox::normal(noise_seed, (size_t(first) * L + r) * D + c));
     if (in_loss(role)) {
       loss_rows.push_back(static_cast<int32_t>(r));
       x1.insert(x1.end(), latent, latent + D);
@@ -375,6 +390,7 @@ void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool tr
   m.up_lengths(ctx_, m.train_lengths, std::vector<int32_t>(batch.lengths.begin(), batch.lengths.end()));
 
   m.transformer_seed = philox::derive_seed(step_seed, kStreamTransformer);
+  if (first > 0) m.transformer_seed = philox::derive_seed(m.transformer_seed, uint64_t(first));
   masked_transformer_forward(ctx_, config_.transformer, m.t_acts, m.tp, t.tokens, t.keep, t.masked,
                              t.text, m.train_lengths, train, m.transformer_seed);
   // The diffusion batch multiplier: K copies of every loss token's condition and target; head
@@ -383,8 +399,17 @@ void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool tr
   ops::embedding_forward(ctx_, f.z_rep, z, m.rows, m.host_rows);
   for (int k = 0; k < K; ++k) copy(ctx_, f.x1_rep.slice(k * n, n), f.x1);
   if (R > n * K) fill(ctx_, f.x1_rep.slice(n * K, R - n * K), 0.0f);
-  ops::uniform_noise(ctx_, f.t, philox::derive_seed(step_seed, kStreamFlowTime), 0, 0.0f, 1.0f);
-  ops::gaussian_noise(ctx_, f.x0, philox::derive_seed(step_seed, kStreamFlowNoise), 0, 0.0f, 1.0f);
+  // Flow times and noise of the whole batch's head rows: copy k of its loss token i is row
+  // k n_total + i, so the shard's tokens (from loss_before on) draw K runs of n; the padding rows
+  // draw from the end of the whole batch's rows (any finite values: they are out of the loss).
+  const uint64_t time_seed = philox::derive_seed(step_seed, kStreamFlowTime),
+                 flow_noise_seed = philox::derive_seed(step_seed, kStreamFlowNoise);
+  for (int k = 0; k <= K; ++k) {
+    const int64_t rows = k < K ? n : R - n * K, at = k < K ? k * loss_total + loss_before : K * loss_total;
+    if (rows == 0) continue;
+    ops::uniform_noise(ctx_, f.t.slice(k * n, rows), time_seed, uint64_t(at), 0.0f, 1.0f);
+    ops::gaussian_noise(ctx_, f.x0.slice(k * n, rows), flow_noise_seed, uint64_t(at) * D, 0.0f, 1.0f);
+  }
   // u = x1 - x0; x_t = x0 + t u (= t x1 + (1 - t) x0).
   copy(ctx_, f.u, f.x1_rep);
   ops::axpy(ctx_, f.u, f.x0, -1.0f);
@@ -393,6 +418,8 @@ void Generator::forward(const GeneratorBatch& batch, uint64_t step_seed, bool tr
   ops::add_forward(ctx_, f.x_t, f.x_t, f.x0);
   flow_head_forward(ctx_, config_.head, m.h_acts, m.hp, f.x_t, f.t, f.z_rep);
   ops::regression_loss_forward(ctx_, ops::Regression::mse, t.loss, m.h_acts.v, f.u, f.loss_mask);
+  m.loss_scale = static_cast<float>(double(shard.replicas) * double(n) / double(loss_total));
+  if (m.loss_scale != 1.0f) ops::scale_forward(ctx_, t.loss, t.loss, m.loss_scale);
   m.has_forward = true;
 }
 
@@ -414,7 +441,7 @@ void Generator::backward() {
   const TB& t = m.tb;
   const FB& f = m.fb;
   ops::regression_loss_backward(ctx_, ops::Regression::mse, f.d_v, m.h_acts.v, f.u, f.loss_mask,
-                                1.0f, 1.0f);
+                                1.0f, m.loss_scale);
   flow_head_backward(ctx_, config_.head, f.d_z_rep, m.hg, m.h_scratch, f.d_v, m.h_acts, m.hp,
                      f.x_t, f.t, f.z_rep);
   // The gather's backward sums the K copies of each loss token (padding rows carry zero); the

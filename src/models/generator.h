@@ -77,6 +77,20 @@ struct TrainingMask {
 TrainingMask training_mask(const GeneratorConfig& config, const std::vector<int>& lengths,
                            int length, uint64_t seed);
 
+// A shard of a global training batch (data-parallel training, train/replicas.h): the batch given
+// to Generator::forward is samples [first, first + its size) of a global batch with these lengths.
+// The shard draws the whole batch's masks, corruptions, noise tokens, flow times and flow noise for
+// its own samples (they are positional in the batch and in its loss tokens, and every replica
+// computes the whole batch's mask on the host, so no replica needs another's), and its loss is
+// replicas x (its loss tokens / the batch's) x its mean: the mean of the shards' losses and
+// gradients is the whole batch's, however unequally the masked tokens fall. The transformer's
+// dropout is the one draw that is the shard's own (another stream for first > 0).
+struct GeneratorShard {
+  std::vector<int> lengths;  // of the whole batch; empty: the batch is the whole batch
+  int first = 0;
+  int replicas = 1;
+};
+
 enum class OdeSolver { euler, heun };
 struct FlowSampling {
   int steps = 32;
@@ -107,8 +121,10 @@ class Generator {
 
   // Training: masks, corrupts and runs transformer + head on the batch, leaving the flow loss on
   // the device (loss(), one element); nothing is read back. Deterministic in step_seed. With
-  // train = false the transformer's dropout is off (a held-out loss), all else the same.
-  void forward(const GeneratorBatch& batch, uint64_t step_seed, bool train = true);
+  // train = false the transformer's dropout is off (a held-out loss), all else the same. With a
+  // shard, the batch is that shard of a global batch (GeneratorShard).
+  void forward(const GeneratorBatch& batch, uint64_t step_seed, bool train = true,
+               const GeneratorShard& shard = {});
   Tensor loss() const;
   float read_loss() const;  // synchronises
   // Gradients of the last forward's loss, accumulated (+=) into params().grads.

@@ -19,8 +19,11 @@ using ops::Activation;
 
 std::string fc(int i) { return "fc" + std::to_string(i); }
 std::string norm(int i) { return "norm" + std::to_string(i); }
-// Hidden layer i draws its dropout mask from this offset of the pass's stream.
-uint64_t dropout_offset(int i) { return static_cast<uint64_t>(i) << 40; }
+// Hidden layer i (of width h) draws its dropout mask from this offset of the pass's stream, from
+// sample `first` of the whole batch on.
+uint64_t dropout_offset(int i, int first, int h) {
+  return (static_cast<uint64_t>(i) << 40) + static_cast<uint64_t>(first) * static_cast<uint64_t>(h);
+}
 
 }  // namespace
 
@@ -63,6 +66,7 @@ struct LengthPredictor::Impl {
   Tensor text, targets, logits, d_logits, probs, loss;
   bool train = false, has_forward = false;
   uint64_t seed = 0;
+  int first = 0;  // the batch's first sample in the whole batch (its dropout draws)
 };
 
 LengthPredictor::LengthPredictor(Context& ctx, const LengthPredictorConfig& config, uint64_t seed)
@@ -97,7 +101,7 @@ LengthPredictor::LengthPredictor(Context& ctx, const LengthPredictorConfig& conf
 
 LengthPredictor::~LengthPredictor() = default;
 
-void LengthPredictor::run(const std::vector<float>& text, bool train, uint64_t seed) {
+void LengthPredictor::run(const std::vector<float>& text, bool train, uint64_t seed, int first) {
   const int C = config_.input;
   require(!text.empty() && text.size() % C == 0,
           "length predictor: text holds " + std::to_string(text.size()) + " values, not a multiple of " +
@@ -130,6 +134,7 @@ void LengthPredictor::run(const std::vector<float>& text, bool train, uint64_t s
   upload(ctx_, m.text, text);
   m.train = train;
   m.seed = seed;
+  m.first = first;
   const Tensor* x = &m.text;
   const int last = static_cast<int>(config_.hidden.size()) - 1;
   for (int i = 0; i <= last; ++i) {
@@ -139,15 +144,16 @@ void LengthPredictor::run(const std::vector<float>& text, bool train, uint64_t s
                            params_.param(norm(i) + ".bias"), config_.eps);
     ops::activation_forward(ctx_, Activation::leaky_relu, l.act, l.ln, config_.slope);
     ops::dropout_forward(ctx_, l.out, l.act, train && i < last ? config_.dropout : 0.0f, seed,
-                         dropout_offset(i));
+                         dropout_offset(i, first, config_.hidden[i]));
     x = &l.out;
   }
   ops::linear_forward(ctx_, m.logits, *x, params_.param("out.weight"), params_.param("out.bias"));
 }
 
 void LengthPredictor::forward(const std::vector<float>& text, const std::vector<int>& targets,
-                              bool train, uint64_t seed) {
-  run(text, train, seed);
+                              bool train, uint64_t seed, int first) {
+  require(first >= 0, "length predictor: a negative first sample");
+  run(text, train, seed, first);
   Impl& m = *impl_;
   require(static_cast<int>(targets.size()) == m.batch,
           "length predictor: " + std::to_string(targets.size()) + " targets for a batch of " +
@@ -174,7 +180,7 @@ void LengthPredictor::backward() {
   for (int i = last; i >= 0; --i) {
     const Impl::Layer& l = m.layers[i];
     ops::dropout_backward(ctx_, l.d_act, l.d_out, m.train && i < last ? config_.dropout : 0.0f, m.seed,
-                          dropout_offset(i));
+                          dropout_offset(i, m.first, config_.hidden[i]));
     ops::activation_backward(ctx_, Activation::leaky_relu, l.d_ln, l.d_act, l.ln, config_.slope);
     ops::layernorm_backward(ctx_, l.d_lin, params_.grad(norm(i) + ".weight"), params_.grad(norm(i) + ".bias"),
                             l.d_ln, l.lin, l.mean, l.rstd, params_.param(norm(i) + ".weight"));
@@ -186,7 +192,7 @@ void LengthPredictor::backward() {
 }
 
 std::vector<float> LengthPredictor::probabilities(const std::vector<float>& text) {
-  run(text, false, 0);
+  run(text, false, 0, 0);
   ops::softmax_forward(ctx_, impl_->probs, impl_->logits, config_.classes);
   return download(ctx_, impl_->probs);
 }

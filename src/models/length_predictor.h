@@ -41,9 +41,11 @@ class LengthPredictor {
 
   // text [B, input] on the host, targets [B] classes (token lengths; outside [0, classes) ignores
   // the sample). The mean cross-entropy stays on the device in loss(). Dropout when train, from
-  // Philox stream `seed`.
+  // Philox stream `seed`; with `first`, the batch is a shard from sample `first` of a whole batch
+  // and draws that batch's dropout masks of its samples (data-parallel training: equal shards'
+  // mean losses average to the whole batch's when every target is valid).
   void forward(const std::vector<float>& text, const std::vector<int>& targets, bool train,
-               uint64_t seed);
+               uint64_t seed, int first = 0);
   Tensor loss() const;
   float read_loss() const;  // synchronises
   // Gradients of the last forward's loss, accumulated (+=) into params().grads.
@@ -56,7 +58,7 @@ class LengthPredictor {
   struct Impl;
 
  private:
-  void run(const std::vector<float>& text, bool train, uint64_t seed);
+  void run(const std::vector<float>& text, bool train, uint64_t seed, int first);
   Context& ctx_;
   LengthPredictorConfig config_;
   ParamStore params_;

@@ -89,6 +89,8 @@ GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostr
   require(!o.ae.empty() && !o.text.empty(), name + ": an autoencoder (--ae) and a text encoder (--text) are required");
   require(o.batch > 0 && o.max_frames >= 4 && o.eval_samples >= 0 && o.encode_batch > 0,
           name + ": batch and encode batch must be positive, max_frames at least 4, eval_samples not negative");
+  // This replica's samples of each global batch (all of them when training alone).
+  const Shard shard = batch_shard(o.replicas, o.batch, name);
 
   // The checkpoints first: a bad one stops the run before any data is read or any cache written.
   const AeCheckpoint ae = read_ae_checkpoint(o.ae);
@@ -167,8 +169,13 @@ GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostr
   if (parts.has_length_predictor)
     lengths = std::make_unique<models::LengthPredictor>(ctx, parts.length_predictor, o.seed + 1);
 
-  models::GeneratorBatch batch = empty_batch(B, L, D, C);
-  std::vector<int> targets(B);
+  // The shard's samples; the whole batch's lengths give every replica the whole batch's mask.
+  models::GeneratorBatch batch = empty_batch(shard.size, L, D, C);
+  std::vector<int> targets(shard.size);
+  models::GeneratorShard whole;
+  whole.lengths.assign(B, 1);
+  whole.first = shard.first;
+  whole.replicas = o.replicas ? o.replicas->count() : 1;
   Trainable network;
   network.name = name;
   network.params = &gen.params();
@@ -184,14 +191,18 @@ GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostr
       const int n = m > 1 && pick(rng, 3) == 0 ? m - 1 : m;  // spec §3.2: one unit less with p 1/3
       const int offset = static_cast<int>(pick(rng, size_t(m - n + 1)));
       const auto& captions = train.dataset.entries[e].captions;
-      put_sample(batch, b, train, e, offset, n, captions[pick(rng, captions.size())].text);
-      targets[b] = m;
+      const std::string& caption = captions[pick(rng, captions.size())].text;
+      whole.lengths[b] = n;
+      const int own = b - shard.first;
+      if (own < 0 || own >= shard.size) continue;
+      put_sample(batch, own, train, e, offset, n, caption);
+      targets[own] = m;
     }
   };
   network.forward = [&](uint64_t seed) {
-    gen.forward(batch, seed);
+    gen.forward(batch, seed, true, whole);
     if (!lengths) return Losses{{gen.loss()}, Tensor{}};
-    lengths->forward(batch.text, targets, true, ops::philox::derive_seed(seed, kLengthDropoutStream));
+    lengths->forward(batch.text, targets, true, ops::philox::derive_seed(seed, kLengthDropoutStream), shard.first);
     return Losses{{gen.loss(), lengths->loss()}, gen.loss()};  // the logged loss: the flow loss
   };
   network.backward = [&] {
@@ -199,6 +210,8 @@ GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostr
     if (lengths) lengths->backward();
   };
   network.describe = [&](io::Safetensors& f) { describe_generator(f, parts); };
+  network.sharded = true;
+  network.draws_whole_batch = true;  // the masks, corruptions and flow draws are the whole batch's
   network.options = {{"batch", B}, {"data", o.data_dir}, {"split", o.split}, {"max_frames", max_frames},
                      {"eval_split", heldout_split}, {"eval_samples", o.eval_samples}};
 

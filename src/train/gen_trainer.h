@@ -8,6 +8,11 @@
 // checkpoint's sampling weights are), clipping, --log, progress and exact --resume as every trainer;
 // the length predictor (models/length_predictor.h) is trained on the same steps and saved in the
 // same checkpoint (train/gen_checkpoint.h); a held-out flow loss on another split every eval_every steps.
+// Data-parallel (LoopOptions::replicas, `mpirun -np N coamd train generator`): each replica trains
+// its shard of every global batch with the whole batch's masks and flow draws and a loss weighted
+// by its share of the batch's masked tokens (models::GeneratorShard): N replicas follow the one
+// process with the same global batch to fp32 rounding (dropout 0; the transformer's dropout masks
+// are each shard's own).
 #pragma once
 
 #include <iosfwd>

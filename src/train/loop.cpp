@@ -327,7 +327,7 @@ LoopReport run_training(Context& ctx, Trainable& n, const LoopOptions& o, std::o
   while (step < o.steps) {
     n.batch(rng, step);
     for (Trained& t : stores) t.params.zero_grads(ctx);
-    const bool full = pending.push(n.forward(replica_seed(step_seed(seed, step), rank)), step);
+    const bool full = pending.push(n.forward(replica_seed(step_seed(seed, step), n.draws_whole_batch ? 0 : rank)), step);
     n.backward();
     if (replicas) sum_gradients(step);
     const float lr = o.schedule.at(step);

@@ -29,7 +29,13 @@
 // the backward pass the flat gradients of every store are summed over the replicas in one call and
 // divided by their count: a shard's loss is the mean over its samples, so the mean of the shards'
 // gradients is the whole batch's. The logged losses are the replicas' mean too. Device randomness
-// of replica r > 0 comes from a seed of its own (shards draw apart, not the whole batch's draws).
+// of replica r > 0 comes from a seed of its own (shards draw apart, not the whole batch's draws),
+// unless the network sets Trainable::draws_whole_batch.
+// A loss that is a mean over something other than the samples (the generator's masked tokens,
+// whose count differs between shards) is not the mean of the shards' means: such a network
+// weights its shard's loss itself, to replicas x (its share of the whole batch's count) x its
+// mean (models::GeneratorShard), so that the loop's plain mean is still the whole batch's loss and
+// gradient; the counts come from the whole batch, which every replica draws on the host.
 // Replica 0 alone logs, evaluates and writes checkpoints; a checkpoint resumes on any replica count
 // that divides the batch.
 #pragma once
@@ -91,6 +97,10 @@ struct Trainable {
   // Built for its shard of the global batch (batch_shard of LoopOptions::replicas): what training
   // with more than one replica requires.
   bool sharded = false;
+  // The network draws its shard's part of the whole batch's device randomness itself: forward gets
+  // the run's step seed on every replica (not one of the replica's own), so that N replicas compute
+  // the one-process gradient (models::GeneratorShard).
+  bool draws_whole_batch = false;
 };
 
 struct LoopOptions {

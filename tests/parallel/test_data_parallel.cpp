@@ -1,6 +1,6 @@
-// Data-parallel training (issue 17, train/replicas.h) on the autoencoder's trainer, tiny preset:
-// replicas of one run against one process with the same global batch, resume across replica
-// counts, the batch's divisibility, and a replica that stops. Under mpirun (ctest's
+// Data-parallel training (issue 17, train/replicas.h) on the autoencoder's and the generator's
+// trainers, tiny presets: replicas of one run against one process with the same global batch,
+// resume across replica counts, the batch's divisibility, and a replica that stops (the AE's). Under mpirun (ctest's
 // parallel_mpi2: `mpirun -np 2 test_parallel`) the replicas are the job's ranks; run plainly they
 // are threads of this process with a context each (several devices of one machine).
 #include <gtest/gtest.h>
@@ -16,13 +16,16 @@
 #include <functional>
 #include <memory>
 #include <thread>
+#include <utility>
 
 #include "expect_error.h"
 #include "io/safetensors.h"
 #include "op_test.h"
 #include "runtime/context.h"
 #include "synth_fixture.h"
+#include "random_checkpoints.h"
 #include "train/ae_trainer.h"
+#include "train/gen_trainer.h"
 #include "train/replicas.h"
 
 namespace coamd::test {
@@ -165,27 +168,92 @@ void expect_close_losses(const std::vector<float>& a, const std::vector<float>& 
 
 constexpr int kSteps = 6, kReplicas = 2;
 
+// A trainer under test: its tiny runs' options (by name and step count) and its training call.
+template <class Options>
+struct Trainer {
+  std::function<Options(const std::string& name, int steps)> run;
+  std::function<train::LoopReport(Context&, const Options&)> train;
+};
+
+const Trainer<train::AeTrainOptions>& autoencoder() {
+  static const Trainer<train::AeTrainOptions> t{
+      [](const std::string& name, int steps) { return tiny_run(name, steps); },
+      [](Context& c, const train::AeTrainOptions& o) -> train::LoopReport { return train::train_autoencoder(c, o); }};
+  return t;
+}
+
+// The generator over a random tiny autoencoder and recognizer (rank 0 saves them once), with its
+// length predictor: the flow loss is a mean over the masked tokens, whose count differs between
+// shards, so the shards' weights decide whether the replicas follow the one-process run.
+train::GenTrainOptions tiny_generator_run(const std::string& name, int steps) {
+  static const std::pair<std::string, std::string> frozen = [] {
+    const std::string data = (scratch() / "synth").string(), ae = (scratch() / "gen-ae.safetensors").string(),
+                      text = (scratch() / "gen-text.safetensors").string();
+    if (rank() == 0) {
+      save_random_autoencoder(data, ae, 3);
+      save_random_recognizer(data, text);
+    }
+    barrier();
+    return std::make_pair(ae, text);
+  }();
+  train::GenTrainOptions o;
+  o.data_dir = (scratch() / "synth").string();
+  o.ae = frozen.first;
+  o.text = frozen.second;
+  o.cache_dir = (scratch() / "gen-cache").string();  // latents and captions encoded once
+  o.preset = "tiny";
+  o.dropout = 0.0f;  // the transformer's dropout is the one draw each shard makes its own
+  o.max_frames = 64;
+  o.steps = steps;
+  o.batch = 4;
+  o.warmup = 2;
+  o.lr = 2e-3f;
+  o.schedule = "constant";
+  o.max_grad_norm = 1.0f;
+  o.ema_decay = 0.9f;
+  o.eval_every = 0;
+  o.seed = 23 + GTEST_FLAG_GET(random_seed);
+  o.log_every = 0;
+  o.out = (scratch() / ("gen-" + name + ".safetensors")).string();
+  return o;
+}
+
+const Trainer<train::GenTrainOptions>& generator() {
+  static const Trainer<train::GenTrainOptions> t{
+      tiny_generator_run,
+      [](Context& c, const train::GenTrainOptions& o) -> train::LoopReport { return train::train_generator(c, o); }};
+  return t;
+}
+
 // One process, the whole batch: the reference (rank 0 computes it, the others wait).
-train::AeTrainReport alone(const train::AeTrainOptions& o) {
-  train::AeTrainReport report;
-  if (rank() == 0) report = train::train_autoencoder(ctx(), o);
+template <class Options>
+train::LoopReport alone(const Trainer<Options>& trainer, const Options& o) {
+  train::LoopReport report;
+  if (rank() == 0) report = trainer.train(ctx(), o);
   barrier();
   return report;
 }
 
-TEST(DataParallel, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
-  const train::AeTrainOptions init = tiny_run("init", 0);
-  const train::AeTrainOptions whole = tiny_run("whole", kSteps), split = tiny_run("split", kSteps);
-  alone(init);
-  const train::AeTrainReport reference = alone(whole);
-  train::AeTrainReport report;
+// Trains `options` on kReplicas replicas; replica 0's report.
+template <class Options>
+train::LoopReport on_two(const Trainer<Options>& trainer, const Options& options) {
+  train::LoopReport report;
   rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
-    train::AeTrainOptions o = split;
+    Options o = options;
     o.replicas = r;
-    const train::AeTrainReport got = train::train_autoencoder(c, o);
+    const train::LoopReport got = trainer.train(c, o);
     if (r->rank() == 0) report = got;
   }));
   barrier();
+  return report;
+}
+
+template <class Options>
+void expect_replicas_train_like_one_process(const Trainer<Options>& trainer) {
+  const Options init = trainer.run("init", 0), whole = trainer.run("whole", kSteps), split = trainer.run("split", kSteps);
+  alone(trainer, init);
+  const train::LoopReport reference = alone(trainer, whole);
+  const train::LoopReport report = on_two(trainer, split);
   if (rank() != 0) return;
   EXPECT_EQ(report.replicas, kReplicas);
   EXPECT_GT(report.sum_seconds, 0.0);
@@ -193,42 +261,21 @@ TEST(DataParallel, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
   expect_same_run(split.out, whole.out, init.out);
 }
 
-TEST(DataParallel, RunsWithTheSameReplicaCountAreBitIdentical) {
-  for (const char* name : {"first", "second"})
-    rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
-      train::AeTrainOptions o = tiny_run(name, 4);
-      o.replicas = r;
-      train::train_autoencoder(c, o);
-    }));
-  barrier();
-  if (rank() == 0) expect_bitwise_equal(tiny_run("first", 4).out, tiny_run("second", 4).out);
-}
-
-TEST(DataParallel, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
-  const train::AeTrainOptions init = tiny_run("resume-init", 0);
-  alone(init);
-  const train::AeTrainOptions whole = tiny_run("resume-whole", kSteps);
-  train::AeTrainOptions half = tiny_run("resume-half", kSteps / 2);
-  std::vector<float> whole_losses, resumed_losses;
-  auto train_on = [&](const train::AeTrainOptions& options, std::vector<float>* losses) {
-    rethrow_any(on_replicas(kReplicas, [&](train::Replicas* r, Context& c) {
-      train::AeTrainOptions o = options;
-      o.replicas = r;
-      const train::AeTrainReport got = train::train_autoencoder(c, o);
-      if (r->rank() == 0 && losses) *losses = got.losses;
-    }));
-    barrier();
-  };
-  train_on(whole, &whole_losses);
-  train_on(half, nullptr);
-  train::AeTrainOptions on_two = tiny_run("resume-two", kSteps);
-  on_two.resume = half.out;
-  train_on(on_two, &resumed_losses);
-  train::AeTrainOptions on_one = tiny_run("resume-one", kSteps);
+template <class Options>
+void expect_two_replicas_resume_on_two_exactly_and_on_one(const Trainer<Options>& trainer) {
+  const Options init = trainer.run("resume-init", 0);
+  alone(trainer, init);
+  const Options whole = trainer.run("resume-whole", kSteps), half = trainer.run("resume-half", kSteps / 2);
+  const std::vector<float> whole_losses = on_two(trainer, whole).losses;
+  on_two(trainer, half);
+  Options on_two_options = trainer.run("resume-two", kSteps);
+  on_two_options.resume = half.out;
+  const std::vector<float> resumed_losses = on_two(trainer, on_two_options).losses;
+  Options on_one = trainer.run("resume-one", kSteps);
   on_one.resume = half.out;
-  const train::AeTrainReport one = alone(on_one);
+  const train::LoopReport one = alone(trainer, on_one);
   if (rank() != 0) return;
-  expect_bitwise_equal(on_two.out, whole.out);
+  expect_bitwise_equal(on_two_options.out, whole.out);
   ASSERT_EQ(resumed_losses.size(), size_t(kSteps - kSteps / 2));
   for (size_t i = 0; i < resumed_losses.size(); ++i)
     EXPECT_EQ(0, std::memcmp(&resumed_losses[i], &whole_losses[kSteps / 2 + i], 4)) << "step " << kSteps / 2 + i;
@@ -236,6 +283,27 @@ TEST(DataParallel, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
   EXPECT_EQ(one.replicas, 1);
   expect_close_losses(one.losses, {whole_losses.begin() + kSteps / 2, whole_losses.end()});
   expect_same_run(on_one.out, whole.out, init.out);
+}
+
+TEST(DataParallel, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
+  expect_replicas_train_like_one_process(autoencoder());
+}
+
+TEST(DataParallel, RunsWithTheSameReplicaCountAreBitIdentical) {
+  for (const char* name : {"first", "second"}) on_two(autoencoder(), tiny_run(name, 4));
+  if (rank() == 0) expect_bitwise_equal(tiny_run("first", 4).out, tiny_run("second", 4).out);
+}
+
+TEST(DataParallel, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
+  expect_two_replicas_resume_on_two_exactly_and_on_one(autoencoder());
+}
+
+TEST(DataParallelGenerator, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
+  expect_replicas_train_like_one_process(generator());
+}
+
+TEST(DataParallelGenerator, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
+  expect_two_replicas_resume_on_two_exactly_and_on_one(generator());
 }
 
 TEST(DataParallel, TheGlobalBatchMustBeAMultipleOfTheReplicas) {

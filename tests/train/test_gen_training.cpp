@@ -15,6 +15,7 @@
 #include "io/safetensors.h"
 #include "expect_error.h"
 #include "op_test.h"
+#include "random_checkpoints.h"
 #include "scratch.h"
 #include "synth_fixture.h"
 #include "train/ae_checkpoint.h"
@@ -39,34 +40,12 @@ const std::string& synth_dir() {
   return dir;
 }
 
-// A tiny autoencoder with random parameters (seed), as `coamd train ae` would save it.
+// A tiny autoencoder (random parameters of `seed`) and recognizer, as their trainers would save them.
 std::string save_autoencoder(const std::string& name, uint64_t seed, const std::string& preset = "tiny") {
-  const data::Dataset d = data::load_motion_split(synth_dir(), "train", 0);
-  models::Autoencoder ae(ctx(), models::AeConfig::preset(preset), seed);
-  io::Safetensors f;
-  f.metadata["format"] = train::kAeFormat;
-  f.metadata["config"] = ae.config().to_json();
-  train::put_stats(f, data::dataset_stats(d));
-  train::put_params(ctx(), f, ae.params(), ae.params().flat_params());
-  const std::string path = (scratch() / name).string();
-  train::write_checkpoint(path, f);
-  return path;
+  return save_random_autoencoder(synth_dir(), (scratch() / name).string(), seed, preset);
 }
-
-// A tiny recognizer with random parameters, as `coamd train recognizer` would save it.
 std::string save_recognizer(const std::string& name, const std::string& preset = "tiny") {
-  const data::Dataset d = data::load_motion_split(synth_dir(), "train", 0);
-  std::vector<std::string> captions;
-  for (const data::Entry& e : d.entries)
-    for (const data::Caption& c : e.captions) captions.push_back(c.text);
-  models::Recognizer mar(ctx(), models::MarConfig::preset(preset), text::Vocabulary::build(captions, nullptr), 4);
-  io::Safetensors f;
-  train::describe_recognizer(ctx(), f, mar, data::dataset_stats(d), {});
-  train::put_params(ctx(), f, mar.params(), mar.params().flat_params());
-  f.metadata["train.options"] = "{}";
-  const std::string path = (scratch() / name).string();
-  train::write_checkpoint(path, f);
-  return path;
+  return save_random_recognizer(synth_dir(), (scratch() / name).string(), preset);
 }
 
 const std::string& tiny_ae() {

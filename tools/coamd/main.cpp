@@ -353,6 +353,12 @@ int main(int argc, char** argv) {
       if (e) std::rethrow_exception(e);
   };
 
+  auto print_replicas = [](const coamd::train::LoopReport& report) {
+    if (report.replicas > 1)
+      std::printf("data-parallel over %d replicas: %.1f ms per step summing gradients (after the first step)\n", report.replicas,
+                  1e3 * report.sum_seconds / std::max<int64_t>(1, report.steps - report.first_step - 1));
+  };
+
   coamd::train::AeTrainOptions ae_train;
   auto* train_ae = group("train", "Train a model")->add_subcommand("ae", "Train the three-stream autoencoder");
   add_train_options(train_ae, ae_train);
@@ -366,9 +372,7 @@ int main(int argc, char** argv) {
                 static_cast<long long>(report.first_step), static_cast<long long>(report.steps),
                 static_cast<long long>(report.windows), report.clips, report.seconds,
                 report.steps_per_second, o.out.c_str());
-    if (report.replicas > 1)
-      std::printf("data-parallel over %d replicas: %.1f ms per step summing gradients (after the first step)\n", report.replicas,
-                  1e3 * report.sum_seconds / std::max<int64_t>(1, report.steps - report.first_step - 1));
+    print_replicas(report);
   }); });
 
   coamd::eval::AeEvalOptions ae_eval;
@@ -573,16 +577,20 @@ int main(int argc, char** argv) {
   train_gen->add_option("--eval-split", gen_train.eval_split, "Held-out split (missing or empty: test)")->capture_default_str();
   train_gen->add_option("--eval-samples", gen_train.eval_samples, "Held-out entries per evaluation")->capture_default_str();
   train_gen->add_option("--cache", gen_train.cache_dir, "Directory of the latent and text caches (default: <out>.cache)");
-  train_gen->callback([&] { with_context([&](coamd::Context& ctx) {
+  train_gen->callback([&] {
     gen_train.length_predictor = !gen_no_length;
-    const auto report = coamd::train::train_generator(ctx, gen_train, &std::cout);
-    std::printf("trained steps %lld..%lld on %d entries (generator %lld + %lld parameters, length predictor %lld) "
-                "in %.1f s (%.2f steps/s); wrote %s\n",
-                static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
-                static_cast<long long>(report.transformer_parameters), static_cast<long long>(report.head_parameters),
-                static_cast<long long>(report.length_parameters), report.seconds, report.steps_per_second,
-                gen_train.out.c_str());
-  }); });
+    replicated(gen_train, [&](coamd::Context& ctx, const auto& o, std::ostream* progress) {
+      const auto report = coamd::train::train_generator(ctx, o, progress);
+      if (!progress) return;
+      std::printf("trained steps %lld..%lld on %d entries (generator %lld + %lld parameters, length predictor %lld) "
+                  "in %.1f s (%.2f steps/s); wrote %s\n",
+                  static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
+                  static_cast<long long>(report.transformer_parameters), static_cast<long long>(report.head_parameters),
+                  static_cast<long long>(report.length_parameters), report.seconds, report.steps_per_second,
+                  o.out.c_str());
+      print_replicas(report);
+    });
+  });
   // --- generation and editing (issue 11): generate, edit ---
   struct GenerateCli {
     std::vector<std::string> texts;
@@ -866,11 +874,11 @@ int main(int argc, char** argv) {
                     "spread over each node's ranks")->delimiter(',');
     sub->add_option("--peer-timeout", peer_timeout,
                     "Data-parallel: seconds a replica waits for the others before failing")->capture_default_str();
-    if (sub->get_name() == "ae") continue;
+    if (sub->get_name() == "ae" || sub->get_name() == "generator") continue;
     sub->parse_complete_callback([name = sub->get_name(), &replica_devices] {
       if (coamd::train::launched_by_mpi() || replica_devices.size() > 1)
         coamd::fail(coamd::Status::invalid_argument, "train " + name + " does not train data-parallel yet "
-                    "(only train ae does): run it without mpirun and with one device");
+                    "(only train ae and train generator do): run it without mpirun and with one device");
     });
   }
 
