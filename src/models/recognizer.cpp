@@ -178,6 +178,11 @@ struct Recognizer::Impl {
   std::array<Tensor, kLossTerms> terms;
   std::array<Tensor, kMarEmbeddings> d_e;
   int loss_rows = 0;
+  // A shard's (MarShard): its rows (0 without a shard), the whole batch's gathered embeddings
+  // [N, E] and texts' [2N, E], and its own texts' gradient [2 own, E].
+  int loss_own_rows = 0;
+  std::array<Tensor, kMarEmbeddings> gathered_e;
+  Tensor gathered_t, d_own_text;
   StagedUpload<float> upload_exclude, upload_exclude_class;
   // Guidance similarities for B samples against their texts.
   std::unique_ptr<Arena> guidance_arena;
@@ -186,6 +191,8 @@ struct Recognizer::Impl {
   // The last forward's state, for backward().
   bool has_forward = false, recognition = false, train = false;
   uint64_t seed = 0;
+  int shard_first = 0;     // the batch's first clip in the whole batch
+  float grad_scale = 1.0f;  // a shard's: its replica count (the replicas' gradients sum)
   std::array<Tensor, kMarEmbeddings> e;
   Tensor t;  // text embeddings of the captions and (recognition) the class texts
 };
@@ -490,18 +497,24 @@ std::vector<float> word_false_negatives(const std::vector<std::vector<int32_t>>&
 
 }  // namespace
 
-void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dropout_seed) {
+void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dropout_seed, const MarShard* shard) {
   Impl& m = *impl_;
   m.has_forward = false;
-  const int N = static_cast<int>(batch.lengths.size());
-  require(N >= 1 && static_cast<int>(batch.captions.size()) == N,
-          "recognizer: a batch needs one caption per clip (" + std::to_string(batch.captions.size()) +
-              " captions, " + std::to_string(N) + " clips)");
+  const int N = static_cast<int>(batch.captions.size());   // the whole batch
+  const int own = static_cast<int>(batch.lengths.size());  // its clips embedded here
+  const int first = shard ? shard->first : 0;
+  require(N >= 1 && (shard ? own >= 1 && first >= 0 && first + own <= N && shard->replicas >= 1 &&
+                                 own * shard->replicas == N && shard->gather
+                           : own == N),
+          "recognizer: a batch needs one caption per clip (" + std::to_string(N) + " captions, " + std::to_string(own) +
+              " clips" + (shard ? " from clip " + std::to_string(first) + " of a shard, with a gather" : std::string()) +
+              ")");
   const bool recognition = !batch.target_class.empty();
   require(!recognition || (static_cast<int>(batch.target_class.size()) == N &&
                            static_cast<int>(batch.classes.size()) == N),
           "recognizer: target_class and classes need one entry per clip");
-  std::vector<std::vector<int32_t>> texts = batch.captions;
+  // The texts embedded here: this shard's captions, then (recognition) its clips' class texts.
+  std::vector<std::vector<int32_t>> texts(batch.captions.begin() + first, batch.captions.begin() + first + own);
   std::vector<float> exclude_class;
   if (recognition) {
     exclude_class.assign(static_cast<size_t>(N) * N, 0.0f);
@@ -510,19 +523,23 @@ void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dro
       require(c >= 0 && c < num_classes(),
               "recognizer: class " + std::to_string(c) + " of clip " + std::to_string(i) +
                   " has no text (" + std::to_string(num_classes()) + " classes set)");
-      texts.push_back(class_ids_[c]);
     }
+    for (int i = first; i < first + own; ++i) texts.push_back(class_ids_[batch.target_class[i]]);
     for (int i = 0; i < N; ++i)
       for (int j = 0; j < N; ++j)
         for (int c : batch.classes[i])
           if (c == batch.target_class[j]) exclude_class[size_t(i) * N + j] = 1.0f;
   }
   const int64_t E = config_.embed;
-  if (N != m.loss_rows) {
+  const int own_rows = shard ? own : 0;  // the shard's rows, 0 without a shard
+  if (N != m.loss_rows || own_rows != m.loss_own_rows) {
     std::vector<Slot<Impl::Similarity>> one = similarity_slots(N, N, E);
     size_t total = Impl::kSims * slots_size(one) + 2 * arena_aligned(int64_t{N} * N) +
                    arena_aligned(2 * int64_t{N} * E) + arena_aligned(int64_t{N} * E) +
                    kLossTerms * arena_aligned(1);
+    if (shard)
+      total += kMarEmbeddings * arena_aligned(int64_t{N} * E) + arena_aligned(2 * int64_t{N} * E) +
+               arena_aligned(2 * int64_t{own} * E);
     m.loss_arena.reset();
     m.loss_arena = std::make_unique<Arena>(ctx_, total, "recognizer losses");
     for (auto& s : m.sims) s = slots_alloc(*m.loss_arena, one, "recognizer");
@@ -531,12 +548,37 @@ void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dro
     m.d_text = m.loss_arena->alloc({2 * int64_t{N}, E}, "recognizer d_text");
     m.d_fused_extra = m.loss_arena->alloc({N, E}, "recognizer d_fused");
     for (auto& t : m.terms) t = m.loss_arena->alloc({1}, "recognizer loss");
+    if (shard) {
+      for (auto& g : m.gathered_e) g = m.loss_arena->alloc({N, E}, "recognizer gathered embeddings");
+      m.gathered_t = m.loss_arena->alloc({2 * int64_t{N}, E}, "recognizer gathered text embeddings");
+      m.d_own_text = m.loss_arena->alloc({2 * int64_t{own}, E}, "recognizer d_text of the shard");
+    }
     m.loss_rows = N;
+    m.loss_own_rows = own_rows;
   }
   m.e = motion_forward(batch.motion, batch.lengths, train, dropout_seed);
   m.t = text_forward(texts, train, dropout_seed);
   m.recognition = recognition, m.train = train, m.seed = dropout_seed;
-  const Tensor captions = m.t.slice(0, N);
+  m.shard_first = first;
+  m.grad_scale = shard ? static_cast<float>(shard->replicas) : 1.0f;
+  // What the losses compare: this batch's embeddings, or the whole batch's gathered from every shard.
+  std::array<Tensor, kMarEmbeddings> e = m.e;
+  Tensor t = m.t;
+  if (shard) {  // every shard's embeddings, then its captions' and class texts', in rank order
+    std::vector<Tensor> mine, whole;
+    for (int k = 0; k < kMarEmbeddings; ++k)
+      if (config_.has_embedding(k)) {
+        mine.push_back(m.e[k]);
+        whole.push_back(e[k] = m.gathered_e[k]);
+      }
+    for (int part = 0; part < (recognition ? 2 : 1); ++part) {
+      mine.push_back(m.t.slice(part * own, own));
+      whole.push_back(m.gathered_t.slice(part * N, N));
+    }
+    shard->gather(mine, whole);
+    t = m.gathered_t.slice(0, recognition ? 2 * N : N);
+  }
+  const Tensor captions = t.slice(0, N);
   if (config_.false_negatives == "words") {
     m.upload_exclude(ctx_, m.exclude,
                      word_false_negatives(batch.captions, config_.false_negative_threshold));
@@ -556,7 +598,7 @@ void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dro
       fill(ctx_, m.terms[2 + k], 0.0f);
       continue;
     }
-    similarity_forward(ctx_, m.sims[k], m.e[k], captions);
+    similarity_forward(ctx_, m.sims[k], e[k], captions);
     ops::info_nce_forward(ctx_, m.terms[2 + k], m.sims[k].sim, m.exclude, config_.temperature);
     ops::axpy(ctx_, total, m.terms[2 + k], kDescriptionWeights[k]);
   }
@@ -564,7 +606,7 @@ void Recognizer::forward_enqueue(const MarBatch& batch, bool train, uint64_t dro
   if (recognition) {
     m.upload_exclude_class(ctx_, m.exclude_class, exclude_class);
     const Impl::Similarity& r = m.sims[kMarEmbeddings];
-    similarity_forward(ctx_, r, m.e[kFused], m.t.slice(N, N));
+    similarity_forward(ctx_, r, e[kFused], t.slice(N, N));
     ops::info_nce_forward(ctx_, m.terms[1], r.sim, m.exclude_class,
                           config_.recognition_temperature);
     ops::axpy(ctx_, total, m.terms[1], config_.recognition_weight);
@@ -588,29 +630,37 @@ void Recognizer::backward() {
   Impl& m = *impl_;
   require(m.has_forward, "recognizer: backward() needs a forward() of the batch first");
   const int N = m.loss_rows;
+  const bool sharded = m.loss_own_rows > 0;
+  // The rows of this batch's own clips and texts in the whole batch's gradients.
+  const int first = m.shard_first, own = sharded ? m.loss_own_rows : N;
   const Tensor d_captions = m.d_text.slice(0, N);
   std::array<Tensor, kMarEmbeddings> d_e;
   for (int k = 0; k < kMarEmbeddings; ++k) {
     if (!config_.has_embedding(k)) continue;
     const Impl::Similarity& s = m.sims[k];
     ops::info_nce_backward(ctx_, s.d_sim, s.sim, m.exclude, config_.temperature,
-                           kDescriptionWeights[k]);
+                           kDescriptionWeights[k] * m.grad_scale);
     similarity_backward(ctx_, s);
     if (k == 0)
       copy(ctx_, d_captions, s.d_b);
     else
       ops::axpy(ctx_, d_captions, s.d_b, 1.0f);
-    d_e[k] = s.d_a;
+    d_e[k] = s.d_a.slice(first, own);
   }
   Tensor d_text = d_captions;
   if (m.recognition) {
     const Impl::Similarity& r = m.sims[kMarEmbeddings];
     ops::info_nce_backward(ctx_, r.d_sim, r.sim, m.exclude_class, config_.recognition_temperature,
-                           config_.recognition_weight);
+                           config_.recognition_weight * m.grad_scale);
     ops::cosine_similarity_backward(ctx_, m.d_fused_extra, m.d_text.slice(N, N), r.d_sim,
                                     r.a_normalized, r.b_normalized, r.a_norm, r.b_norm);
-    ops::axpy(ctx_, d_e[kFused], m.d_fused_extra, 1.0f);
+    ops::axpy(ctx_, d_e[kFused], m.d_fused_extra.slice(first, own), 1.0f);
     d_text = m.d_text;
+  }
+  if (sharded) {  // this shard's caption rows, then its class-text rows, as text_forward embedded them
+    copy(ctx_, m.d_own_text.slice(0, own), d_captions.slice(first, own));
+    if (m.recognition) copy(ctx_, m.d_own_text.slice(own, own), m.d_text.slice(N + first, own));
+    d_text = m.d_own_text.slice(0, m.recognition ? 2 * own : own);
   }
   motion_backward(d_e, true, Tensor());
   text_backward(d_text);

@@ -29,6 +29,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -106,6 +107,20 @@ struct MarBatch {
   std::vector<std::vector<int>> classes;
 };
 
+// A shard of a global training batch (data-parallel training, train/replicas.h). The MarBatch then
+// holds the captions, target_class and classes of the whole batch but the motion and lengths of its
+// samples [first, first + lengths.size()) only. The replica embeds its own clips and their texts,
+// `gather` hands every replica's embeddings to all, and the losses are the whole batch's (every
+// negative and false negative of the global batch). backward() propagates only this shard's rows
+// of the embedding gradients, times `replicas`: the loop's mean of the replicas' gradients is then
+// their sum, the whole batch's gradient.
+struct MarShard {
+  int first = 0;
+  int replicas = 1;
+  // Stacks every replica's mine[k] in rank order into whole[k], on every replica (train::gather_rows).
+  std::function<void(const std::vector<Tensor>& mine, const std::vector<Tensor>& whole)> gather;
+};
+
 struct MarLoss {
   float total = 0, recognition = 0;
   std::array<float, kMarEmbeddings> description{};  // per embedding, before the weights
@@ -141,7 +156,8 @@ class Recognizer {
   // Losses of the batch, on the device: loss_terms() holds total, recognition and the four
   // description terms (each [1]) until the next forward. No loss is read back; the one blocking
   // read is ops::embedding_forward's check of the token ids.
-  void forward_enqueue(const MarBatch& batch, bool train, uint64_t dropout_seed);
+  // With a shard, the batch is that shard of a global batch (MarShard).
+  void forward_enqueue(const MarBatch& batch, bool train, uint64_t dropout_seed, const MarShard* shard = nullptr);
   // forward_enqueue and a read of the terms.
   MarLoss forward(const MarBatch& batch, bool train, uint64_t dropout_seed);
   std::array<Tensor, 2 + kMarEmbeddings> loss_terms() const;

@@ -43,6 +43,9 @@ EvaluatorTrainReport train_evaluator(Context& ctx, const EvaluatorTrainOptions& 
           name + ": max_frames must be a positive multiple of " + std::to_string(kUnit));
   require(o.margin > 0, name + ": the margin must be positive");
   require(o.split == "train", name + ": the evaluator trains on the training split only, not '" + o.split + "'");
+  // This replica's clips of each global batch (all of them when training alone).
+  const Shard shard = batch_shard(o.replicas, o.batch, name);
+  Replicas* const replicas = o.replicas && o.replicas->count() > 1 ? o.replicas : nullptr;
 
   const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
   require(!dataset.entries.empty(), name + ": no clips in split '" + o.split + "' of '" + o.data_dir + "'");
@@ -90,7 +93,15 @@ EvaluatorTrainReport train_evaluator(Context& ctx, const EvaluatorTrainOptions& 
                mismatched = make_tensor(ctx, {1}, "evaluator.mismatched"),
                d_text = make_tensor(ctx, {o.batch, config.embedding}, "evaluator.d_text"),
                d_motion = make_tensor(ctx, {o.batch, config.embedding}, "evaluator.d_motion");
+  // Data-parallel: the contrastive loss pairs clip i's text with clip i + shift's motion across the
+  // whole batch, so every replica gathers every shard's embeddings, computes the whole batch's
+  // loss and backpropagates its own rows, times the replica count (train/loop.h: the replicas'
+  // gradients sum to the whole batch's).
+  const Tensor all_text = replicas ? make_tensor(ctx, {o.batch, config.embedding}, "evaluator.batch text") : Tensor(),
+               all_motion = replicas ? make_tensor(ctx, {o.batch, config.embedding}, "evaluator.batch motion") : Tensor();
   data::Batch batch;
+  std::vector<float> shard_motion;
+  std::vector<int> shard_lengths;
   text::CaptionFeatures captions;
   int shift = 1;
   const Tensor* text_embedding = nullptr;
@@ -101,24 +112,35 @@ EvaluatorTrainReport train_evaluator(Context& ctx, const EvaluatorTrainOptions& 
   network.loss_terms = {"matched", "mismatched"};
   network.batch = [&](std::mt19937_64&, int64_t step) {
     batch = sampler.batch_at(step);
+    const size_t clip = size_t(batch.frames) * config.motion_dim;
+    shard_motion.assign(batch.motion.begin() + shard.first * clip, batch.motion.begin() + (shard.first + shard.size) * clip);
+    shard_lengths.assign(batch.lengths.begin() + shard.first, batch.lengths.begin() + shard.first + shard.size);
     std::vector<const data::Caption*> chosen;
-    for (int i = 0; i < batch.batch; ++i)
+    for (int i = shard.first; i < shard.first + shard.size; ++i)
       chosen.push_back(&caption_of(dataset.entries[batch.entries[i]], batch.captions[i]));
     captions = text::caption_features(*words, chosen);
     shift = mismatch_shift(batching.seed, step, o.batch);
   };
   network.forward = [&](uint64_t seed) {
     text_embedding = &evaluator.encode_text(captions.words, captions.pos, captions.tokens, captions.lengths);
-    motion_embedding = &evaluator.encode_motion(batch.motion, batch.frames, batch.lengths, true, seed);
+    motion_embedding = &evaluator.encode_motion(shard_motion, batch.frames, shard_lengths, true, seed);
+    if (replicas) {
+      gather_rows(ctx, *replicas, {*text_embedding, *motion_embedding}, {all_text, all_motion},
+                  name + ": the batch's embeddings");
+      text_embedding = &all_text;
+      motion_embedding = &all_motion;
+    }
     ops::contrastive_loss_forward(ctx, matched, mismatched, *text_embedding, *motion_embedding, shift, o.margin);
     return Losses{{matched, mismatched}, Tensor()};
   };
   network.backward = [&] {
-    ops::contrastive_loss_backward(ctx, d_text, d_motion, *text_embedding, *motion_embedding, shift, o.margin, 1.0f);
-    evaluator.backward_text(d_text);
-    evaluator.backward_motion(d_motion);
+    ops::contrastive_loss_backward(ctx, d_text, d_motion, *text_embedding, *motion_embedding, shift, o.margin,
+                                   replicas ? static_cast<float>(replicas->count()) : 1.0f);
+    evaluator.backward_text(d_text.slice(shard.first, shard.size));
+    evaluator.backward_motion(d_motion.slice(shard.first, shard.size));
   };
   network.describe = [&](io::Safetensors& f) { describe_evaluator(f, evaluator, stats, *words); };
+  network.sharded = true;
   network.options = {{"batch", o.batch},   {"max_frames", o.max_frames},    {"margin", o.margin},
                      {"data", o.data_dir}, {"word_vectors", o.word_vectors}};
 

@@ -36,6 +36,12 @@
 // weights its shard's loss itself, to replicas x (its share of the whole batch's count) x its
 // mean (models::GeneratorShard), so that the loop's plain mean is still the whole batch's loss and
 // gradient; the counts come from the whole batch, which every replica draws on the host.
+// A loss over the whole batch that no shard can compute alone (the recognizer's InfoNCE: every
+// clip's negatives are the batch's other captions) gathers every replica's embeddings
+// (all_gather), computes the whole batch's loss on every replica and backpropagates only its own
+// rows: the whole batch's gradient is then the SUM of the replicas' gradients, so such a network
+// scales its gradient by the replica count (models::MarShard) to undo the loop's division. The rule
+// for any network: the replicas' gradients, divided by their count, sum to the whole batch's.
 // Replica 0 alone logs, evaluates and writes checkpoints; a checkpoint resumes on any replica count
 // that divides the batch.
 #pragma once

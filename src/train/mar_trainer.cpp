@@ -18,6 +18,8 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
   loop.adam.weight_decay = o.weight_decay;
   require(o.batch >= 2, name + ": the contrastive loss needs batches of at least 2 clips");
   require(o.max_frames >= 1, name + ": max_frames must be positive");
+  // This replica's clips of each global batch (all of them when training alone).
+  const Shard shard = batch_shard(o.replicas, o.batch, name);
 
   const data::Dataset dataset = data::load_motion_split(o.data_dir, o.split, o.limit, o.held_out_styles);
   require(!dataset.entries.empty(), name + ": no clips in split '" + o.split + "' of '" + o.data_dir + "'");
@@ -84,18 +86,30 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
   batching.stats = &stats;
   const data::BatchSampler sampler(dataset, batching);
 
-  const Tensor motion = make_tensor(ctx, {o.batch, o.max_frames, config.dims()}, "recognizer.batch");
+  // The shard's clips; the captions and classes stay the whole batch's (the losses are its).
+  const Tensor motion = make_tensor(ctx, {shard.size, o.max_frames, config.dims()}, "recognizer.batch");
   StagedUpload<float> upload_motion;
+  std::vector<float> shard_motion;
   models::MarBatch batch;
   batch.motion = motion;
+  models::MarShard whole;
+  whole.first = shard.first;
+  if (o.replicas) {
+    whole.replicas = o.replicas->count();
+    whole.gather = [&](const std::vector<Tensor>& mine, const std::vector<Tensor>& all) {
+      gather_rows(ctx, *o.replicas, mine, all, name + ": the batch's embeddings");
+    };
+  }
   Trainable network;
   network.name = name;
   network.params = &mar->params();
   network.loss_terms = {"recognition", "text_f", "text_j", "text_b", "text_m"};
   network.batch = [&](std::mt19937_64& rng, int64_t step) {
     const data::Batch b = sampler.batch_at(step);
-    upload_motion(ctx, motion, b.motion);
-    batch.lengths = b.lengths;
+    const size_t clip = size_t(b.frames) * config.dims();
+    shard_motion.assign(b.motion.begin() + shard.first * clip, b.motion.begin() + (shard.first + shard.size) * clip);
+    upload_motion(ctx, motion, shard_motion);
+    batch.lengths.assign(b.lengths.begin() + shard.first, b.lengths.begin() + shard.first + shard.size);
     batch.captions.clear();
     batch.target_class.clear();
     batch.classes.clear();
@@ -110,11 +124,12 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
     }
   };
   network.forward = [&](uint64_t seed) {
-    mar->forward_enqueue(batch, true, seed);
+    mar->forward_enqueue(batch, true, seed, o.replicas ? &whole : nullptr);
     const auto t = mar->loss_terms();
     return Losses{{t.begin() + 1, t.end()}, t[0]};
   };
   network.backward = [&] { mar->backward(); };
+  network.sharded = true;
   network.describe = [&](io::Safetensors& f) { describe_recognizer(ctx, f, *mar, stats, classes.names); };
   network.options = {{"batch", o.batch}, {"max_frames", o.max_frames}, {"data", o.data_dir}, {"split", o.split},
                      {"labels", o.labels}, {"word_vectors", o.word_vectors}};

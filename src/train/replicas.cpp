@@ -1,5 +1,6 @@
 #include "train/replicas.h"
 
+#include <algorithm>
 #include <chrono>
 #include <climits>
 #include <condition_variable>
@@ -176,6 +177,37 @@ Shard batch_shard(const Replicas* replicas, int batch, const std::string& name) 
               std::to_string(count) + " replicas: each computes an equal share of every batch");
   const int size = batch / count;
   return {size * (replicas ? replicas->rank() : 0), size};
+}
+
+std::vector<float> all_gather(Replicas& replicas, const std::vector<float>& mine, const std::string& what) {
+  std::vector<float> all(mine.size() * size_t(replicas.count()), 0.0f);
+  std::copy(mine.begin(), mine.end(), all.begin() + mine.size() * size_t(replicas.rank()));
+  replicas.sum(all, what);
+  return all;
+}
+
+void gather_rows(Context& ctx, Replicas& replicas, const std::vector<Tensor>& mine, const std::vector<Tensor>& whole,
+                 const std::string& what) {
+  require(mine.size() == whole.size(), what + ": gathering " + std::to_string(mine.size()) + " tensors into " +
+                                           std::to_string(whole.size()));
+  std::vector<float> host;
+  for (size_t k = 0; k < mine.size(); ++k) {
+    require(whole[k].numel() == mine[k].numel() * replicas.count(),
+            what + ": '" + whole[k].name + "' " + shape_string(whole[k].shape) + " cannot hold " +
+                std::to_string(replicas.count()) + " replicas' '" + mine[k].name + "' " + shape_string(mine[k].shape));
+    const std::vector<float> v = download(ctx, mine[k]);
+    host.insert(host.end(), v.begin(), v.end());
+  }
+  const std::vector<float> all = all_gather(replicas, host, what);
+  size_t at = 0;  // mine[k]'s place in each replica's block
+  for (size_t k = 0; k < mine.size(); ++k) {
+    const size_t n = size_t(mine[k].numel());
+    std::vector<float> stacked(n * replicas.count());
+    for (int r = 0; r < replicas.count(); ++r)
+      std::copy_n(all.begin() + r * host.size() + at, n, stacked.begin() + r * n);
+    upload(ctx, whole[k], stacked);
+    at += n;
+  }
 }
 
 bool launched_by_mpi() {

@@ -33,6 +33,18 @@ class Replicas {
   virtual void sum(std::vector<float>& values, const std::string& what) = 0;
 };
 
+// Every replica's `mine` (the same length on each) end to end in rank order, on every replica: one
+// sum of zero-padded slices (Replicas::sum, with its timeout), exact since each element is one
+// replica's value plus zeros (a -0 arrives as +0). For the small per-step exchanges of a loss over
+// the whole batch (the recognizer's embeddings), where the padding's bytes do not matter.
+std::vector<float> all_gather(Replicas& replicas, const std::vector<float>& mine, const std::string& what);
+
+// Every replica's tensors mine[k] (the same shapes on each) stacked in rank order along the first
+// dimension into whole[k] (replicas x mine[k]'s rows), on every replica: one all_gather of their
+// host copies (blocking reads and writes). Status::invalid_argument when the sizes do not agree.
+void gather_rows(Context& ctx, Replicas& replicas, const std::vector<Tensor>& mine, const std::vector<Tensor>& whole,
+                 const std::string& what);
+
 // The samples [first, first + size) of a global batch that one replica computes.
 struct Shard {
   int first = 0;

@@ -1,5 +1,5 @@
-// Data-parallel training (issue 17, train/replicas.h) on the autoencoder's and the generator's
-// trainers, tiny presets: replicas of one run against one process with the same global batch,
+// Data-parallel training (issue 17, train/replicas.h) on every trainer (autoencoder, generator,
+// recognizer, evaluator), tiny presets: replicas of one run against one process with the same global batch,
 // resume across replica counts, the batch's divisibility, and a replica that stops (the AE's). Under mpirun (ctest's
 // parallel_mpi2: `mpirun -np 2 test_parallel`) the replicas are the job's ranks; run plainly they
 // are threads of this process with a context each (several devices of one machine).
@@ -25,7 +25,9 @@
 #include "synth_fixture.h"
 #include "random_checkpoints.h"
 #include "train/ae_trainer.h"
+#include "train/evaluator_trainer.h"
 #include "train/gen_trainer.h"
+#include "train/mar_trainer.h"
 #include "train/replicas.h"
 
 namespace coamd::test {
@@ -131,6 +133,19 @@ std::vector<double> parameters(const std::string& path) {
   return out;
 }
 
+// AdamW's first moments (every store's), the gradients' running mean: where the parameters hide the
+// gradient's scale (AdamW's steps are nearly scale-free), the moments show it.
+std::vector<double> first_moments(const std::string& path) {
+  const io::Safetensors f = io::read_safetensors(path);
+  std::vector<double> out;
+  for (const auto& [name, t] : f.tensors()) {
+    const std::string suffix = "optim.m";
+    if (name.size() >= suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
+      out.insert(out.end(), t.f32.begin(), t.f32.end());
+  }
+  return out;
+}
+
 double distance(const std::vector<double>& a, const std::vector<double>& b) {
   EXPECT_EQ(a.size(), b.size());
   double s = 0;
@@ -142,7 +157,10 @@ double distance(const std::vector<double>& a, const std::vector<double>& b) {
 // their sums. The losses stay within 1e-5 relative. AdamW's first steps are about lr x sign(g), so
 // where a gradient is at rounding level its sign, and that element's step, can flip: the
 // parameters stay within 5e-2 of the run's whole update in L2 (measured 7e-7 to 1e-2 over seeds).
-constexpr double kParameterTolerance = 5e-2, kLossTolerance = 1e-5;
+// AdamW's first moments (the gradients' running mean, whose scale the parameters hardly show) stay
+// within kMomentTolerance of the one-process run's in L2, relative (a gradient off by a factor of
+// the replica count would be 0.5 off).
+constexpr double kParameterTolerance = 5e-2, kLossTolerance = 1e-5, kMomentTolerance = 5e-2;
 
 void expect_same_run(const std::string& a, const std::string& b, const std::string& init) {
   const std::vector<double> pa = parameters(a), pb = parameters(b), p0 = parameters(init);
@@ -152,6 +170,11 @@ void expect_same_run(const std::string& a, const std::string& b, const std::stri
   std::printf("%s vs %s: |difference| / |update| = %.3g\n", fs::path(a).filename().c_str(),
               fs::path(b).filename().c_str(), off);
   EXPECT_LT(off, kParameterTolerance) << a << " vs " << b << ": update " << update;
+  const std::vector<double> ma = first_moments(a), mb = first_moments(b);
+  ASSERT_FALSE(mb.empty()) << b << " has no optimizer moments";
+  const double moment_off = distance(ma, mb) / distance(mb, std::vector<double>(mb.size(), 0.0));
+  std::printf("  first moments: |difference| / |moment| = %.3g\n", moment_off);
+  EXPECT_LT(moment_off, kMomentTolerance) << a << " vs " << b;
 }
 
 void expect_bitwise_equal(const std::string& a, const std::string& b) {
@@ -222,6 +245,60 @@ const Trainer<train::GenTrainOptions>& generator() {
   static const Trainer<train::GenTrainOptions> t{
       tiny_generator_run,
       [](Context& c, const train::GenTrainOptions& o) -> train::LoopReport { return train::train_generator(c, o); }};
+  return t;
+}
+
+// The recognizer: its losses are InfoNCE over the whole batch (every other clip a negative, false
+// negatives removed), so each replica needs every replica's embeddings.
+train::MarTrainOptions tiny_recognizer_run(const std::string& name, int steps) {
+  train::MarTrainOptions o;
+  o.data_dir = (scratch() / "synth").string();
+  o.preset = "tiny";
+  o.dropout = 0.0f;  // device randomness is per replica: without it the runs compute the same function
+  o.max_frames = 64;
+  o.steps = steps;
+  o.batch = 6;
+  o.warmup = 2;
+  o.lr = 2e-3f;
+  o.max_grad_norm = 1.0f;
+  o.ema_decay = 0.9f;
+  o.seed = 25 + GTEST_FLAG_GET(random_seed);
+  o.log_every = 0;
+  o.out = (scratch() / ("mar-" + name + ".safetensors")).string();
+  return o;
+}
+
+const Trainer<train::MarTrainOptions>& recognizer() {
+  static const Trainer<train::MarTrainOptions> t{
+      tiny_recognizer_run,
+      [](Context& c, const train::MarTrainOptions& o) -> train::LoopReport { return train::train_recognizer(c, o); }};
+  return t;
+}
+
+// The evaluator: its hinge loss pairs clip i's text with clip i + shift's motion across the batch.
+train::EvaluatorTrainOptions tiny_evaluator_run(const std::string& name, int steps) {
+  train::EvaluatorTrainOptions o;
+  o.data_dir = (scratch() / "synth").string();
+  o.preset = "tiny";
+  o.dropout = 0.0f;  // device randomness is per replica: without it the runs compute the same function
+  o.max_frames = 64;
+  o.steps = steps;
+  o.batch = 6;
+  o.warmup = 2;
+  o.lr = 2e-3f;
+  o.max_grad_norm = 0.0f;  // its margin-10 hinge's gradients are always clipped, which would hide their scale
+  o.ema_decay = 0.9f;
+  o.seed = 27 + GTEST_FLAG_GET(random_seed);
+  o.log_every = 0;
+  o.out = (scratch() / ("evaluator-" + name + ".safetensors")).string();
+  return o;
+}
+
+const Trainer<train::EvaluatorTrainOptions>& evaluator() {
+  static const Trainer<train::EvaluatorTrainOptions> t{
+      tiny_evaluator_run, [](Context& c, const train::EvaluatorTrainOptions& o) -> train::LoopReport {
+        return train::train_evaluator(c, o);
+      }};
   return t;
 }
 
@@ -304,6 +381,18 @@ TEST(DataParallelGenerator, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
 
 TEST(DataParallelGenerator, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
   expect_two_replicas_resume_on_two_exactly_and_on_one(generator());
+}
+
+TEST(DataParallelRecognizer, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
+  expect_replicas_train_like_one_process(recognizer());
+}
+
+TEST(DataParallelRecognizer, ACheckpointOfTwoReplicasResumesOnTwoExactlyAndOnOne) {
+  expect_two_replicas_resume_on_two_exactly_and_on_one(recognizer());
+}
+
+TEST(DataParallelEvaluator, TwoReplicasTrainLikeOneProcessWithTheWholeBatch) {
+  expect_replicas_train_like_one_process(evaluator());
 }
 
 TEST(DataParallel, TheGlobalBatchMustBeAMultipleOfTheReplicas) {

@@ -407,12 +407,14 @@ int main(int argc, char** argv) {
   train_mar->add_option("--weight-decay", mar_train.weight_decay, "AdamW weight decay")->capture_default_str();
   train_mar->add_option("--false-negatives", mar_train.false_negative_threshold,
                         "Caption similarity above which in-batch captions are no negatives (default: 0.8; > 1: off)");
-  train_mar->callback([&] { with_context([&](coamd::Context& ctx) {
-    const auto report = coamd::train::train_recognizer(ctx, mar_train, &std::cout);
+  train_mar->callback([&] { replicated(mar_train, [&](coamd::Context& ctx, const auto& o, std::ostream* progress) {
+    const auto report = coamd::train::train_recognizer(ctx, o, progress);
+    if (!progress) return;
     std::printf("trained steps %lld..%lld on %d clips (%d labelled, %d classes, %d words) in %.1f s (%.2f steps/s); wrote %s\n",
                 static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
                 report.labelled, report.classes, report.vocabulary, report.seconds, report.steps_per_second,
-                mar_train.out.c_str());
+                o.out.c_str());
+    print_replicas(report);
   }); });
 
   // `eval recognition` (table 3) and `eval retrieval` (table 5) as Markdown, `eval recognizer`
@@ -734,11 +736,13 @@ int main(int argc, char** argv) {
   train_evaluator->add_option("--word-vectors", evaluator_train.word_vectors, "GloVe text file (default: a fixed hashed vector per word)");
   train_evaluator->add_option("--max-frames", evaluator_train.max_frames, "Longest clip (longer ones are cropped; a multiple of 4)")->capture_default_str();
   train_evaluator->add_option("--margin", evaluator_train.margin, "Margin of the mismatched pairs' hinge")->capture_default_str();
-  train_evaluator->callback([&] { with_context([&](coamd::Context& ctx) {
-    const auto report = coamd::train::train_evaluator(ctx, evaluator_train, &std::cout);
+  train_evaluator->callback([&] { replicated(evaluator_train, [&](coamd::Context& ctx, const auto& o, std::ostream* progress) {
+    const auto report = coamd::train::train_evaluator(ctx, o, progress);
+    if (!progress) return;
     std::printf("trained steps %lld..%lld on %d clips (%d GloVe words) in %.1f s (%.2f steps/s); wrote %s\n",
                 static_cast<long long>(report.first_step), static_cast<long long>(report.steps), report.entries,
-                report.table_words, report.seconds, report.steps_per_second, evaluator_train.out.c_str());
+                report.table_words, report.seconds, report.steps_per_second, o.out.c_str());
+    print_replicas(report);
   }); });
 
   // `eval generation` (tables 1, 7, 8) and `eval edit` (table 6) share the set they score against
@@ -867,19 +871,13 @@ int main(int argc, char** argv) {
     }
   });
 
-  // Data-parallel flags on every `train` subcommand; the trainers not built for shards refuse mpirun.
+  // Data-parallel flags on every `train` subcommand (every trainer is built for shards).
   for (CLI::App* sub : group("train", "Train a model")->get_subcommands([](CLI::App*) { return true; })) {
     sub->add_option("--devices", replica_devices,
                     "Data-parallel replicas, one per device (index or name): in this process, or under mpirun "
                     "spread over each node's ranks")->delimiter(',');
     sub->add_option("--peer-timeout", peer_timeout,
                     "Data-parallel: seconds a replica waits for the others before failing")->capture_default_str();
-    if (sub->get_name() == "ae" || sub->get_name() == "generator") continue;
-    sub->parse_complete_callback([name = sub->get_name(), &replica_devices] {
-      if (coamd::train::launched_by_mpi() || replica_devices.size() > 1)
-        coamd::fail(coamd::Status::invalid_argument, "train " + name + " does not train data-parallel yet "
-                    "(only train ae and train generator do): run it without mpirun and with one device");
-    });
   }
 
   try {
