@@ -154,13 +154,16 @@ double distance(const std::vector<double>& a, const std::vector<double>& b) {
 }
 
 // The stated tolerance (docs/scale-out.md): replicas and one process differ by the fp32 rounding of
-// their sums. The losses stay within 1e-5 relative. AdamW's first steps are about lr x sign(g), so
-// where a gradient is at rounding level its sign, and that element's step, can flip: the
-// parameters stay within 5e-2 of the run's whole update in L2 (measured 7e-7 to 1e-2 over seeds).
+// their sums. The first compared step's loss (the same parameters) stays within 1e-5 relative.
+// AdamW's first steps are about lr x sign(g), so where a gradient is at rounding level its sign,
+// and that element's step, can flip: the parameters stay within 5e-2 of the run's whole update in
+// L2 (measured 7e-7 to 3e-2 over seeds), and the later steps' losses within 1e-4 relative
+// (measured up to 1.8e-5: the AE at --gtest_random_seed=5, step 3).
 // AdamW's first moments (the gradients' running mean, whose scale the parameters hardly show) stay
 // within kMomentTolerance of the one-process run's in L2, relative (a gradient off by a factor of
 // the replica count would be 0.5 off).
-constexpr double kParameterTolerance = 5e-2, kLossTolerance = 1e-5, kMomentTolerance = 5e-2;
+constexpr double kParameterTolerance = 5e-2, kFirstLossTolerance = 1e-5, kLossTolerance = 1e-4,
+                 kMomentTolerance = 5e-2;
 
 void expect_same_run(const std::string& a, const std::string& b, const std::string& init) {
   const std::vector<double> pa = parameters(a), pb = parameters(b), p0 = parameters(init);
@@ -186,7 +189,8 @@ void expect_bitwise_equal(const std::string& a, const std::string& b) {
 
 void expect_close_losses(const std::vector<float>& a, const std::vector<float>& b) {
   ASSERT_EQ(a.size(), b.size());
-  for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], kLossTolerance * std::fabs(b[i])) << "step " << i;
+  for (size_t i = 0; i < a.size(); ++i)
+    EXPECT_NEAR(a[i], b[i], (i == 0 ? kFirstLossTolerance : kLossTolerance) * std::fabs(b[i])) << "step " << i;
 }
 
 constexpr int kSteps = 6, kReplicas = 2;
