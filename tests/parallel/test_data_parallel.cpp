@@ -83,21 +83,33 @@ class MpiEnvironment : public ::testing::Environment {
 };
 const auto* const kMpiEnvironment = ::testing::AddGlobalTestEnvironment(new MpiEnvironment);
 
-train::AeTrainOptions tiny_run(const std::string& name, int steps, int batch = 4) {
-  train::AeTrainOptions o;
+// What every tiny run shares: the test set, dropout 0 (device randomness is per replica: without
+// it the runs compute the same function), a short warm-up, clipping (the clipped norm must be the
+// whole batch's), the EMA, a seed that is the same on every rank (they get the same flags) and
+// the checkpoint `file` in the scratch directory.
+template <class Options>
+Options tiny_options(const std::string& file, int steps, int batch, uint64_t seed) {
+  Options o;
   o.data_dir = (scratch() / "synth").string();
   o.preset = "tiny";
-  o.dropout = 0.0f;  // device randomness is per replica: without it the runs compute the same function
+  o.dropout = 0.0f;
   o.steps = steps;
   o.batch = batch;
-  o.window = 16;
   o.warmup = 2;
   o.lr = 2e-3f;
-  o.max_grad_norm = 1.0f;  // the clipped norm must be the whole batch's
+  o.schedule = "constant";
+  o.max_grad_norm = 1.0f;
   o.ema_decay = 0.9f;
-  o.seed = 21 + GTEST_FLAG_GET(random_seed);  // the same on every rank (they get the same flags)
+  o.eval_every = 0;
+  o.seed = seed + GTEST_FLAG_GET(random_seed);
   o.log_every = 0;
-  o.out = (scratch() / (name + ".safetensors")).string();
+  o.out = (scratch() / (file + ".safetensors")).string();
+  return o;
+}
+
+train::AeTrainOptions tiny_run(const std::string& name, int steps, int batch = 4) {
+  train::AeTrainOptions o = tiny_options<train::AeTrainOptions>(name, steps, batch, 21);
+  o.window = 16;
   return o;
 }
 
@@ -223,25 +235,12 @@ train::GenTrainOptions tiny_generator_run(const std::string& name, int steps) {
     barrier();
     return std::make_pair(ae, text);
   }();
-  train::GenTrainOptions o;
-  o.data_dir = (scratch() / "synth").string();
+  train::GenTrainOptions o = tiny_options<train::GenTrainOptions>("gen-" + name, steps, 4, 23);
   o.ae = frozen.first;
   o.text = frozen.second;
   o.cache_dir = (scratch() / "gen-cache").string();  // latents and captions encoded once
-  o.preset = "tiny";
-  o.dropout = 0.0f;  // the transformer's dropout is the one draw each shard makes its own
   o.max_frames = 64;
-  o.steps = steps;
-  o.batch = 4;
-  o.warmup = 2;
-  o.lr = 2e-3f;
-  o.schedule = "constant";
-  o.max_grad_norm = 1.0f;
-  o.ema_decay = 0.9f;
-  o.eval_every = 0;
-  o.seed = 23 + GTEST_FLAG_GET(random_seed);
-  o.log_every = 0;
-  o.out = (scratch() / ("gen-" + name + ".safetensors")).string();
+  // (dropout 0 matters most here: the transformer's dropout is the one draw each shard makes its own)
   return o;
 }
 
@@ -255,20 +254,8 @@ const Trainer<train::GenTrainOptions>& generator() {
 // The recognizer: its losses are InfoNCE over the whole batch (every other clip a negative, false
 // negatives removed), so each replica needs every replica's embeddings.
 train::MarTrainOptions tiny_recognizer_run(const std::string& name, int steps) {
-  train::MarTrainOptions o;
-  o.data_dir = (scratch() / "synth").string();
-  o.preset = "tiny";
-  o.dropout = 0.0f;  // device randomness is per replica: without it the runs compute the same function
+  train::MarTrainOptions o = tiny_options<train::MarTrainOptions>("mar-" + name, steps, 6, 25);
   o.max_frames = 64;
-  o.steps = steps;
-  o.batch = 6;
-  o.warmup = 2;
-  o.lr = 2e-3f;
-  o.max_grad_norm = 1.0f;
-  o.ema_decay = 0.9f;
-  o.seed = 25 + GTEST_FLAG_GET(random_seed);
-  o.log_every = 0;
-  o.out = (scratch() / ("mar-" + name + ".safetensors")).string();
   return o;
 }
 
@@ -281,20 +268,9 @@ const Trainer<train::MarTrainOptions>& recognizer() {
 
 // The evaluator: its hinge loss pairs clip i's text with clip i + shift's motion across the batch.
 train::EvaluatorTrainOptions tiny_evaluator_run(const std::string& name, int steps) {
-  train::EvaluatorTrainOptions o;
-  o.data_dir = (scratch() / "synth").string();
-  o.preset = "tiny";
-  o.dropout = 0.0f;  // device randomness is per replica: without it the runs compute the same function
+  train::EvaluatorTrainOptions o = tiny_options<train::EvaluatorTrainOptions>("evaluator-" + name, steps, 6, 27);
   o.max_frames = 64;
-  o.steps = steps;
-  o.batch = 6;
-  o.warmup = 2;
-  o.lr = 2e-3f;
   o.max_grad_norm = 0.0f;  // its margin-10 hinge's gradients are always clipped, which would hide their scale
-  o.ema_decay = 0.9f;
-  o.seed = 27 + GTEST_FLAG_GET(random_seed);
-  o.log_every = 0;
-  o.out = (scratch() / ("evaluator-" + name + ".safetensors")).string();
   return o;
 }
 
