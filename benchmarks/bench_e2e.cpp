@@ -5,8 +5,8 @@
 // flow head, B = 32 / 32 / 8, 49 tokens, multiplier 4), the recognizer's training step (both
 // losses, backward, AdamW; batch 32, 196 frames) per preset and one guidance evaluation (S and
 // dS/dx, paper preset) at batch 1 and 32, and whole generations of 196-frame motions (guided and
-// unguided, batch 1 and 32, per preset); the last three have no peer entry yet. Wall-clock time
-// per step, each step ending with
+// unguided, batch 1 and 32, per preset; the peer's "generate" entry runs the same loop); the
+// recognizer's two have no peer entry yet. Wall-clock time per step, each step ending with
 // a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
 // the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
 // beside the peer's. A later network (flow head, recognizer, generator step) is one more step
@@ -71,10 +71,10 @@ std::string top_kernels(const std::vector<KernelTiming>& timings, double steps) 
   return out.str();
 }
 
-// Two warm-up steps (kernel builds, page faults), then wall time per step including a finish.
-void run_steps(benchmark::State& state, const std::function<void()>& step) {
+// Warm-up steps (kernel builds, page faults), then wall time per step including a finish.
+void run_steps(benchmark::State& state, const std::function<void()>& step, int warmups = 2) {
   Context& c = e2e_ctx();
-  for (int i = 0; i < 2; ++i) step();
+  for (int i = 0; i < warmups; ++i) step();
   c.finish();
   if (c.profiling()) c.take_timings();
   const uint64_t launches0 = c.launch_count();
@@ -227,8 +227,8 @@ void generator_step(benchmark::State& state, const std::string& preset, int batc
 }
 
 // One guided or unguided generation of `batch` 196-frame motions (49 tokens, K = 12, Euler with 32
-// steps, CFG 4.5: generate::GenerateOptions' defaults) with random networks of one preset; the
-// counter launches_per_step is per masked-generation step.
+// steps, CFG 4.5: the peer's loop, and the same number of head evaluations as the default Heun 16)
+// with random networks of one preset; the counter launches_per_step is per masked-generation step.
 void generation(benchmark::State& state, const std::string& preset, int batch, bool guided) {
   Context& c = e2e_ctx();
   models::Autoencoder ae(c, models::AeConfig::preset(preset), 1);
@@ -238,9 +238,12 @@ void generation(benchmark::State& state, const std::string& preset, int batch, b
   stats.mean.assign(66, 0.0f);
   stats.std.assign(66, 1.0f);
   generate::GenerateOptions options;
+  options.flow = {32, models::OdeSolver::euler, 4.5f};
   options.guidance = guided;
   const std::vector<generate::Request> requests(batch, generate::Request{"a person walks forward", 49, {}, {}});
-  run_steps(state, [&] { generate::generate(c, {ae, stats, mar, stats, gen}, requests, options); });
+  // One warm-up: a generation runs every kernel and arena size of the next (at batch 32 one takes
+  // minutes here).
+  run_steps(state, [&] { generate::generate(c, {ae, stats, mar, stats, gen}, requests, options); }, 1);
   state.counters["launches_per_step"] = state.counters["launches"] / options.steps;
 }
 

@@ -12,8 +12,11 @@
 # side only; the table shows the median over rounds of each side's per-round time (peer: its
 # median step; coamd: the mean of its iterations) and the range of the per-round speed-ups.
 # PEER_ARGS passes pytorch_peer.py flags (e.g. "--only ae --presets tiny,small", with a matching
-# --benchmark_filter for coamd).
-#   [ROUNDS=n] [PEER_OPENBLAS_CORETYPE=auto|caller|<core type>] [PEER_ARGS=...] scripts/bench_e2e.sh [build-dir] [coamd_bench flags]
+# --benchmark_filter for coamd). PEER_CONFIGS replaces the peer settings tried (e.g. "2t-passive 1t").
+# Generation (issue 11: peer stage "generate" / "generate_guided", preset "<preset>_b<batch>") gets a
+# second table per generated motion, with coamd's OpenCL launches per masked-generation step:
+#   ROUNDS=1 PEER_ARGS="--only generate --presets tiny,small" scripts/bench_e2e.sh build --benchmark_filter='^e2e_generate'
+#   [ROUNDS=n] [PEER_CONFIGS=...] [PEER_OPENBLAS_CORETYPE=auto|caller|<core type>] [PEER_ARGS=...] scripts/bench_e2e.sh [build-dir] [coamd_bench flags]
 set -euo pipefail
 source "$(dirname "$0")/bench_env.sh"
 peer=benchmarks/peer/pytorch_peer.py
@@ -24,6 +27,7 @@ core="${PEER_OPENBLAS_CORETYPE:-auto}"
 # against 67 ms single-threaded, load 6.6 on 2 cores); OMP_WAIT_POLICY=PASSIVE puts them to sleep.
 configs=(1t)
 ((cores > 1)) && configs=("${cores}t-passive" "${cores}t" 1t)
+[[ -n ${PEER_CONFIGS:-} ]] && read -ra configs <<<"$PEER_CONFIGS"
 for ((r = 1; r <= rounds; ++r)); do
   for config in "${configs[@]}"; do
     t=${config%%t*} wait=()
@@ -91,4 +95,35 @@ for i, r in enumerate(rows):
         print("  ".join("-" * w for w in widths))
 for line in labels:
     print("top kernels " + line)
+
+# Generation: per generated motion (the batch's time over its batch), the fastest peer setting,
+# and coamd's launches per masked-generation step.
+per_step = {}
+for r in range(1, rounds + 1):
+    for b in json.load(open("%s/bench-e2e-%d.json" % (build, r)))["benchmarks"]:
+        if b.get("run_type", "iteration") == "iteration" and "launches_per_step" in b:
+            op, preset = b["run_name"].split("/")[:2]
+            per_step[(op[len("e2e_"):], preset)] = b["launches_per_step"]
+gen_rows = [("preset", "batch", "guidance", "coamd ms/motion", "peer ms/motion", "peer setting",
+             "speed-up", "launches/step")]
+for key in runs[0][0]:
+    if not key[0].startswith("generate") or "_b" not in key[1]:
+        continue
+    preset, batch = key[1].rsplit("_b", 1)
+    ours = median([c[key][0] for c, _ in runs if key in c]) / int(batch)
+    medians = [median([p[i][key] for _, p in runs if key in p[i]]) for i in range(len(configs))]
+    best = min((m, c) for m, c in zip(medians, configs) if m is not None) if any(medians) else None
+    gen_rows.append((preset, batch, "guided" if key[0] == "generate_guided" else "none", "%.1f" % ours,
+                     "%.1f" % (best[0] / int(batch)) if best else "-", "torch " + best[1] if best else "-",
+                     "%.2fx" % (best[0] / int(batch) / ours) if best else "-",
+                     "%.0f" % per_step[key] if key in per_step else "-"))
+if len(gen_rows) > 1:
+    print()
+    print("generation of 196-frame motions (K = 12, Euler 32, CFG 4.5, random networks): speed-up = "
+          "fastest peer setting / coamd per motion")
+    widths = [max(len(r[i]) for r in gen_rows) for i in range(len(gen_rows[0]))]
+    for i, r in enumerate(gen_rows):
+        print("  ".join(c.rjust(w) for c, w in zip(r, widths)))
+        if i == 0:
+            print("  ".join("-" * w for w in widths))
 PY

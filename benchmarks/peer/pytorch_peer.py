@@ -240,6 +240,147 @@ def bench_generator(name, quick):
                 params=sum(p.numel() for p in params), median_ms=median, min_ms=best)
 
 
+# Generation (issue 11): coamd's masked generation loop (src/generate/generate.cpp) at the shapes of
+# its presets, random weights. Recognizer shapes as models::MarConfig::preset: width = embed.
+MAR_PRESETS = {
+    "tiny": dict(width=64, heads=4, ffn=128, layers=2),
+    "small": dict(width=256, heads=8, ffn=512, layers=4),
+    "paper": dict(width=512, heads=8, ffn=1024, layers=8),
+}
+
+
+def sinusoidal(length, width):
+    pe = torch.zeros(length, width)
+    pos = torch.arange(length)[:, None].float()
+    div = torch.exp(torch.arange(0, width, 2).float() * (-torch.log(torch.tensor(10000.0)) / width))
+    pe[:, 0::2], pe[:, 1::2] = torch.sin(pos * div), torch.cos(pos * div)
+    return pe
+
+
+class PooledEncoder(nn.Module):
+    """Linear in, a learned query token first, PE, post-norm TransformerEncoder, LN, Linear of the query."""
+
+    def __init__(self, inputs, width, heads, ffn, layers, out):
+        super().__init__()
+        self.inp = nn.Linear(inputs, width)
+        self.query = nn.Parameter(torch.randn(width))
+        layer = nn.TransformerEncoderLayer(width, heads, ffn, dropout=0.0, activation="gelu", batch_first=True)
+        self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+        self.norm = nn.LayerNorm(width)
+        self.out = nn.Linear(width, out)
+
+    def forward(self, x, pad):  # x (B, T, inputs), pad (B, T) True = padding
+        h = torch.cat([self.query.expand(x.shape[0], 1, -1), self.inp(x)], 1)
+        h = h + sinusoidal(h.shape[1], h.shape[2])
+        pad = torch.cat([torch.zeros_like(pad[:, :1]), pad], 1)
+        return self.out(self.norm(self.encoder(h, src_key_padding_mask=pad)[:, 0]))
+
+
+class Recognizer(nn.Module):
+    """The MAR motion tower (joint, bone, motion encoders, LN + Linear fusion) and a text tower."""
+
+    def __init__(self, width, heads, ffn, layers, channels=66, words=170):
+        super().__init__()
+        self.streams = nn.ModuleList(PooledEncoder(channels, width, heads, ffn, layers, width) for _ in range(3))
+        self.fuse = nn.Sequential(nn.LayerNorm(3 * width), nn.Linear(3 * width, width))
+        self.words = nn.Embedding(words, width)
+        self.text = PooledEncoder(width, width, heads, ffn, layers, width)
+
+    def encode_text(self, ids):
+        return F.normalize(self.text(self.words(ids), torch.zeros_like(ids, dtype=torch.bool)), dim=-1)
+
+    def score(self, x, pad, e):  # S: 0.7 cos(fused, e) + 0.1 cos(stream, e) per stream
+        feats = [enc(s, pad) for enc, s in zip(self.streams, three_streams(x))]
+        fused = self.fuse(torch.cat(feats, -1))
+        return sum(w * F.cosine_similarity(f, e, dim=-1) for w, f in zip((0.7, 0.1, 0.1, 0.1), [fused] + feats))
+
+
+def cosine_schedule(steps, tokens):
+    import math
+    return [max(1, round(math.cos(math.pi / 2 * (k / (steps - 1) if steps > 1 else 0.0)) * tokens))
+            for k in range(steps)]
+
+
+def build_generation(name):
+    cfg = GENERATOR_PRESETS[name]
+    torch.manual_seed(0)
+    D, W = cfg["latent"], cfg["width"]
+    net = nn.Module()
+    net.inp, net.cond = nn.Linear(D, W), nn.Linear(cfg["text"], W)
+    net.blocks = nn.ModuleList(AdaLNBlock(W, cfg["heads"], 4 * W) for _ in range(cfg["layers"]))
+    net.head = FlowHead(D, W, cfg["head_width"], cfg["head_blocks"])
+    net.mask_token = nn.Parameter(torch.randn(D))
+    net.ae = AutoEncoder(AE_PRESETS[name]["width"], D)
+    net.mar = Recognizer(**MAR_PRESETS[name])
+    for p in net.parameters():
+        p.requires_grad_(False)
+    return net.eval(), cfg
+
+
+def generate(net, cfg, batch, guided, K=12, ode="euler", ode_steps=32, scale=4.5, gamma=1.0, L=49):
+    """One generation of `batch` motions of L tokens (4 L frames) as coamd's generate::generate."""
+    D, W = cfg["latent"], cfg["width"]
+    tokens = torch.zeros(batch, L, D)
+    valid = torch.ones(batch, L, dtype=torch.bool)
+    order = torch.rand(batch, L).argsort(-1)  # the random order, fixed once per sample
+    schedule = cosine_schedule(K, L)
+    with torch.no_grad():
+        e = net.mar.encode_text(torch.randint(0, 170, (batch, 12)))  # the caption's embedding, once
+        pe = sinusoidal(L, W)
+        c = net.cond(torch.cat([e, torch.zeros_like(e)]))  # conditional and unconditional halves
+    for k in range(K):
+        masked = torch.zeros(batch, L, dtype=torch.bool)
+        masked.scatter_(1, order[:, :schedule[k]], True)
+        with torch.no_grad():
+            x_in = torch.where(masked[..., None], net.mask_token.expand(batch, L, D), tokens)
+            h = net.inp(x_in.repeat(2, 1, 1)) + pe
+            for block in net.blocks:
+                h = block(h, c, ~valid.repeat(2, 1))
+            m2 = masked.repeat(2, 1)
+            z = h[m2]  # [2M, W]: the conditional rows, then the unconditional ones
+            x = torch.randn(z.shape[0] // 2, D)
+            dt = 1.0 / ode_steps
+
+            def velocity(x, t):
+                v = net.head(x.repeat(2, 1), torch.full((z.shape[0],), t), z)
+                v_c, v_u = v.chunk(2)
+                return v_u + scale * (v_c - v_u)
+
+            for i in range(ode_steps):
+                v = velocity(x, i * dt)
+                if ode == "euler":
+                    x = x + dt * v
+                else:
+                    x_pred = x + dt * v
+                    x = x + 0.5 * dt * (v + velocity(x_pred, (i + 1) * dt))
+            tokens[masked] = x
+        if guided:  # eq. 7-8: decode, S, dS/dz through recognizer and decoder, normalised step
+            zg = tokens.clone().requires_grad_(True)
+            motion = net.ae.decoder(zg.transpose(1, 2)).transpose(1, 2)  # (B, 4 L, 66)
+            pad = torch.zeros(batch, motion.shape[1], dtype=torch.bool)
+            net.mar.score(motion, pad, e).sum().backward()
+            g = zg.grad
+            g = g / (g.flatten(1).norm(dim=1)[:, None, None] + 1e-8)
+            tokens = tokens + gamma * g * masked[..., None]
+    with torch.no_grad():
+        return net.ae.decoder(tokens.transpose(1, 2)).transpose(1, 2)
+
+
+def bench_generation(name, quick, batches=(1, 32)):
+    """Time per generation of 196-frame motions, unguided and guided, at each batch."""
+    net, cfg = build_generation(name)
+    results = []
+    for batch in batches:
+        for guided in (False, True):
+            repeats = 3 if batch == 1 and name == "tiny" and not quick else 1
+            warmup = 1 if batch == 1 else 0
+            median, best = time_steps(lambda: generate(net, cfg, batch, guided), warmup, repeats)
+            results.append(dict(stage="generate_guided" if guided else "generate", preset="%s_b%d" % (name, batch),
+                                batch=batch, frames=196, K=12, ode="euler", ode_steps=32, cfg=4.5,
+                                median_ms=median, min_ms=best, ms_per_motion=median / batch))
+    return results
+
+
 # Every network the harness times: kind -> (benchmark function, its presets). A later network
 # (flow head, recognizer, ...) is one more entry; each result names its "stage" and "preset",
 # which scripts/bench_e2e.sh matches with coamd's e2e_<stage>/<preset>/coamd benchmark.
@@ -247,6 +388,7 @@ NETWORKS = {
     "ae": (bench_ae, AE_PRESETS),
     "block": (bench_block, BLOCK_PRESETS),
     "generator": (bench_generator, GENERATOR_PRESETS),
+    "generate": (bench_generation, GENERATOR_PRESETS),
 }
 
 
@@ -263,6 +405,7 @@ def main():
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--only", choices=sorted(NETWORKS))
     parser.add_argument("--presets", default="tiny,small,paper")
+    parser.add_argument("--generate-batches", default="1,32", help="batches of the generation benchmark")
     parser.add_argument("--torch-threads", type=int, default=0,
                         help="torch.set_num_threads(N) first; 0 keeps PyTorch's default")
     args = parser.parse_args()
@@ -274,10 +417,14 @@ def main():
         for kind, (fn, presets) in NETWORKS.items():
             if (args.only and args.only != kind) or name not in presets:
                 continue
-            result = fn(name, args.quick)
-            result.update(peer="pytorch " + torch.__version__, torch_threads=torch.get_num_threads(),
-                          openblas_threads=threads, default_threads=default_threads, blas=blas_info())
-            print(json.dumps(result), flush=True)
+            if kind == "generate":
+                results = fn(name, args.quick, [int(b) for b in args.generate_batches.split(",")])
+            else:
+                results = [fn(name, args.quick)]
+            for result in results:
+                result.update(peer="pytorch " + torch.__version__, torch_threads=torch.get_num_threads(),
+                              openblas_threads=threads, default_threads=default_threads, blas=blas_info())
+                print(json.dumps(result), flush=True)
 
 
 if __name__ == "__main__":
