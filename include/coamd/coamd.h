@@ -150,8 +150,8 @@ typedef enum coamd_guidance_weights {
 typedef struct coamd_generate_options {
   unsigned int seed;         /* the same seed gives the same motion (and the CLI's --seed) */
   int steps;                 /* masked generation steps K, >= 1 (12) */
-  int ode_steps;             /* flow ODE steps per prediction, >= 1 (32) */
-  coamd_ode_solver ode;      /* (euler) */
+  int ode_steps;             /* flow ODE steps per prediction, >= 1 (16) */
+  coamd_ode_solver ode;      /* (heun) */
   float cfg_scale;           /* classifier-free guidance scale s, finite (4.5) */
   int guidance;              /* 1: recognizer guidance, 0: none (1) */
   float gamma;               /* guidance step, finite (1.0) */

@@ -345,7 +345,7 @@ class Model:
         in seconds or frames (one for all or one per text; 4 to 196 frames, rounded down to a
         multiple of 4), or None (for all or in the list): the model's length predictor draws it. The same seed gives the
         same motions. Options left None keep `coamd generate`'s defaults (cfg 4.5, guidance on,
-        gamma 1, steps 12, ode_steps 32, ode "euler", weights "jbm")."""
+        gamma 1, steps 12, ode_steps 16, ode "heun", weights "jbm")."""
         arr, count = _texts(texts, "a text")
         if seconds is not None and frames is not None:
             raise ValueError("generate: give seconds or frames, not both")

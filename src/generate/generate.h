@@ -53,8 +53,10 @@ models::GuidanceWeights guidance_weights_by_name(const std::string& streams);
 
 struct GenerateOptions {
   int steps = 12;  // K (CoAMD's eval config; MARDM uses 18)
-  // The ODE: Euler with 32 steps; CFG scale 4.5 (HumanML3D, model-spec §3.3).
-  models::FlowSampling flow{32, models::OdeSolver::euler, 4.5f};
+  // The ODE: Heun with 16 steps, chosen by measurement (README, benchmarks/quality/ode_choice.sh):
+  // the 32 head evaluations of the paper's Euler 32, with a fifth of its distance to a converged
+  // solution. CFG scale 4.5 (HumanML3D, model-spec §3.3).
+  models::FlowSampling flow{16, models::OdeSolver::heun, 4.5f};
   bool guidance = true;
   float gamma = 1.0f;  // paper appendix A.3
   models::GuidanceWeights weights;  // J+B+M (0.7 fused, 0.1 each stream); joint_only() for J

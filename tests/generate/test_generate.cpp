@@ -544,6 +544,27 @@ std::pair<int, std::string> run_capturing(const std::string& args) {
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
 
+// The sampling defaults are the documented ones (README, coamd.h, the Python docstring: K 12, Heun
+// 16, CFG 4.5, guidance on, gamma 1), and the CLI's --ode of generate, edit and eval generation
+// shows the library's solver.
+TEST(GenerateDefaults, LibraryAndCliDefaultsAreTheDocumentedOnes) {
+  const generate::GenerateOptions d;
+  EXPECT_EQ(d.steps, 12);
+  EXPECT_EQ(d.flow.solver, models::OdeSolver::heun);
+  EXPECT_EQ(d.flow.steps, 16);
+  EXPECT_EQ(d.flow.guidance_scale, 4.5f);
+  EXPECT_TRUE(d.guidance);
+  EXPECT_EQ(d.gamma, 1.0f);
+  EXPECT_FALSE(d.guidance_at_end);
+  if (!std::filesystem::exists(coamd_binary())) GTEST_SKIP() << "no CLI at " << coamd_binary();
+  for (const char* command : {"generate", "edit", "eval generation"}) {
+    const auto [status, help] = run_capturing(std::string(command) + " --help");
+    EXPECT_EQ(status, 0) << command;
+    EXPECT_NE(help.find("--ode TEXT=heun"), std::string::npos) << command << ":\n" << help;
+    EXPECT_NE(help.find("--ode-steps INT=16"), std::string::npos) << command << ":\n" << help;
+  }
+}
+
 // The score column of `coamd recognize` / `retrieve` lines ("  0.1234  name").
 std::vector<double> scores_of(const std::string& out) {
   std::vector<double> scores;

@@ -586,7 +586,7 @@ int main(int argc, char** argv) {
   // --- generation and editing (issue 11): generate, edit ---
   struct GenerateCli {
     std::vector<std::string> texts;
-    std::string prompts_file, model, ae, recognizer, generator, ode = "euler", weights = "jbm", motion, mode, regenerate, map;
+    std::string prompts_file, model, ae, recognizer, generator, ode = "heun", weights = "jbm", motion, mode, regenerate, map;
     double seconds = 0;
     int frames = 0;
     bool no_guidance = false, quiet = false;
@@ -622,11 +622,15 @@ int main(int argc, char** argv) {
       if (!path->empty()) *flag = *path;
     return files;
   };
+  // --ode's value as the solver; `command` names the command in the error.
+  auto ode_solver = [](const std::string& name, const std::string& command) {
+    coamd::require(name == "euler" || name == "heun", command + ": --ode must be euler or heun, got '" + name + "'");
+    return name == "heun" ? coamd::models::OdeSolver::heun : coamd::models::OdeSolver::euler;
+  };
   // The options as the loop takes them; checked before any model is loaded.
   auto generate_options = [&] {
-    coamd::require(gen.ode == "euler" || gen.ode == "heun", "generate: --ode must be euler or heun, got '" + gen.ode + "'");
     coamd::generate::GenerateOptions o = gen.options;
-    o.flow.solver = gen.ode == "heun" ? coamd::models::OdeSolver::heun : coamd::models::OdeSolver::euler;
+    o.flow.solver = ode_solver(gen.ode, "generate");
     o.guidance = !gen.no_guidance;
     o.weights = coamd::generate::guidance_weights_by_name(gen.weights);
     if (!gen.quiet) o.progress = [](int k, int steps) { std::fprintf(stderr, "step %d/%d\n", k + 1, steps); };
@@ -735,7 +739,7 @@ int main(int argc, char** argv) {
 
   // `eval generation` (tables 1, 7, 8) and `eval edit` (table 6) share the set they score against
   // and the sampling flags.
-  std::string eval_model, eval_json, eval_weights = "jbm";
+  std::string eval_model, eval_json, eval_weights = "jbm", eval_ode = "heun";
   bool eval_no_guidance = false;
   auto add_eval_set_options = [&](CLI::App* sub, coamd::eval::EvalSetOptions& o) {
     sub->add_option("--data", o.data_dir, "Dataset directory")->required();
@@ -748,6 +752,7 @@ int main(int argc, char** argv) {
     sub->add_option("--batch", o.batch, "R-precision batch size")->capture_default_str();
     sub->add_option("--seed", o.seed, "Seed of captions, shuffles and generation")->capture_default_str();
     sub->add_option("--steps", o.generation.steps, "Masked generation steps K")->capture_default_str();
+    sub->add_option("--ode", eval_ode, "Flow ODE solver: euler or heun")->capture_default_str();
     sub->add_option("--ode-steps", o.generation.flow.steps, "ODE steps per prediction")->capture_default_str();
     sub->add_flag("--no-guidance", eval_no_guidance, "No recognizer guidance (the w/o MAR row)");
     sub->add_option("--weights", eval_weights, "Guidance embeddings: jbm (0.7 fused + 0.1 each stream), or the streams j, jb, jm alone")
@@ -757,6 +762,7 @@ int main(int argc, char** argv) {
   // The options as the evaluations take them, checked before anything is loaded.
   auto finish_eval_set_options = [&](coamd::eval::EvalSetOptions& o) {
     o.generation.guidance = !eval_no_guidance;
+    o.generation.flow.solver = ode_solver(eval_ode, "eval");
     o.generation.weights = coamd::generate::guidance_weights_by_name(eval_weights);
     if (!eval_model.empty()) o.bundle = coamd::generate::bundle_in(eval_model);
     o.progress = &std::cerr;
