@@ -8,11 +8,15 @@ generator training step (masked transformer + flow head on the masked tokens x4,
 Prints one JSON object per measurement, with the settings it ran with. scripts/bench_e2e.sh runs
 it at each thread count it tries and compares coamd against the fastest.
 
-Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block|generator] [--presets a,b]
-       [--torch-threads N]
+And coamd's generation loop (issue 11, --only generate): whole generations of 196-frame motions,
+unguided and guided, at the batches of --generate-batches.
+
+Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block|generator|generate] [--presets a,b]
+       [--torch-threads N] [--generate-batches 1,32]
 """
 import argparse
 import json
+import math
 import os
 import statistics
 import time
@@ -295,8 +299,7 @@ class Recognizer(nn.Module):
         return sum(w * F.cosine_similarity(f, e, dim=-1) for w, f in zip((0.7, 0.1, 0.1, 0.1), [fused] + feats))
 
 
-def cosine_schedule(steps, tokens):
-    import math
+def cosine_schedule(steps, tokens):  # n_k, as generate::cosine_schedule
     return [max(1, round(math.cos(math.pi / 2 * (k / (steps - 1) if steps > 1 else 0.0)) * tokens))
             for k in range(steps)]
 
