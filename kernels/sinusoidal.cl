@@ -16,17 +16,21 @@ __kernel void sinusoidal_positions(TENSOR(out), const int length, const int dim,
 }
 
 // [cos(t f_i) for i < half, sin(t f_i) for i < half], f_i = exp(-ln(10000) i / half), half =
-// dim / 2; an odd dim leaves its last column zero.
+// dim / 2; an odd dim leaves its last column zero. One work-item per frequency writes its cosine
+// and its sine from one sincos (work-item `half` zeroes the odd column): a work-item per column
+// evaluated exp and a branch-divergent sin or cos for each.
 __kernel void timestep_embedding(TENSOR(out), TENSOR(t), const int n, const int dim) {
   BIND(out); BIND(t);
-  const int c = get_global_id(0), row = get_global_id(1);
-  if (c >= dim || row >= n) return;
+  const int i = get_global_id(0), row = get_global_id(1);
   const int freqs = dim / 2;  // `half` is a type name in OpenCL C
-  float value = 0.0f;
-  if (c < 2 * freqs) {
-    const int i = c < freqs ? c : c - freqs;
-    const float angle = t[row] * exp(-LN_10000 * (float)i / (float)freqs);
-    value = c < freqs ? cos(angle) : sin(angle);
+  if (i > freqs || row >= n) return;
+  if (i == freqs) {
+    if (dim & 1) out[row * dim + dim - 1] = 0.0f;
+    return;
   }
-  out[row * dim + c] = value;
+  const float angle = t[row] * exp(-LN_10000 * (float)i / (float)freqs);
+  float cosine;
+  const float sine = sincos(angle, &cosine);
+  out[row * dim + i] = cosine;
+  out[row * dim + freqs + i] = sine;
 }

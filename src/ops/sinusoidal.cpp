@@ -26,7 +26,7 @@ void timestep_embedding(Context& ctx, const Tensor& out, const Tensor& t) {
   require_shape(out, {t.shape[0], out.shape[1]}, "timestep_embedding");
   checked_int("timestep_embedding", out.numel());
   const int n = static_cast<int>(t.shape[0]), dim = static_cast<int>(out.shape[1]);
-  ctx.launch("sinusoidal", "timestep_embedding", Range::grid(dim, n), out, t, n, dim);
+  ctx.launch("sinusoidal", "timestep_embedding", Range::grid(dim / 2 + 1, n), out, t, n, dim);
 }
 
 }  // namespace coamd::ops
