@@ -57,8 +57,7 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
   network.loss_terms = {"joint", "bone", "motion"};
   network.batch = [&](std::mt19937_64& rng, int64_t) {
     sampler.sample(rng, o.batch, host);
-    host_shard.assign(host.begin() + shard.first * window_values,
-                      host.begin() + (shard.first + shard.size) * window_values);
+    shard.take(host, window_values, host_shard);
     upload_batch(ctx, x, host_shard);
   };
   network.forward = [&](uint64_t seed) {

@@ -113,8 +113,8 @@ EvaluatorTrainReport train_evaluator(Context& ctx, const EvaluatorTrainOptions& 
   network.batch = [&](std::mt19937_64&, int64_t step) {
     batch = sampler.batch_at(step);
     const size_t clip = size_t(batch.frames) * config.motion_dim;
-    shard_motion.assign(batch.motion.begin() + shard.first * clip, batch.motion.begin() + (shard.first + shard.size) * clip);
-    shard_lengths.assign(batch.lengths.begin() + shard.first, batch.lengths.begin() + shard.first + shard.size);
+    shard.take(batch.motion, clip, shard_motion);
+    shard.take(batch.lengths, 1, shard_lengths);
     std::vector<const data::Caption*> chosen;
     for (int i = shard.first; i < shard.first + shard.size; ++i)
       chosen.push_back(&caption_of(dataset.entries[batch.entries[i]], batch.captions[i]));

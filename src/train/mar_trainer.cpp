@@ -92,12 +92,15 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
   std::vector<float> shard_motion;
   models::MarBatch batch;
   batch.motion = motion;
+  // With more than one replica, the whole batch's embeddings are gathered for the losses; one
+  // replica's shard is the whole batch.
+  Replicas* const replicas = o.replicas && o.replicas->count() > 1 ? o.replicas : nullptr;
   models::MarShard whole;
   whole.first = shard.first;
-  if (o.replicas) {
-    whole.replicas = o.replicas->count();
+  if (replicas) {
+    whole.replicas = replicas->count();
     whole.gather = [&](const std::vector<Tensor>& mine, const std::vector<Tensor>& all) {
-      gather_rows(ctx, *o.replicas, mine, all, name + ": the batch's embeddings");
+      gather_rows(ctx, *replicas, mine, all, name + ": the batch's embeddings");
     };
   }
   Trainable network;
@@ -107,9 +110,9 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
   network.batch = [&](std::mt19937_64& rng, int64_t step) {
     const data::Batch b = sampler.batch_at(step);
     const size_t clip = size_t(b.frames) * config.dims();
-    shard_motion.assign(b.motion.begin() + shard.first * clip, b.motion.begin() + (shard.first + shard.size) * clip);
+    shard.take(b.motion, clip, shard_motion);
     upload_motion(ctx, motion, shard_motion);
-    batch.lengths.assign(b.lengths.begin() + shard.first, b.lengths.begin() + shard.first + shard.size);
+    shard.take(b.lengths, 1, batch.lengths);
     batch.captions.clear();
     batch.target_class.clear();
     batch.classes.clear();
@@ -124,7 +127,7 @@ MarTrainReport train_recognizer(Context& ctx, const MarTrainOptions& o, std::ost
     }
   };
   network.forward = [&](uint64_t seed) {
-    mar->forward_enqueue(batch, true, seed, o.replicas ? &whole : nullptr);
+    mar->forward_enqueue(batch, true, seed, replicas ? &whole : nullptr);
     const auto t = mar->loss_terms();
     return Losses{{t.begin() + 1, t.end()}, t[0]};
   };

@@ -49,6 +49,11 @@ void gather_rows(Context& ctx, Replicas& replicas, const std::vector<Tensor>& mi
 struct Shard {
   int first = 0;
   int size = 0;
+  // Its samples' part of a whole batch's values, `per_sample` values each, into `out`.
+  template <class T>
+  void take(const std::vector<T>& whole, size_t per_sample, std::vector<T>& out) const {
+    out.assign(whole.begin() + size_t(first) * per_sample, whole.begin() + size_t(first + size) * per_sample);
+  }
 };
 // Replica `replicas`'s shard of a global batch of `batch` samples (no replicas: all of it).
 // Status::invalid_argument prefixed by `name` unless the replica count divides the batch.
