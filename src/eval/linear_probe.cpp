@@ -156,13 +156,7 @@ LinearProbe fit_linear_probe(const Embeddings& x, const std::vector<std::vector<
 double probe_top1(const LinearProbe& probe, const Embeddings& x, const std::vector<std::vector<int>>& classes) {
   require(static_cast<int>(classes.size()) == x.rows && x.dims == probe.dims,
           "linear probe: the rows, their classes and the probe do not match");
-  int hits = 0, labelled = 0;
-  for (int i = 0; i < x.rows; ++i) {
-    if (classes[i].empty()) continue;
-    ++labelled;
-    hits += std::count(classes[i].begin(), classes[i].end(), probe.predict(x.row(i))) > 0;
-  }
-  return labelled ? double(hits) / labelled : 0.0;
+  return top1_share(classes, [&](int i) { return probe.predict(x.row(i)); });
 }
 
 double select_probe_l2(const Embeddings& x, const std::vector<std::vector<int>>& classes, int num_classes,

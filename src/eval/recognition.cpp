@@ -50,14 +50,7 @@ int rank_of(const Embeddings& queries, int q, const Embeddings& candidates, int 
 
 // Top-1 recognition: the share of labelled clips whose most similar class text is one of theirs.
 double top1(const Embeddings& motions, const Embeddings& classes, const data::EntryClasses& truth) {
-  int hits = 0, labelled = 0;
-  for (int i = 0; i < motions.rows; ++i) {
-    if (truth.of_entry[i].empty()) continue;
-    ++labelled;
-    const int best = top_matches(motions, i, classes, 1)[0].index;
-    hits += std::count(truth.of_entry[i].begin(), truth.of_entry[i].end(), best) > 0;
-  }
-  return labelled ? double(hits) / labelled : 0.0;
+  return top1_share(truth.of_entry, [&](int i) { return top_matches(motions, i, classes, 1)[0].index; });
 }
 
 }  // namespace
@@ -219,6 +212,16 @@ std::vector<std::string> read_label_file(const std::string& path) {
   }
   require(!labels.empty(), "label file '" + path + "' names no label");
   return labels;
+}
+
+double top1_share(const std::vector<std::vector<int>>& classes, const std::function<int(int)>& predicted) {
+  int hits = 0, labelled = 0;
+  for (int i = 0; i < static_cast<int>(classes.size()); ++i) {
+    if (classes[i].empty()) continue;
+    ++labelled;
+    hits += std::count(classes[i].begin(), classes[i].end(), predicted(i)) > 0;
+  }
+  return labelled ? double(hits) / labelled : 0.0;
 }
 
 std::vector<data::Motion> entry_motions(const data::Dataset& dataset, int max_frames) {

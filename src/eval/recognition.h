@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -54,6 +55,10 @@ std::array<Embeddings, models::kMarEmbeddings> embed_motions_all(Context& ctx, m
 // Texts (captions or label texts); an empty one is Status::invalid_argument naming it.
 Embeddings embed_texts(Context& ctx, models::Recognizer& mar, const std::vector<std::string>& texts,
                        int batch = 256);
+
+// Top-1 over rows with classes (a multi-label row is a hit on any of them; rows without one are
+// left out): the share whose predicted(i) is one of classes[i].
+double top1_share(const std::vector<std::vector<int>>& classes, const std::function<int(int)>& predicted);
 
 // Every entry of a dataset from its start, at most max_frames long (what the recognizer reads).
 std::vector<data::Motion> entry_motions(const data::Dataset& dataset, int max_frames);
