@@ -29,7 +29,7 @@ struct MaskedTransformerConfig {
   float attention_dropout = 0.2f;  // inside every block
   float eps = 1e-6f;
   TransformerBlockConfig block(bool train) const {
-    return {width, heads, ffn, train ? attention_dropout : 0.0f, eps};
+    return {width, heads, ffn, train ? attention_dropout : 0.0f, 0.0f, eps};
   }
 };
 

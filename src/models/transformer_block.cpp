@@ -4,10 +4,12 @@
 
 #include "ops/activation.h"
 #include "ops/attention.h"
+#include "ops/dropout.h"
 #include "ops/elementwise.h"
 #include "ops/layernorm.h"
 #include "ops/linear.h"
 #include "ops/modulate.h"
+#include "ops/philox.h"
 #include "models/slots.h"
 #include "runtime/error.h"
 
@@ -21,6 +23,9 @@ void check_config(const TransformerBlockConfig& config) {
               config.width % config.heads == 0,
           "transformer_block: width " + std::to_string(config.width) + " is not a positive multiple of " +
               std::to_string(config.heads) + " heads (ffn " + std::to_string(config.ffn) + ")");
+  require(config.residual_dropout >= 0 && config.residual_dropout < 1,
+          "transformer_block: residual_dropout " + std::to_string(config.residual_dropout) +
+              " is outside [0, 1)");
 }
 
 ops::AttentionShape attention_shape(const TransformerBlockConfig& config, int batch, int length) {
@@ -97,6 +102,8 @@ ops::Modulation modulation(const Tensor& ada, const TransformerBlockConfig& conf
 
 }  // namespace
 
+uint64_t transformer_block_residual_seed(uint64_t seed) { return ops::philox::derive_seed(seed, 0); }
+
 void transformer_block_declare(ParamStore& store, const std::string& prefix,
                                const TransformerBlockConfig& config) {
   check_config(config);
@@ -150,6 +157,9 @@ void transformer_block_forward(Context& ctx, const TransformerBlockConfig& confi
   ops::attention_forward(ctx, attention_shape(config, batch, length), a.att, a.probs, a.workspace,
                          a.q, a.k, a.v, lengths, config.attention_dropout, seed);
   ops::linear_forward(ctx, a.o, a.att, p.o_w, p.o_b);
+  // In place: the gate's backward needs the dropped output, the out-projection's backward only att.
+  ops::dropout_forward(ctx, a.o, a.o, config.residual_dropout,
+                       transformer_block_residual_seed(seed), 0);
   ops::gate_residual_forward(ctx, a.x1, x, a.o, chunk(a.ada, config, 2), stride);
   ops::layernorm_forward(ctx, a.h2, a.mean2, a.rstd2, a.x1, modulation(a.ada, config, 3),
                          config.eps);
@@ -179,9 +189,11 @@ void transformer_block_backward(Context& ctx, const TransformerBlockConfig& conf
   // d_x1 = the MLP branch's gradient through LN2 + d_y along the skip connection.
   ops::layernorm_backward(ctx, s.d_x1, modulation(s.d_ada, config, 3), s.d_h, a.x1, a.mean2,
                           a.rstd2, modulation(a.ada, config, 3), d_y);
-  // Attention branch: x1 = x + gate_a * O(attention(Q h1, K h1, V h1)).
+  // Attention branch: x1 = x + gate_a * Dropout(O(attention(Q h1, K h1, V h1))).
   ops::gate_residual_backward(ctx, s.d_o, chunk(s.d_ada, config, 2), s.d_x1, a.o,
                               chunk(a.ada, config, 2), stride);
+  ops::dropout_backward(ctx, s.d_o, s.d_o, config.residual_dropout,
+                        transformer_block_residual_seed(seed), 0);
   ops::linear_backward(ctx, s.d_att, g.o_w, g.o_b, s.d_o, a.att, p.o_w);
   ops::attention_backward(ctx, attention_shape(config, batch, length), s.d_q, s.d_k, s.d_v,
                           a.workspace, s.d_att, a.q, a.k, a.v, a.probs, lengths,

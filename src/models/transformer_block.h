@@ -1,9 +1,10 @@
 // One DiT adaLN-Zero pre-norm transformer block (model-spec §3), composed from the ops:
 //   (shift_a, scale_a, gate_a, shift_m, scale_m, gate_m) = Linear(W -> 6W)(SiLU(c))
-//   x1  = x  + gate_a * O(MHA(Q, K, V of LN(x) * (1 + scale_a) + shift_a, key padding by lengths))
+//   x1  = x  + gate_a * Dropout(O(MHA(Q, K, V of LN(x) * (1 + scale_a) + shift_a, key padding)))
 //   out = x1 + gate_m * fc2(GELU_tanh(fc1(LN(x1) * (1 + scale_m) + shift_m)))
 // LN has no affine parameters (eps 1e-6); Q, K, V, O are separate Linear(W -> W) with bias; the MLP
-// is W -> ffn -> W. Attention dropout is optional; residual dropout is not part of the block.
+// is W -> ffn -> W. Attention dropout (of the probabilities) and the residual dropout of the
+// attention branch are optional; the MLP branch has none (as the spec's).
 // llm.c layout: parameters live in a ParamStore under a name prefix, the activations the backward
 // needs and the backward's scratch are views of Arenas, and both passes are explicit.
 #pragma once
@@ -21,6 +22,7 @@ struct TransformerBlockConfig {
   int heads = 16;  // must divide width
   int ffn = 4096;
   float attention_dropout = 0.0f;
+  float residual_dropout = 0.0f;  // of the attention branch's output, before its gate
   float eps = 1e-6f;
   int head_dim() const { return width / heads; }
 };
@@ -58,8 +60,12 @@ TransformerBlockScratch transformer_block_scratch(Arena& arena,
                                                   const TransformerBlockConfig& config, int batch,
                                                   int length);
 
+// Philox stream of the residual dropout, derived from the block's `seed` (attention dropout draws
+// from `seed` itself).
+uint64_t transformer_block_residual_seed(uint64_t seed);
+
 // x [B, L, W], c [B, W], lengths int32 [B] (keys j >= lengths[b] are masked). Writes acts (acts.out
-// is the result). Attention dropout draws from Philox stream `seed`.
+// is the result; acts.o holds the out-projection after residual dropout).
 void transformer_block_forward(Context& ctx, const TransformerBlockConfig& config,
                                const TransformerBlockActs& acts, const TransformerBlockParams& params,
                                const Tensor& x, const Tensor& c, const Tensor& lengths,

@@ -2,6 +2,7 @@
 
 #include "ref/activation.h"
 #include "ref/attention.h"
+#include "ref/dropout.h"
 #include "ref/layernorm.h"
 #include "ref/linear.h"
 #include "ref/modulate.h"
@@ -55,7 +56,10 @@ TransformerBlockForward transformer_block_forward(const models::TransformerBlock
   f.drop = attention_dropout_scale(shape, config.attention_dropout, seed, 0);
   auto at = attention_forward(shape, f.q, f.k, f.v, lengths, f.drop);
   f.att = at.out, f.probs = at.probs;
-  f.o = linear_forward(f.att, p.o_w, p.o_b);
+  f.residual_drop = reshaped(dropout_forward(Vec::Ones(x.size()), config.residual_dropout,
+                                             models::transformer_block_residual_seed(seed), 0),
+                             x.rows());
+  f.o = linear_forward(f.att, p.o_w, p.o_b).cwiseProduct(f.residual_drop);
   f.x1 = gate_residual_forward(x, f.o, chunk(f.ada, 2));
   auto n2 = layernorm_forward(f.x1, Vec(), Vec(), config.eps);
   f.ln2 = n2.out, f.mean2 = n2.mean, f.rstd2 = n2.rstd;
@@ -83,7 +87,7 @@ TransformerBlockBackward transformer_block_backward(const models::TransformerBlo
   const Mat d_x1 = d_y + layernorm_backward(m2.d_x, f.x1, f.mean2, f.rstd2, Vec()).d_in;
   // Attention branch.
   const auto ga = gate_residual_backward(d_x1, f.o, chunk(f.ada, 2));
-  const auto lo = linear_backward(ga.d_x, f.att, p.o_w);
+  const auto lo = linear_backward(ga.d_x.cwiseProduct(f.residual_drop), f.att, p.o_w);
   const auto ab = attention_backward(shape, lo.d_in, f.q, f.k, f.v, f.probs, f.drop);
   const auto lq = linear_backward(ab.d_q, f.h1, p.q_w);
   const auto lk = linear_backward(ab.d_k, f.h1, p.k_w);

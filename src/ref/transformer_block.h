@@ -26,12 +26,14 @@ struct TransformerBlockLinear {
 const std::vector<TransformerBlockLinear>& transformer_block_linears();
 
 // out [B*L, W]; the rest is what the backward reads. ada [B, 6W] holds the chunks in the order of
-// models/transformer_block.h; drop is the attention dropout multiplier (empty without dropout).
+// models/transformer_block.h; drop is the attention dropout multiplier (empty without dropout) and
+// residual_drop [B*L, W] the residual dropout's (0 or 1/(1-p)); o is after residual dropout.
 struct TransformerBlockForward {
-  Mat out, s, ada, ln1, h1, q, k, v, att, probs, o, x1, ln2, h2, f1, g1, f2, drop;
+  Mat out, s, ada, ln1, h1, q, k, v, att, probs, o, x1, ln2, h2, f1, g1, f2, drop, residual_drop;
   Vec mean1, rstd1, mean2, rstd2;
 };
-// x [B*L, W], c [B, W]; keys j >= lengths[b] are masked; dropout from Philox stream `seed`.
+// x [B*L, W], c [B, W]; keys j >= lengths[b] are masked; dropouts from the Philox streams of
+// models::transformer_block_forward for `seed`.
 TransformerBlockForward transformer_block_forward(const models::TransformerBlockConfig& config,
                                                   const TransformerBlockParams& params,
                                                   const Mat& x, const Mat& c,

@@ -2,8 +2,9 @@
 // its double twin ref::transformer_block, one block and a stack of two (layer 1's output feeds
 // layer 2, the gradient flows back through both in one buffer): output, d_x, d_c and every
 // parameter gradient (accumulated onto what the store held; the key bias, whose true gradient is
-// zero, by magnitude), with and without attention dropout, and a second pass bit-identical. The
-// reference backward, one block and the stack, is itself checked by finite differences.
+// zero, by magnitude), with and without attention and residual dropout, and a second pass
+// bit-identical; residual dropout is a function of the seed and off at p = 0. The reference
+// backward, one block and the stack, is itself checked by finite differences.
 #include <cmath>
 #include <limits>
 #include <tuple>
@@ -12,6 +13,8 @@
 #include "models/transformer_block.h"
 #include "model_test.h"
 #include "op_test.h"
+#include "ops/linear.h"
+#include "ref/dropout.h"
 #include "ref/transformer_block.h"
 
 namespace coamd::test {
@@ -28,7 +31,7 @@ struct Case {
 };
 
 std::string prefix(int layer) { return "block" + std::to_string(layer) + "."; }
-// Each layer's attention dropout draws from its own Philox stream.
+// Each layer's dropouts draw from their own Philox streams.
 uint64_t layer_seed(uint64_t seed, int layer) { return seed + uint64_t(layer); }
 
 ParamStore make_store(const Case& t) {
@@ -149,12 +152,16 @@ struct DeviceStack {
 };
 
 TEST(TransformerBlockModel, ReferenceBackwardMatchesFiniteDifferences) {
+  struct Dropouts {
+    float attention, residual;
+  };
   for (int layers : {1, 2})
-    for (float dropout : {0.0f, 0.3f}) {
-      const Case t{2, 3, layers, {4, 2, 8, dropout}, {3, 2}};
+    for (const Dropouts dropout : {Dropouts{0.0f, 0.0f}, {0.3f, 0.0f}, {0.0f, 0.4f}, {0.3f, 0.4f}}) {
+      const Case t{2, 3, layers, {4, 2, 8, dropout.attention, dropout.residual}, {3, 2}};
       const uint64_t seed = fresh_seed();
       SCOPED_TRACE("seed=" + std::to_string(seed) + " layers=" + std::to_string(layers) +
-                   " dropout=" + std::to_string(dropout));
+                   " attention dropout=" + std::to_string(dropout.attention) +
+                   " residual dropout=" + std::to_string(dropout.residual));
       const ParamStore store = make_store(t);
       const RefStack stack{t, store, seed};
       const ref::Vec P = random_params(store, seed);
@@ -175,15 +182,21 @@ TEST(TransformerBlockModel, ReferenceBackwardMatchesFiniteDifferences) {
 // NMSE bounds: float32 device against double, through two LayerNorms, attention and the MLP per
 // layer.
 TEST(TransformerBlockModel, DeviceForwardAndBackwardMatchReference) {
-  const Case cases[] = {{2, 17, 1, {32, 2, 64, 0.0f}, {17, 9}},
-                        {3, 5, 1, {15, 3, 24, 0.2f}, {5, 1, 0}},
-                        {1, 65, 1, {64, 4, 256, 0.0f}, {63}},
-                        {2, 17, 2, {32, 2, 64, 0.2f}, {17, 9}}};
+  // Residual dropout over B*L*W = 225, 1105 and 1088 elements: partial and whole 64-element
+  // work-items of the dropout kernel.
+  const Case cases[] = {{2, 17, 1, {32, 2, 64, 0.0f, 0.0f}, {17, 9}},
+                        {3, 5, 1, {15, 3, 24, 0.2f, 0.2f}, {5, 1, 0}},
+                        {1, 65, 1, {64, 4, 256, 0.0f, 0.0f}, {63}},
+                        {1, 65, 1, {17, 1, 40, 0.0f, 0.3f}, {65}},
+                        {2, 17, 2, {32, 2, 64, 0.2f, 0.0f}, {17, 9}},
+                        {2, 17, 2, {32, 2, 64, 0.2f, 0.2f}, {17, 9}}};
   for (const Case& t : cases) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE("seed=" + std::to_string(seed) + " B=" + std::to_string(t.batch) +
                  " L=" + std::to_string(t.length) + " W=" + std::to_string(t.C()) +
-                 " layers=" + std::to_string(t.layers));
+                 " layers=" + std::to_string(t.layers) +
+                 " attention dropout=" + std::to_string(t.config.attention_dropout) +
+                 " residual dropout=" + std::to_string(t.config.residual_dropout));
     ParamStore store = make_store(t);
     store.allocate(ctx());
     const ref::Vec P = random_params(store, seed);
@@ -244,9 +257,70 @@ TEST(TransformerBlockModel, DeviceForwardAndBackwardMatchReference) {
   }
 }
 
+// Residual dropout alone (attention dropout off, so a change of seed changes nothing else): the
+// out-projection the gate reads is the undropped one times the Philox mask of the block's residual
+// stream, bit for bit; equal seeds give equal bits and another seed another output and gradient;
+// at p = 0 no mask is drawn: the out-projection is left as computed (the block before residual
+// dropout existed) and the seed changes no bit.
+TEST(TransformerBlockModel, ResidualDropoutFollowsTheSeedAndIsOffAtZero) {
+  for (float p : {0.0f, 0.3f}) {
+    const Case t{2, 9, 1, {16, 2, 32, 0.0f, p}, {9, 4}};
+    const uint64_t seed = fresh_seed();
+    SCOPED_TRACE("seed=" + std::to_string(seed) + " residual dropout=" + std::to_string(p));
+    ParamStore store = make_store(t);
+    store.allocate(ctx());
+    upload(ctx(), store.flat_params(), to_floats(random_params(store, seed)));
+    Guarded gx({t.batch, t.length, t.C()}, "x"), gc({t.batch, t.C()}, "c"),
+        gG({t.batch, t.length, t.C()}, "d_y"), d_x({t.batch, t.length, t.C()}, "d_x"),
+        len({t.batch}, "lengths", DType::i32);
+    std::vector<Guarded> d_c;
+    d_c.emplace_back(Shape{t.batch, t.C()}, "d_c");
+    gx.set(random_mat(t.rows(), t.C(), seed + 100));
+    gc.set(random_mat(t.batch, t.C(), seed + 101));
+    gG.set(random_mat(t.rows(), t.C(), seed + 102));
+    len.set_i32(t.lengths);
+    DeviceStack device(t, store);
+    const auto pass = [&](uint64_t pass_seed) {
+      const std::vector<float> y = download(ctx(), device.forward(gx, gc, len, pass_seed));
+      store.zero_grads(ctx());
+      device.backward(d_x, d_c, gG, gx, gc, len, pass_seed);
+      return std::make_tuple(y, d_x.get(), download(ctx(), store.flat_grads()));
+    };
+    const auto [y, got_d_x, g] = pass(seed);
+
+    const models::TransformerBlockActs& a = device.acts[0];
+    const std::vector<float> o = download(ctx(), a.o);
+    const Tensor projection = make_tensor(ctx(), a.o.shape, "out-projection");
+    ops::linear_forward(ctx(), projection, a.att, device.params[0].o_w, device.params[0].o_b);
+    const std::vector<float> undropped = download(ctx(), projection);
+    const ref::Vec keep = ref::dropout_mask(int64_t(o.size()), p,
+                                            models::transformer_block_residual_seed(seed), 0);
+    const float scale = static_cast<float>(1.0 / (1.0 - double(p)));
+    int dropped = 0;
+    for (size_t i = 0; i < o.size(); ++i) {
+      const float want = keep[int64_t(i)] != 0 ? undropped[i] * scale : 0.0f;  // scale 1 at p = 0
+      ASSERT_EQ(o[i], want) << "o[" << i << "]";
+      dropped += keep[int64_t(i)] == 0;
+    }
+    if (p > 0) EXPECT_GT(dropped, 0) << "no element dropped";
+
+    const auto [y2, d_x2, g2] = pass(seed);
+    EXPECT_TRUE(y2 == y && d_x2 == got_d_x && g2 == g) << "equal seeds differ";
+    const auto [y3, d_x3, g3] = pass(seed + 1);
+    if (p > 0) {
+      EXPECT_FALSE(y3 == y) << "another seed gives the same output";
+      EXPECT_FALSE(d_x3 == got_d_x) << "another seed gives the same d_x";
+      EXPECT_FALSE(g3 == g) << "another seed gives the same parameter gradients";
+    } else {
+      EXPECT_TRUE(y3 == y && d_x3 == got_d_x && g3 == g) << "the seed matters at p = 0";
+    }
+  }
+}
+
 TEST(TransformerBlockModel, RejectsBadConfigAndShapes) {
   ParamStore store;
   EXPECT_THROW(models::transformer_block_declare(store, prefix(0), {30, 4, 64}), Error);
+  EXPECT_THROW(models::transformer_block_declare(store, prefix(0), {8, 2, 16, 0.0f, 1.0f}), Error);
   const TransformerBlockConfig config{8, 2, 16};
   Arena arena(ctx(), models::transformer_block_acts_size(config, 2, 3), "reject test");
   const auto acts = models::transformer_block_acts(arena, config, 2, 3);
