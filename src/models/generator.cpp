@@ -72,7 +72,7 @@ std::string GeneratorConfig::to_json() const {
       {"transformer", {{"channels", t.channels}, {"width", t.width}, {"layers", t.layers},
                        {"heads", t.heads}, {"ffn", t.ffn}, {"condition", t.condition},
                        {"dropout", t.dropout}, {"attention_dropout", t.attention_dropout},
-                       {"eps", t.eps}}},
+                       {"residual_dropout", t.residual_dropout}, {"eps", t.eps}}},
       {"head", {{"channels", head.channels}, {"condition", head.condition}, {"width", head.width},
                 {"blocks", head.blocks}, {"frequency_dim", head.frequency_dim}, {"eps", head.eps}}},
       {"multiplier", multiplier}, {"cfg_drop", cfg_drop}, {"corrupt_noise", corrupt_noise},
@@ -94,6 +94,8 @@ GeneratorConfig GeneratorConfig::from_json(const std::string& text) {
     m.condition = t.value("condition", m.condition);
     m.dropout = t.value("dropout", m.dropout);
     m.attention_dropout = t.value("attention_dropout", m.attention_dropout);
+    // A config without the key predates residual dropout: its model was trained without it.
+    m.residual_dropout = t.value("residual_dropout", 0.0f);
     m.eps = t.value("eps", m.eps);
     const auto h = j.value("head", nlohmann::json::object());
     FlowHeadConfig& f = c.head;

@@ -37,7 +37,8 @@ struct GeneratorConfig {
   // + 270.88 M parameters); Status::invalid_argument otherwise.
   static GeneratorConfig preset(const std::string& name);
   std::string to_json() const;
-  // Missing keys keep their defaults; Status::format_error on malformed JSON.
+  // Missing keys keep their defaults, but for transformer.residual_dropout: 0, as the model of a
+  // config written before it existed was trained; Status::format_error on malformed JSON.
   static GeneratorConfig from_json(const std::string& json);
   void check() const;  // Status::invalid_argument naming the inconsistent field
 };

@@ -16,8 +16,9 @@ void check_config(const MaskedTransformerConfig& c) {
           "masked_transformer: channels, width, layers and condition must be positive (got " +
               std::to_string(c.channels) + ", " + std::to_string(c.width) + ", " +
               std::to_string(c.layers) + ", " + std::to_string(c.condition) + ")");
-  require(c.dropout >= 0 && c.dropout < 1 && c.attention_dropout >= 0 && c.attention_dropout < 1,
-          "masked_transformer: dropout and attention_dropout must be in [0, 1)");
+  for (float p : {c.dropout, c.attention_dropout, c.residual_dropout})
+    require(p >= 0 && p < 1,
+            "masked_transformer: dropout, attention_dropout and residual_dropout must be in [0, 1)");
 }
 
 std::string layer_prefix(const std::string& prefix, int l) {

@@ -27,9 +27,11 @@ struct MaskedTransformerConfig {
   int condition = 512;  // size of the text embedding
   float dropout = 0.2f;            // after the positional encoding
   float attention_dropout = 0.2f;  // inside every block
+  float residual_dropout = 0.2f;   // of every block's attention branch
   float eps = 1e-6f;
   TransformerBlockConfig block(bool train) const {
-    return {width, heads, ffn, train ? attention_dropout : 0.0f, 0.0f, eps};
+    return {width, heads, ffn, train ? attention_dropout : 0.0f, train ? residual_dropout : 0.0f,
+            eps};
   }
 };
 

@@ -108,7 +108,10 @@ GenTrainReport train_generator(Context& ctx, const GenTrainOptions& o, std::ostr
     max_frames = resumed->max_frames;
   } else {
     parts.config = models::GeneratorConfig::preset(o.preset);
-    if (o.dropout >= 0) parts.config.transformer.dropout = parts.config.transformer.attention_dropout = o.dropout;
+    if (o.dropout >= 0) {
+      models::MaskedTransformerConfig& t = parts.config.transformer;
+      t.dropout = t.attention_dropout = t.residual_dropout = o.dropout;
+    }
     parts.has_length_predictor = o.length_predictor;
     parts.max_frames = o.max_frames;
   }

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "models/generator.h"
@@ -30,7 +31,7 @@ using models::TokenRole;
 GeneratorConfig test_config(int D, int W, int heads, int layers, int text, int head_width,
                             int head_blocks, int frequency_dim, int multiplier) {
   GeneratorConfig c;
-  c.transformer = {D, W, layers, heads, 2 * W, text, 0.2f, 0.2f, 1e-6f};
+  c.transformer = {D, W, layers, heads, 2 * W, text, 0.2f, 0.2f, 0.2f, 1e-6f};
   c.head = {D, W, head_width, head_blocks, frequency_dim, 1e-6f};
   c.multiplier = multiplier;
   c.cfg_drop = 0.5f;
@@ -311,6 +312,30 @@ TEST(Generator, PresetParameterCounts) {
   GeneratorConfig bad = GeneratorConfig::preset("tiny");
   bad.head.condition = 7;
   EXPECT_THROW(models::Generator(ctx(), bad, 0), Error);
+  bad = GeneratorConfig::preset("tiny");
+  bad.transformer.residual_dropout = 1.0f;
+  EXPECT_THROW(models::Generator(ctx(), bad, 0), Error);
+}
+
+// Every preset has the spec's dropouts (0.2 after the positional encoding, on the attention
+// probabilities and on the attention branch); a config written before residual dropout existed
+// (the committed default model's) reads with it off, as that model was trained, the rest as written.
+TEST(Generator, ConfigDropoutsAndConfigsWithoutResidualDropout) {
+  for (const char* name : {"tiny", "small", "paper"}) {
+    const models::MaskedTransformerConfig t = GeneratorConfig::preset(name).transformer;
+    EXPECT_EQ(t.dropout, 0.2f) << name;
+    EXPECT_EQ(t.attention_dropout, 0.2f) << name;
+    EXPECT_EQ(t.residual_dropout, 0.2f) << name;
+  }
+  GeneratorConfig c = GeneratorConfig::preset("small");
+  c.transformer.residual_dropout = 0.35f;
+  EXPECT_EQ(GeneratorConfig::from_json(c.to_json()).transformer.residual_dropout, 0.35f);
+  auto json = nlohmann::json::parse(c.to_json());
+  ASSERT_EQ(json["transformer"].erase("residual_dropout"), 1u);
+  const GeneratorConfig old = GeneratorConfig::from_json(json.dump());
+  EXPECT_EQ(old.transformer.residual_dropout, 0.0f);
+  c.transformer.residual_dropout = 0.0f;
+  EXPECT_EQ(old.to_json(), c.to_json());
 }
 
 // The spec's init, deterministic in the seed: equal seeds give equal bits, and the zero-initialised
