@@ -11,6 +11,7 @@ namespace coamd::eval {
 namespace {
 
 constexpr int kJoints = 22;
+constexpr double kPi = 3.14159265358979323846;
 
 double distance(const float* a, const float* b, bool horizontal) {
   const double dx = a[0] - b[0], dy = horizontal ? 0.0 : a[1] - b[1], dz = a[2] - b[2];
@@ -106,6 +107,17 @@ ClipKinematics clip_kinematics(const data::Motion& m, double fps) {
     if (strikes[s].second != strikes[s - 1].second)
       k.step_lengths.push_back(distance(m.at(strikes[s].first, kFootAnkle[strikes[s].second]),
                                         m.at(strikes[s - 1].first, kFootAnkle[strikes[s - 1].second]), true));
+  for (const auto& [t, f] : strikes) {
+    const float *hip = m.at(t, kLegHip[f]), *knee = m.at(t, kLegKnee[f]), *ankle = m.at(t, kFootAnkle[f]);
+    double thigh[3], shank[3];
+    for (int x = 0; x < 3; ++x) {
+      thigh[x] = double(knee[x]) - hip[x];
+      shank[x] = double(ankle[x]) - knee[x];
+    }
+    const double along = thigh[0] * shank[0] + thigh[1] * shank[1] + thigh[2] * shank[2];
+    const double lengths = distance(knee, hip, false) * distance(ankle, knee, false);
+    if (lengths > 0) k.strike_knees.push_back(std::acos(std::clamp(along / lengths, -1.0, 1.0)) * 180 / kPi);
+  }
   if (strikes.size() >= 2 && strikes.back().first > strikes.front().first)
     k.cadence = (strikes.size() - 1) * 60.0 * fps / (strikes.back().first - strikes.front().first);
 
@@ -203,6 +215,7 @@ void KinematicsPool::add(const ClipKinematics& k) {
   append(step_lengths, k.step_lengths);
   if (k.cadence > 0) cadences.push_back(k.cadence);
   append(clearances, k.clearances);
+  append(strike_knees, k.strike_knees);
   append(skate_speeds, k.skate_speeds);
   bone_variations.push_back(k.bone_variation);
   penetrating_frames += k.penetrating_frames;

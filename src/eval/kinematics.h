@@ -16,6 +16,8 @@
 //   step length  horizontal distance between the ankles at two consecutive strikes of opposite feet
 //   cadence      steps per minute of a clip: (strikes - 1) * 60 * fps / (last strike - first strike)
 //   clearance    the ankle's highest point during each swing bounded by contacts on both sides
+//   strike knee  the knee's flexion at each strike, in degrees: the angle between hip -> knee and
+//                knee -> ankle of the striking leg (0 straight)
 //   skating      horizontal speed of a toe or ankle over frame steps that start and end within
 //                kSkateHeight of that joint's lowest height in the clip (heights only, so that
 //                no contact rule can hide a sliding foot; relative, so rigs with other ankle
@@ -46,6 +48,7 @@ constexpr double kSpikeRatio = 3.0;
 constexpr double kSpikeMinSpeed = 0.5;        // m/s
 
 constexpr int kFootAnkle[2] = {7, 8}, kFootToe[2] = {10, 11};  // left, right
+constexpr int kLegHip[2] = {1, 2}, kLegKnee[2] = {4, 5};
 
 // Per-frame magnitudes of the n-th time difference (n = 1: speed, 2: acceleration, 3: jerk) of one
 // joint, in m/s^n. Empty when the clip has at most n frames.
@@ -63,6 +66,7 @@ struct ClipKinematics {
   std::vector<double> step_lengths;                     // m, one per step
   double cadence = -1;                                  // steps/min, -1 with fewer than 2 strikes
   std::vector<double> clearances;                       // m, one per complete swing
+  std::vector<double> strike_knees;                     // degrees, one per strike
   std::vector<double> skate_speeds;                     // m/s, one per low joint and frame step
   int penetrating_frames = 0, floating_frames = 0;
   double max_penetration = 0;                           // m, >= 0
@@ -96,7 +100,7 @@ struct KinematicsPool {
   int clips = 0;
   int64_t frames = 0;
   std::vector<std::vector<double>> speed, accel, jerk;  // [joint][sample]
-  std::vector<double> step_lengths, cadences, clearances, skate_speeds, bone_variations;
+  std::vector<double> step_lengths, cadences, clearances, strike_knees, skate_speeds, bone_variations;
   int64_t penetrating_frames = 0, floating_frames = 0, spike_frames = 0, spike_candidates = 0;
   double max_penetration = 0;
   void add(const ClipKinematics& k);

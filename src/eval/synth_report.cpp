@@ -139,6 +139,8 @@ std::string synth_report(const SynthReportOptions& options) {
       both(std::string("step length ") + label + " (m)", [q = q](const KinematicsPool& p) { return percentile(p.step_lengths, q); });
       both(std::string("cadence ") + label + " (steps/min)", [q = q](const KinematicsPool& p) { return percentile(p.cadences, q); });
       both(std::string("swing ankle peak ") + label + " (m)", [q = q](const KinematicsPool& p) { return percentile(p.clearances, q); });
+      both(std::string("knee flexion at strike ") + label + " (deg)",
+           [q = q](const KinematicsPool& p) { return percentile(p.strike_knees, q); });
     }
     both("skating: low foot joint speed mean (m/s)", [](const KinematicsPool& p) { return mean_of(p.skate_speeds); });
     both("skating: low foot joint steps > 0.2 m/s (share)",

@@ -15,6 +15,8 @@ using test::standing;
 using test::two_feet;
 using test::kFps;
 
+constexpr double kPi = 3.14159265358979323846;
+
 TEST(Kinematics, DerivativesOfACubicPath) {
   // x = c t^3 for every joint: third differences are 6 c h^3 (jerk 6 c), second differences
   // 6 c t h^2 at the middle frame (acceleration 6 c t).
@@ -88,6 +90,32 @@ TEST(Kinematics, ContactsStepsCadenceClearanceAndSkating) {
   EXPECT_EQ(sliding, 10);
   EXPECT_EQ(k.penetrating_frames, 0);
   EXPECT_EQ(k.floating_frames, 0);
+}
+
+TEST(Kinematics, KneeFlexionAtEachStrike) {
+  data::Motion m = two_feet();
+  // At the strikes (left 15, right 25, left 35) the striking leg's knee is straight, bent 90
+  // degrees and bent 60: hip -> knee and knee -> ankle at those angles, 0.4 m each.
+  auto leg = [&](int t, int f, double bend) {
+    const float* ankle = m.at(t, kFootAnkle[f]);
+    const double knee[3] = {ankle[0], ankle[1] + 0.4 * std::cos(bend), ankle[2] + 0.4 * std::sin(bend)};
+    for (int x = 0; x < 3; ++x) {
+      m.at(t, kLegKnee[f])[x] = static_cast<float>(knee[x]);
+      m.at(t, kLegHip[f])[x] = static_cast<float>(knee[x] + (x == 1 ? 0.4 : 0.0));
+    }
+  };
+  leg(15, 0, 0.0);
+  leg(25, 1, kPi / 2);
+  leg(35, 0, kPi / 3);
+  const ClipKinematics k = clip_kinematics(m, kFps);
+  ASSERT_EQ(k.strike_knees.size(), 3u);  // in time order
+  EXPECT_NEAR(k.strike_knees[0], 0.0, 0.05);
+  EXPECT_NEAR(k.strike_knees[1], 90.0, 1e-3);
+  EXPECT_NEAR(k.strike_knees[2], 60.0, 1e-3);
+  KinematicsPool pool;
+  pool.add(k);
+  pool.add(k);
+  EXPECT_EQ(pool.strike_knees.size(), 6u);
 }
 
 TEST(Kinematics, SpikesBonesFloorAndFloating) {
