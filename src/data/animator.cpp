@@ -178,8 +178,7 @@ struct GaitParams {
   double pelvis_yaw = 0.05, crouch = 0.02, lean = 0.04, twist = 0.06;
   double arm = 0.3, elbow = 0.3, elbow_swing = 0.15, arm_out = 0.05;
   // Longest hip-to-ankle distance as a share of the leg's length: a knee kept off full extension
-  // (about 28 degrees at 0.97), where the IK's knee would swing fast for a small change of reach
-  // (walk knees over Bandai-2's acceleration p99.9 in 3.8 % of frames at 0.99, 3.1 % at 0.97).
+  // (about 28 degrees at 0.97), where the IK's knee would swing fast for a small change of reach.
   double extension = 0.97;
 };
 
@@ -320,7 +319,18 @@ GaitParams walk_params(const std::array<double, 8>& v, const Style& style) {
   g.lift_early = 0.8;
   g.heel_pitch = 0.3 * style.roll;
   g.toe_pitch = -0.65 * style.roll;
-  g.bob = 0.05 * style.bob;  // Bandai-2 walks rise and fall 8-10 cm
+  // The heel rises at up to 7 rad/s (was 5): the knee flexes on the toe before the foot leaves
+  // the floor instead of in the swing's first frame (seed 5, 2000 clips, with the bob and the
+  // extension below: walk frames with a knee over Bandai-2's acceleration p99.9 2.2 % at 5 rad/s,
+  // 1.0 % here, 0.8 % at 8, which put an earlier walk's toe 1 cm under the floor).
+  g.push_rate = 7;
+  // The pelvis rises and falls about 5 cm a stride (Bandai-2 walks: 2.4-5.1-8.4 cm, p10-p50-p90,
+  // between strikes of the left foot; 0.05 gave 9.2 cm) and the planted leg reaches 0.985 of its
+  // length: the leading leg strikes nearly straight (knee 28 degrees by eval/kinematics' contact
+  // rule, Bandai-2 28; 46 with 0.05 and 0.97, where the pelvis sank below the legs' reach at
+  // every double support) and bends as it takes the weight.
+  g.bob = 0.025 * style.bob;
+  g.extension = 0.985;
   g.sway = 0.02;
   g.pelvis_yaw = 0.06 * style.pelvis;
   g.crouch = 0.015;
@@ -497,6 +507,7 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.lift_early = 0;
       g.heel_pitch = 0.05;
       g.toe_pitch = -0.1;
+      g.extension = 0.97;  // a walk's 0.985 snapped the knees of these quick steps in a frame
       g.arm = 0.1;
       gait(g);
       turn_by(turn_sign * 2 * kPi * (0.9 + 0.2 * v[4]), 0.9);
@@ -511,25 +522,30 @@ Plan make_plan(const ActionInstance& action, const Style& style) {
       g.speed = 2 * g.cadence * (run ? 0.85 + 0.45 * v[0] : 0.6 + 0.25 * v[0]) * style.stride;
       g.duty = run ? 0.26 : 0.33;
       g.width = 0.6;
-      // The push-off raises the heel behind the body and the swing adds a small lift: a lift of
-      // 0.1-0.18 m on top of it flexed the knee to 130 degrees and straightened it within three
-      // frames before the strike. Seed 5, 2000 clips: run frames with a knee over Bandai-2's
-      // acceleration p99.9 2.4 % with this lift, 3.0 % with 0.09-0.16 m; floating frames 22.9 %
-      // and 27.4 % (Bandai-2 21.7 %); swing ankle peak p5-p95 0.21-0.25 m and 0.27-0.35 m
-      // (Bandai-2 0.21-0.53).
-      g.clearance = (run ? 0.03 + 0.024 * v[2] : 0.024 + 0.012 * v[2]) * style.clearance;
+      // The push-off raises the heel behind the body and the swing adds a lift. A run pushes off
+      // further onto its toe (-0.6 rad, was -0.45), so that its knee flexes before the foot leaves
+      // the floor rather than in the swing's first two frames, which lets the swing lift 0.05-0.13 m
+      // (was 0.03-0.054) without the knee accelerating beyond motion capture. Seed 5, 2000 clips,
+      // with the push's ease and the bob below: run frames with a joint over Bandai-2's
+      // acceleration p99.9 2.4 % -> 0.7 % (Bandai-2 0.8 %), swing ankle peak p5-p50-p95
+      // 0.21-0.23-0.25 m -> 0.21-0.24-0.29 (Bandai-2 0.21-0.34-0.53). A lift of 0.1-0.2 m peaked
+      // at 0.25-0.30-0.36 m, but its first frame raised the ankle leaving toe-off past SynthGait's
+      // 4 m/s (Bandai-2's contact changes: at most 3.9).
+      g.clearance = (run ? 0.05 + 0.08 * v[2] : 0.024 + 0.012 * v[2]) * style.clearance;
       g.lift_early = 1.0;
       g.heel_pitch = 0.1 * style.roll;
-      g.toe_pitch = (run ? -0.45 : -0.4) * style.roll;
+      g.toe_pitch = (run ? -0.6 : -0.4) * style.roll;
       // The heel lifts fast enough for the ankle to rise with the pelvis instead of falling behind
       // it (at a walk's 5 rad/s a fast run's leg left toe-off stretched to the IK's reach, its knee
-      // held at the soft reach's bend for three frames and then flexed in two), and turns with 30 %
+      // held at the soft reach's bend for three frames and then flexed in two), and turns with 15 %
       // of its angular acceleration left at toe-off, so that the swing does not start with the
       // ankle whipping forward (at 10 rad/s with all of it, fast runs' ankles left toe-off at
-      // 4.1 m/s, over SynthGait's bound from Bandai-2's contact changes).
+      // 4.1 m/s, over SynthGait's bound from Bandai-2's contact changes; with 30 % left, run frames
+      // over the real p99.9 1.1 % instead of 0.7). A run's pelvis rises and falls 8.1 cm a stride
+      // (p50; Bandai-2 11.6; -0.055 gave 9.7 cm and 1.2 % of frames over the p99.9).
       g.push_rate = 12;
-      g.push_ease = 0.7;
-      g.bob = (run ? -0.055 : -0.04) * style.bob;
+      g.push_ease = 0.85;
+      g.bob = (run ? -0.045 : -0.04) * style.bob;
       // Planted legs reach at most 0.93 of their length (knee bent 43 degrees or more at the strike
       // and toe-off): from straighter, the knee snaps from extending to flexing at each contact
       // change (knee accelerations over Bandai-2's p99.9 in 17 % of run frames at 0.99, 9 % here).
@@ -1219,7 +1235,11 @@ class Stepper {
                path(a0.ankle.y, a1.ankle.y, a2.ankle.y, b0.ankle.y, b1.ankle.y, b2.ankle.y),
                path(a0.ankle.z, a1.ankle.z, a2.ankle.z, b0.ankle.z, b1.ankle.z, b2.ankle.z)};
     // The pitch matches the rates only (a quintic would swing far to meet the roll's curvature).
-    p.pitch = hermite(a0.pitch, b0.pitch, (a0.pitch - a1.pitch) / h * span, (b1.pitch - b0.pitch) / h * span, u);
+    // The toe-off's rate fades as u (1 - u)^3 rather than the cubic's u (1 - u)^2: a run pushing
+    // off at -0.6 rad kept turning toe-down through a long swing and put its toe 1-3 cm into the
+    // floor before the strike.
+    const double leave_rate = (a0.pitch - a1.pitch) / h * span;
+    p.pitch = hermite(a0.pitch, b0.pitch, 0, (b1.pitch - b0.pitch) / h * span, u) + leave_rate * u * std::pow(1 - u, 3);
     // The lift peaks early in the swing, with zero slope and curvature at both ends.
     const double w = u + b.lift_early * u * (1 - u);
     p.ankle.y += b.lift * 64 * std::pow(w * (1 - w), 3);

@@ -1,6 +1,7 @@
 // Gait of the procedural animator: feet continuous in position and velocity through every contact
 // change of every locomotion action, alone and cross-faded with other actions; no one-frame spikes;
-// walk and run knees accelerate within Bandai-2's range in all but a few frames.
+// walk and run knees accelerate within Bandai-2's range in all but a few frames, and strike bent
+// about as much as Bandai-2's.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -128,7 +129,8 @@ TEST(SynthGait, FeetContinuousThroughCrossFadesBetweenActions) {
 // acceleration (eval/kinematics.h): 25-26 m/s^2 in walks, 42-45 in runs. Pooled over 64 clips per
 // seed, under seeds 1..80: walks exceeded it in 2.0-6.6 % of frames before their swing lifted
 // earlier, 0.4-3.4 % since; runs in 6.1-14.8 % before their push-off turned at up to 12 rad/s (was 5)
-// and their swing lift was lowered, 0.7-4.0 % since. Bandai-2 itself: 0.2 % per knee.
+// and their swing lift was lowered, 0.7-4.0 % since, 0.03-1.8 % since they push off further onto
+// the toe with a lower bob (walks 0.2-3.1 %). Bandai-2 itself: 0.2 % per knee.
 TEST(SynthGait, KneesAccelerateLikeMotionCaptureInWalksAndRuns) {
   SCOPED_TRACE("synth seed " + std::to_string(synth_seed()));
   std::mt19937_64 rng(13 + 1000 * synth_seed());
@@ -136,7 +138,7 @@ TEST(SynthGait, KneesAccelerateLikeMotionCaptureInWalksAndRuns) {
     SynthAction kind;
     double accel, share;  // m/s^2, share of frames
   };
-  for (const Limit& limit : {Limit{SynthAction::walk_forward, 26.0, 0.04}, Limit{SynthAction::run, 45.0, 0.05}}) {
+  for (const Limit& limit : {Limit{SynthAction::walk_forward, 26.0, 0.04}, Limit{SynthAction::run, 45.0, 0.025}}) {
     int frames = 0, over = 0;
     for (int draw = 0; draw < 64; ++draw) {
       const ActionInstance a = action(limit.kind, draw % 2 ? Side::right : Side::left, 0, 6.0, rng);
@@ -149,6 +151,32 @@ TEST(SynthGait, KneesAccelerateLikeMotionCaptureInWalksAndRuns) {
     const std::string what = action_labels(ActionInstance{limit.kind})[0];
     EXPECT_LE(static_cast<double>(over) / frames, limit.share)
         << what << ": frames with a knee accelerating faster than " << limit.accel << " m/s^2";
+  }
+}
+
+// Knee flexion at the strikes of eval/kinematics' contact rule (0 straight): Bandai-2's median is
+// 28 degrees in walks (p10-p90 19-41) and 41 in runs (31-51). Pooled over 64 clips per seed, under
+// seeds 1..80: walks' median was 42.5-47.0 while the pelvis sank below the legs' reach at every
+// double support, now 27.8-29.6; runs' 43.5-45.6, now 43.1-44.8.
+TEST(SynthGait, WalksStrikeWithTheKneeNearlyStraight) {
+  SCOPED_TRACE("synth seed " + std::to_string(synth_seed()));
+  std::mt19937_64 rng(14 + 1000 * synth_seed());
+  struct Limit {
+    SynthAction kind;
+    double lo, hi;  // degrees
+  };
+  for (const Limit& limit : {Limit{SynthAction::walk_forward, 24.0, 33.0}, Limit{SynthAction::run, 35.0, 48.0}}) {
+    std::vector<double> knees;
+    for (int draw = 0; draw < 64; ++draw) {
+      const ActionInstance a = action(limit.kind, draw % 2 ? Side::right : Side::left, 0, 6.0, rng);
+      const auto k = eval::clip_kinematics(animate_actions({a}, 120, rng()).motion, kFps);
+      knees.insert(knees.end(), k.strike_knees.begin(), k.strike_knees.end());
+    }
+    const std::string what = action_labels(ActionInstance{limit.kind})[0];
+    ASSERT_GT(knees.size(), 64u * 4) << what << ": strikes";
+    const double median = eval::percentile(knees, 50);
+    EXPECT_GE(median, limit.lo) << what << ": median knee flexion at the strike (degrees)";
+    EXPECT_LE(median, limit.hi) << what << ": median knee flexion at the strike (degrees)";
   }
 }
 
