@@ -5,8 +5,8 @@
 // flow head, B = 32 / 32 / 8, 49 tokens, multiplier 4), the recognizer's training step (both
 // losses, backward, AdamW; batch 32, 196 frames) per preset and one guidance evaluation (S and
 // dS/dx, paper preset) at batch 1 and 32, and whole generations of 196-frame motions (guided and
-// unguided, batch 1 and 32, per preset; the peer's "generate" entry runs the same loop); the
-// recognizer's two have no peer entry yet. Wall-clock time per step, each step ending with
+// unguided, batch 1 and 32, per preset; the peer's "generate" entry runs the same loop; its "mar"
+// and "mar_guidance" entries the recognizer's two). Wall-clock time per step, each step ending with
 // a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
 // the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
 // beside the peer's. A later network (flow head, recognizer, generator step) is one more step
@@ -199,6 +199,7 @@ void mar_guidance(benchmark::State& state, int batch) {
   run_steps(state, [&] {
     mar.guidance(in.batch.motion, in.batch.lengths, text, models::GuidanceWeights{}, d_x);
   });
+  state.counters["params"] = double(mar.params().parameter_count());
 }
 
 // One generator training step (zero grads, masking + transformer + flow head + loss, backward,

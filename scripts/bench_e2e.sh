@@ -16,6 +16,11 @@
 # Generation (issue 11: peer stage "generate" / "generate_guided", preset "<preset>_b<batch>") gets a
 # second table per generated motion, with coamd's OpenCL launches per masked-generation step:
 #   ROUNDS=1 PEER_ARGS="--only generate --presets tiny,small" scripts/bench_e2e.sh build --benchmark_filter='^e2e_generate'
+# The recognizer (issue 9: peer stages "mar" = mar_train_step/<preset> and "mar_guidance" =
+# mar_guidance/b<batch>, the paper preset, as coamd_bench's) has the same stage names on both sides:
+#   ROUNDS=1 PEER_ARGS="--only mar --presets tiny,small --quick" scripts/bench_e2e.sh build --benchmark_filter='^e2e_mar_train_step/(tiny|small)/'
+#   ROUNDS=1 PEER_ARGS="--only mar_guidance --presets paper --quick" scripts/bench_e2e.sh build --benchmark_filter='^e2e_mar_guidance/'
+# Where both sides report a network's parameter count they are printed, and a difference fails the script.
 #   [ROUNDS=n] [PEER_CONFIGS=...] [PEER_OPENBLAS_CORETYPE=auto|caller|<core type>] [PEER_ARGS=...] scripts/bench_e2e.sh [build-dir] [coamd_bench flags]
 set -euo pipefail
 source "$(dirname "$0")/bench_env.sh"
@@ -56,7 +61,8 @@ def coamd(path):
         op, preset = b["run_name"].split("/")[:2]
         scale = {"ns": 1e-6, "us": 1e-3, "ms": 1.0, "s": 1e3}[b["time_unit"]]
         out[(stages.get(op, op[len("e2e_"):]), preset)] = (b["real_time"] * scale,
-                                                            b.get("launches", 0), b.get("label", ""))
+                                                            b.get("launches", 0), b.get("label", ""),
+                                                            b.get("params"))
     return out
 
 # Per round: coamd's times and the peer's in each setting.
@@ -96,6 +102,18 @@ for i, r in enumerate(rows):
 for line in labels:
     print("top kernels " + line)
 
+# The peer does coamd's work only with coamd's network: where both report a parameter count
+# (coamd's "params" counter, the peer's "params"), they must agree.
+peer_params = {(r["stage"], r["preset"]): r["params"]
+               for r in map(json.loads, open("%s/peer-%s-1.jsonl" % (build, configs[0]))) if r and "params" in r}
+differ = False
+for key in runs[0][0]:
+    ours = runs[0][0][key][3]
+    if ours is not None and key in peer_params:
+        differ |= int(ours) != peer_params[key]
+        print("parameters %s/%s: coamd %d, peer %d%s" % (key[0], key[1], ours, peer_params[key],
+                                                        "" if int(ours) == peer_params[key] else "  DIFFER"))
+
 # Generation: per generated motion (the batch's time over its batch), the fastest peer setting,
 # and coamd's launches per masked-generation step.
 per_step = {}
@@ -126,4 +144,6 @@ if len(gen_rows) > 1:
         print("  ".join(c.rjust(w) for c, w in zip(r, widths)))
         if i == 0:
             print("  ".join("-" * w for w in widths))
+if differ:
+    sys.exit("bench_e2e.sh: the peer's parameter counts differ from coamd's (above)")
 PY

@@ -9,10 +9,14 @@ Prints one JSON object per measurement, with the settings it ran with. scripts/b
 it at each thread count it tries and compares coamd against the fastest.
 
 And coamd's generation loop (issue 11, --only generate): whole generations of 196-frame motions,
-unguided and guided, at the batches of --generate-batches.
+unguided and guided, at the batches of --generate-batches. And the recognizer (issue 9): one
+training step of the three motion towers and the text tower (both InfoNCE losses, backward, AdamW;
+--only mar), and one guidance evaluation, S and dS/dx of the paper preset at the batches of
+--guidance-batches (--only mar_guidance).
 
-Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick] [--only ae|block|generator|generate] [--presets a,b]
-       [--torch-threads N] [--generate-batches 1,32]
+Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick]
+       [--only ae|block|generator|generate|mar|mar_guidance] [--presets a,b]
+       [--torch-threads N] [--generate-batches 1,32] [--guidance-batches 1,32]
 """
 import argparse
 import json
@@ -73,11 +77,13 @@ class AutoEncoder(nn.Module):
         return self.decoder(self.encoder(F.relu(h)))
 
 
-def three_streams(x):  # x: (B, T, 66) -> joints, bones, motion, each (B, T, 66)
+def three_streams(x, valid=None):  # x: (B, T, 66) -> joints, bones, motion, each (B, T, 66)
     b, t, _ = x.shape
     j = x.view(b, t, 22, 3)
     bones = (j - j[:, :, BONE_REF, :]).reshape(b, t, 66)
     motion = torch.cat([torch.zeros_like(x[:, :1]), x[:, 1:] - x[:, :-1]], dim=1)
+    if valid is not None:  # (B, T) True = a real frame: bones and motion zero on padding, as ops::streams
+        bones, motion = bones * valid[..., None], motion * valid[..., None]
     return x, bones, motion
 
 
@@ -244,13 +250,15 @@ def bench_generator(name, quick):
                 params=sum(p.numel() for p in params), median_ms=median, min_ms=best)
 
 
-# Generation (issue 11): coamd's masked generation loop (src/generate/generate.cpp) at the shapes of
-# its presets, random weights. Recognizer shapes as models::MarConfig::preset: width = embed.
+# The recognizer (issue 9) as models::MarConfig::preset: width = embed = text width, the text tower
+# as deep as the motion streams; dropout 0.2 everywhere; captions padded to max_tokens = 32. The
+# word table has coamd_bench's vocabulary (mar_vocabulary(): 2 special tokens + 20 words).
 MAR_PRESETS = {
     "tiny": dict(width=64, heads=4, ffn=128, layers=2),
     "small": dict(width=256, heads=8, ffn=512, layers=4),
     "paper": dict(width=512, heads=8, ffn=1024, layers=8),
 }
+MAR_WORDS, MAR_TOKENS, MAR_PAD = 22, 32, 0
 
 
 def sinusoidal(length, width):
@@ -261,44 +269,142 @@ def sinusoidal(length, width):
     return pe
 
 
-class PooledEncoder(nn.Module):
-    """Linear in, a learned query token first, PE, post-norm TransformerEncoder, LN, Linear of the query."""
+def gelu_tanh(x):  # coamd's encoder layers use GELU's tanh form
+    return F.gelu(x, approximate="tanh")
 
-    def __init__(self, inputs, width, heads, ffn, layers, out):
+
+class PooledEncoder(nn.Module):
+    """models::PooledEncoder: Linear in (none for the text tower), a learned query token first, PE,
+    dropout, post-norm TransformerEncoder (its four dropouts, eps 1e-5), LN, Linear of the query."""
+
+    def __init__(self, inputs, width, heads, ffn, layers, out, dropout):
         super().__init__()
-        self.inp = nn.Linear(inputs, width)
+        self.inp = nn.Linear(inputs, width) if inputs else nn.Identity()
         self.query = nn.Parameter(torch.randn(width))
-        layer = nn.TransformerEncoderLayer(width, heads, ffn, dropout=0.0, activation="gelu", batch_first=True)
+        self.dropout = dropout
+        layer = nn.TransformerEncoderLayer(width, heads, ffn, dropout=dropout, activation=gelu_tanh,
+                                           batch_first=True)
         self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
         self.norm = nn.LayerNorm(width)
         self.out = nn.Linear(width, out)
 
     def forward(self, x, pad):  # x (B, T, inputs), pad (B, T) True = padding
         h = torch.cat([self.query.expand(x.shape[0], 1, -1), self.inp(x)], 1)
-        h = h + sinusoidal(h.shape[1], h.shape[2])
+        h = F.dropout(h + sinusoidal(h.shape[1], h.shape[2]), self.dropout, self.training)
         pad = torch.cat([torch.zeros_like(pad[:, :1]), pad], 1)
         return self.out(self.norm(self.encoder(h, src_key_padding_mask=pad)[:, 0]))
 
 
 class Recognizer(nn.Module):
-    """The MAR motion tower (joint, bone, motion encoders, LN + Linear fusion) and a text tower."""
+    """The MAR motion tower (joint, bone, motion encoders, LN + Linear fusion) and its text tower."""
 
-    def __init__(self, width, heads, ffn, layers, channels=66, words=170):
+    def __init__(self, width, heads, ffn, layers, dropout=0.2, channels=66, words=MAR_WORDS):
         super().__init__()
-        self.streams = nn.ModuleList(PooledEncoder(channels, width, heads, ffn, layers, width) for _ in range(3))
+        self.streams = nn.ModuleList(PooledEncoder(channels, width, heads, ffn, layers, width, dropout)
+                                     for _ in range(3))
         self.fuse = nn.Sequential(nn.LayerNorm(3 * width), nn.Linear(3 * width, width))
         self.words = nn.Embedding(words, width)
-        self.text = PooledEncoder(width, width, heads, ffn, layers, width)
+        self.text = PooledEncoder(None, width, heads, ffn, layers, width, dropout)
 
-    def encode_text(self, ids):
-        return F.normalize(self.text(self.words(ids), torch.zeros_like(ids, dtype=torch.bool)), dim=-1)
+    def encode_motion(self, x, pad):  # -> the fused, joint, bone and motion embeddings
+        feats = [enc(s, pad) for enc, s in zip(self.streams, three_streams(x, ~pad))]
+        return [self.fuse(torch.cat(feats, -1))] + feats
+
+    def encode_text(self, ids):  # ids (N, tokens), MAR_PAD after each text's tokens
+        return self.text(self.words(ids), ids == MAR_PAD)
 
     def score(self, x, pad, e):  # S: 0.7 cos(fused, e) + 0.1 cos(stream, e) per stream
-        feats = [enc(s, pad) for enc, s in zip(self.streams, three_streams(x))]
-        fused = self.fuse(torch.cat(feats, -1))
-        return sum(w * F.cosine_similarity(f, e, dim=-1) for w, f in zip((0.7, 0.1, 0.1, 0.1), [fused] + feats))
+        return sum(w * F.cosine_similarity(f, e, dim=-1)
+                   for w, f in zip((0.7, 0.1, 0.1, 0.1), self.encode_motion(x, pad)))
 
 
+def cosine_matrix(a, b):
+    return F.normalize(a, dim=-1, eps=1e-8) @ F.normalize(b, dim=-1, eps=1e-8).t()
+
+
+def info_nce(sim, exclude, temperature):
+    """ops::info_nce: symmetric InfoNCE, positives on the diagonal, off-diagonal `exclude` entries
+    removed from both softmaxes."""
+    n = sim.shape[0]
+    logits = (sim / temperature).masked_fill(exclude & ~torch.eye(n, dtype=torch.bool), float("-inf"))
+    target = torch.arange(n)
+    return 0.5 * (F.cross_entropy(logits, target) + F.cross_entropy(logits.t(), target))
+
+
+def word_false_negatives(ids, threshold):  # captions whose word-count vectors have a cosine > threshold
+    counts = torch.zeros(ids.shape[0], MAR_WORDS).scatter_add_(1, ids, (ids != MAR_PAD).float())
+    return cosine_matrix(counts, counts) > threshold
+
+
+def mar_inputs(batch, frames=196):
+    """coamd_bench's mar_inputs: clips of 40..196 frames padded to 196, captions of 6..14 random
+    words, class i % 10 (its one-word text) for clip i."""
+    x = torch.rand(batch, frames, 66) * 2 - 1
+    pad = torch.arange(frames)[None, :] >= torch.randint(40, frames + 1, (batch,))[:, None]
+    captions = torch.full((batch, MAR_TOKENS), MAR_PAD)
+    for i, n in enumerate(torch.randint(6, 15, (batch,)).tolist()):
+        captions[i, :n] = torch.randint(2, MAR_WORDS, (n,))
+    classes = torch.arange(batch) % 10
+    class_texts = torch.full((batch, MAR_TOKENS), MAR_PAD)
+    class_texts[:, 0] = 2 + classes
+    return x, pad, captions, classes, class_texts
+
+
+def bench_mar(name, quick):
+    """One recognizer training step (models::Recognizer::forward_enqueue + backward, AdamW at
+    1e-4): the four description InfoNCEs (weights 1, 1/3, 1/3, 1/3, tau 0.1, word-count false
+    negatives > 0.8) and 0.5 x the recognition InfoNCE against the class texts (tau 0.1)."""
+    torch.manual_seed(0)
+    model = Recognizer(**MAR_PRESETS[name]).train()
+    opt = torch.optim.AdamW(model.parameters(), lr=1e-4, betas=(0.9, 0.99), eps=1e-8, weight_decay=0.0)
+    B = 32
+    x, pad, captions, classes, class_texts = mar_inputs(B)
+    texts = torch.cat([captions, class_texts])
+    same_class = classes[:, None] == classes[None, :]  # multi-label: any class of the clip is a positive
+
+    def step():
+        opt.zero_grad(set_to_none=False)
+        e = model.encode_motion(x, pad)
+        t = model.encode_text(texts)
+        exclude = word_false_negatives(captions, 0.8)
+        loss = sum(w * info_nce(cosine_matrix(f, t[:B]), exclude, 0.1)
+                   for w, f in zip((1.0, 1 / 3, 1 / 3, 1 / 3), e))
+        loss = loss + 0.5 * info_nce(cosine_matrix(e[0], t[B:]), same_class, 0.1)
+        loss.backward()
+        opt.step()
+
+    repeats = 1 if name == "paper" else 3 if quick else 10
+    median, best = time_steps(step, 1 if name == "paper" else 2, repeats)
+    return dict(stage="mar_train_step", preset=name, batch=B, frames=196, tokens=MAR_TOKENS,
+                params=sum(p.numel() for p in model.parameters()), median_ms=median, min_ms=best)
+
+
+def bench_mar_guidance(name, quick, batches=(1, 32)):
+    """One guidance evaluation (models::Recognizer::guidance): S of `batch` 196-frame clips against
+    their text embeddings and dS/dx, no parameter gradient, dropout off."""
+    torch.manual_seed(0)
+    model = Recognizer(**MAR_PRESETS[name]).eval()
+    for p in model.parameters():
+        p.requires_grad_(False)
+    results = []
+    for batch in batches:
+        x, pad = mar_inputs(batch)[:2]
+        c = torch.randn(batch, MAR_PRESETS[name]["width"])
+
+        def step():
+            xg = x.clone().requires_grad_(True)
+            model.score(xg, pad, c).sum().backward()  # sample b's S depends on x_b alone
+
+        repeats = (1 if quick else 2) if batch > 1 else 3 if quick else 10
+        median, best = time_steps(step, 1 if batch > 1 else 2, repeats)
+        results.append(dict(stage="mar_guidance", preset="b%d" % batch, batch=batch, frames=196,
+                            mar_preset=name, params=sum(p.numel() for p in model.parameters()),
+                            median_ms=median, min_ms=best))
+    return results
+
+
+# Generation (issue 11): coamd's masked generation loop (src/generate/generate.cpp) at the shapes of
+# its presets, random weights.
 def cosine_schedule(steps, tokens):  # n_k, as generate::cosine_schedule
     return [max(1, round(math.cos(math.pi / 2 * (k / (steps - 1) if steps > 1 else 0.0)) * tokens))
             for k in range(steps)]
@@ -328,7 +434,7 @@ def generate(net, cfg, batch, guided, K=12, ode="euler", ode_steps=32, scale=4.5
     order = torch.rand(batch, L).argsort(-1)  # the random order, fixed once per sample
     schedule = cosine_schedule(K, L)
     with torch.no_grad():
-        e = net.mar.encode_text(torch.randint(0, 170, (batch, 12)))  # the caption's embedding, once
+        e = F.normalize(net.mar.encode_text(torch.randint(2, MAR_WORDS, (batch, 12))), dim=-1)  # once
         pe = sinusoidal(L, W)
         c = net.cond(torch.cat([e, torch.zeros_like(e)]))  # conditional and unconditional halves
     for k in range(K):
@@ -392,6 +498,8 @@ NETWORKS = {
     "block": (bench_block, BLOCK_PRESETS),
     "generator": (bench_generator, GENERATOR_PRESETS),
     "generate": (bench_generation, GENERATOR_PRESETS),
+    "mar": (bench_mar, MAR_PRESETS),
+    "mar_guidance": (bench_mar_guidance, {"paper": MAR_PRESETS["paper"]}),  # coamd_bench's: paper only
 }
 
 
@@ -409,6 +517,7 @@ def main():
     parser.add_argument("--only", choices=sorted(NETWORKS))
     parser.add_argument("--presets", default="tiny,small,paper")
     parser.add_argument("--generate-batches", default="1,32", help="batches of the generation benchmark")
+    parser.add_argument("--guidance-batches", default="1,32", help="batches of the recognizer's guidance benchmark")
     parser.add_argument("--torch-threads", type=int, default=0,
                         help="torch.set_num_threads(N) first; 0 keeps PyTorch's default")
     args = parser.parse_args()
@@ -420,8 +529,9 @@ def main():
         for kind, (fn, presets) in NETWORKS.items():
             if (args.only and args.only != kind) or name not in presets:
                 continue
-            if kind == "generate":
-                results = fn(name, args.quick, [int(b) for b in args.generate_batches.split(",")])
+            if kind in ("generate", "mar_guidance"):
+                batches = args.generate_batches if kind == "generate" else args.guidance_batches
+                results = fn(name, args.quick, [int(b) for b in batches.split(",")])
             else:
                 results = [fn(name, args.quick)]
             for result in results:
