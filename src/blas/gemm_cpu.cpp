@@ -12,10 +12,12 @@
 namespace coamd::gemm_cpu {
 namespace {
 
-// K per launch when the operand streamed past the tiles would not stay in L2 over all of K: a
-// block of every panel of it stays in L2 while all tiles pass over it, at the price of reading
-// and writing C once per block.
-constexpr size_t kDepthBlock = 256;
+// K per launch when the operand streamed past the tiles would not stay in L2 over all of K: each
+// block reads and writes C once more, which costs more than streaming the operand from L3. Quiet
+// 2-core AMD EPYC (AVX-512), 2026-12-24: 4096 against 256 took 6272 x 1024 x 1024 from 37.4 to
+// 33.5 ms, 12544 x 512 x 1536 from 61.5 to 54.0 and 1024 x 1024 x 6272 from 37.3 to 34.3; no
+// blocking at all made the last 42 ms.
+constexpr size_t kDepthBlock = 4096;
 
 // Bytes of the streamed operand that may be kept in L2 (2 MiB per core here) over all of K, so
 // that one launch does the whole product and C is written once.
@@ -49,7 +51,8 @@ constexpr size_t kItemsPerUnit = 8;
 // Grouped tiles only while the column operand (the weight) is at most this large: they measured
 // 1.15-1.39x faster than single tiles at 49-196 x 512 x 1536 (6 MiB and under), mixed (0.59-1.9x
 // by run order) at 1792 x 1792 and slower in every run at 4096 x 1024 (49 rows: 7.07 against
-// 5.11 ms), on the shared machine at load 9-12.
+// 5.11 ms), on a shared Intel Xeon at load 9-12; on a quiet AMD EPYC the two paths were level
+// (0.98-1.02) at 49-392 x 1792 x 1792, 49-392 x 4096 x 1024 and 1568 x 4096 x 1024.
 constexpr size_t kGroupMaxWeightBytes = size_t(6) << 20;
 
 // The grouped-tile path: fewer rows than columns and a weight within kGroupMaxWeightBytes.
