@@ -19,8 +19,9 @@ namespace {
 // blocking at all made the last 42 ms.
 constexpr size_t kDepthBlock = 4096;
 
-// Bytes of the streamed operand that may be kept in L2 (2 MiB per core here) over all of K, so
-// that one launch does the whole product and C is written once.
+// Bytes of the streamed operand that stay in L2 (1-2 MiB per core on the machines measured) over
+// all of K, so that one launch does the whole product and C is written once; past them K is split
+// into kDepthBlock blocks, the operand streaming from L3.
 constexpr size_t kStreamBytes = 1 << 20;
 
 // An operand is read in place when it is small (at most this many elements: it stays in cache,
@@ -327,7 +328,8 @@ size_t tile_group(size_t x_panels, size_t y_panels, size_t batch, size_t units) 
 void tiles(Context& ctx, size_t rows, size_t cols, size_t k, float alpha, const Side& x,
            const Side& y, float beta, const Tensor& c, Strides cx, size_t stride_c, size_t batch,
            const Tensor& bias, int bias_mode) {
-  // Stream the operand with fewer rows (its K-block stays in L2); the other's panel stays in L1.
+  // Stream the operand with fewer rows (from L2 within kStreamBytes, else from L3); the other's
+  // panel stays in L1.
   // With fewer rows, a work-item takes a group of X panels and goes over them in depth blocks,
   // the Y panel's block staying in L1 (one launch over all of K).
   const bool x_fast = rows < cols;
