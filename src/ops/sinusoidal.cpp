@@ -1,5 +1,6 @@
 #include "ops/sinusoidal.h"
 
+#include <algorithm>
 #include <string>
 
 #include "ops/check.h"
@@ -26,7 +27,10 @@ void timestep_embedding(Context& ctx, const Tensor& out, const Tensor& t) {
   require_shape(out, {t.shape[0], out.shape[1]}, "timestep_embedding");
   checked_int("timestep_embedding", out.numel());
   const int n = static_cast<int>(t.shape[0]), dim = static_cast<int>(out.shape[1]);
-  ctx.launch("sinusoidal", "timestep_embedding", Range::grid(dim / 2 + 1, n), out, t, n, dim);
+  // One work-item per 16 frequencies (the kernel's TIMESTEP_LANES); dim 1 has none but still
+  // needs one to zero its column.
+  const int groups = std::max(1, (dim / 2 + 15) / 16);
+  ctx.launch("sinusoidal", "timestep_embedding", Range::grid(groups, n), out, t, n, dim);
 }
 
 }  // namespace coamd::ops

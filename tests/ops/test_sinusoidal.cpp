@@ -28,11 +28,11 @@ TEST(Sinusoidal, PositionsMatchReference) {
 }
 
 // t in [0, 1] (the flow head): measured 1e-15, bound 1e-12; t up to 1000 (DDPM-style):
-// measured 1e-10, bound 1e-9.
+// measured 1e-10, bound 1e-9. Dims 31-35 straddle the kernel's 16-frequency vectors.
 TEST(Sinusoidal, TimestepEmbeddingMatchesReference) {
   for (double t_max : {1.0, 1000.0}) {
     for (int n : {1, 16, 17, 65}) {
-      for (int dim : {1, 2, 15, 16, 63, 64, 256}) {
+      for (int dim : {1, 2, 15, 16, 31, 32, 33, 34, 35, 63, 64, 256}) {
         const uint64_t seed = fresh_seed();
         SCOPED_TRACE("t_max=" + std::to_string(t_max) + " N=" + std::to_string(n) +
                      " dim=" + std::to_string(dim) + " seed=" + std::to_string(seed));
