@@ -55,7 +55,7 @@ std::vector<Slot<FlowHeadActs>> act_slots(const FlowHeadConfig& c, int64_t N) {
   using A = FlowHeadActs;
   return {{&A::t_freq, "t_freq", {N, c.frequency_dim}}, {&A::t1, "time.fc1", {N, H}},
           {&A::t1s, "time.silu", {N, H}},               {&A::t_emb, "t_emb", {N, H}},
-          {&A::c_emb, "c_emb", {N, H}},                 {&A::y, "y", {N, H}},
+          {&A::shared_bias, "t_emb + cond.bias", {H}},  {&A::y, "y", {N, H}},
           {&A::sy, "silu(y)", {N, H}},                  {&A::x0, "input", {N, H}},
           {&A::final_ada, "final.adaln", {N, 2 * H}},   {&A::mean, "final.mean", {N}},
           {&A::rstd, "final.rstd", {N}},                {&A::hf, "final.h", {N, H}},
@@ -165,17 +165,28 @@ void flow_head_forward(Context& ctx, const FlowHeadConfig& config, const FlowHea
   check_config(config);
   const int64_t N = a.v.dim(0), H = config.width;
   require_shape(x_t, a.v.shape, "flow_head_forward");
-  require_shape(t, {N}, "flow_head_forward");
+  require(t.rank() == 1 && (t.dim(0) == N || t.dim(0) == 1),
+          "flow_head_forward: t '" + t.name + "' has shape " + shape_string(t.shape) +
+              ", expected [" + std::to_string(N) + "] or [1]");
   require_shape(z, {N, config.condition}, "flow_head_forward");
   require(static_cast<int>(a.blocks.size()) == config.blocks &&
               static_cast<int>(p.blocks.size()) == config.blocks,
           "flow_head_forward: activations or parameters of another number of blocks");
-  ops::timestep_embedding(ctx, a.t_freq, t);
-  ops::linear_forward(ctx, a.t1, a.t_freq, p.time1_w, p.time1_b);
-  ops::activation_forward(ctx, Activation::silu, a.t1s, a.t1);
-  ops::linear_forward(ctx, a.t_emb, a.t1s, p.time2_w, p.time2_b);
-  ops::linear_forward(ctx, a.c_emb, z, p.cond_w, p.cond_b);
-  ops::add_forward(ctx, a.y, a.t_emb, a.c_emb);
+  // The time MLP runs on t's rows only: with one t shared by every row (an ODE step of sampling)
+  // its single t_emb row joins cond's bias, so y = z cond_w^T + (cond_b + t_emb) broadcasts it.
+  const int64_t time_rows = t.dim(0);
+  const auto time_part = [&](const Tensor& act) { return act.slice(0, time_rows); };
+  ops::timestep_embedding(ctx, time_part(a.t_freq), t);
+  ops::linear_forward(ctx, time_part(a.t1), time_part(a.t_freq), p.time1_w, p.time1_b);
+  ops::activation_forward(ctx, Activation::silu, time_part(a.t1s), time_part(a.t1));
+  ops::linear_forward(ctx, time_part(a.t_emb), time_part(a.t1s), p.time2_w, p.time2_b);
+  if (time_rows == N) {
+    ops::linear_forward(ctx, a.y, z, p.cond_w, p.cond_b);
+    ops::add_forward(ctx, a.y, a.y, a.t_emb);
+  } else {
+    ops::add_forward(ctx, a.shared_bias, a.t_emb.slice(0, 1), p.cond_b);
+    ops::linear_forward(ctx, a.y, z, p.cond_w, a.shared_bias);
+  }
   ops::activation_forward(ctx, Activation::silu, a.sy, a.y);
   ops::linear_forward(ctx, a.x0, x_t, p.in_w, p.in_b);
   const Tensor* x = &a.x0;
@@ -206,7 +217,11 @@ void flow_head_backward(Context& ctx, const FlowHeadConfig& config, const Tensor
   check_config(config);
   const int64_t H = config.width;
   require_shape(d_v, a.v.shape, "flow_head_backward");
-  require_shape(t, {a.v.dim(0)}, "flow_head_backward");
+  // The time MLP's activations exist per row only when the forward had t [N]; a shared t [1]
+  // (sampling) is forward-only.
+  require(t.rank() == 1 && t.dim(0) == a.v.dim(0),
+          "flow_head_backward: t '" + t.name + "' has shape " + shape_string(t.shape) +
+              ", expected [" + std::to_string(a.v.dim(0)) + "] (a t shared by all rows is forward-only)");
   if (!d_z.empty()) require_shape(d_z, z.shape, "flow_head_backward");
   const auto block_input = [&](int i) -> const Tensor& { return i == 0 ? a.x0 : a.blocks[i - 1].out; };
   // Final layer; s.d_x carries the residual stream's gradient from here down.

@@ -51,9 +51,10 @@ void flow_head_init(Context& ctx, const ParamStore& store, const std::string& pr
 struct FlowHeadBlockActs {
   Tensor ada, ln, mean, rstd, h, f1, a1, f2, out;
 };
-// Saved by the forward for the backward; v [N, D] is the velocity.
+// Saved by the forward for the backward; v [N, D] is the velocity. The time MLP's t_freq, t1, t1s
+// and t_emb hold as many rows as t; shared_bias [H] (cond_b + t_emb) only with a shared t.
 struct FlowHeadActs {
-  Tensor t_freq, t1, t1s, t_emb, c_emb, y, sy, x0, final_ada, mean, rstd, hf, v;
+  Tensor t_freq, t1, t1s, t_emb, shared_bias, y, sy, x0, final_ada, mean, rstd, hf, v;
   std::vector<FlowHeadBlockActs> blocks;
 };
 struct FlowHeadScratch {
@@ -65,12 +66,14 @@ size_t flow_head_scratch_size(const FlowHeadConfig& config, int64_t rows);
 FlowHeadActs flow_head_acts(Arena& arena, const FlowHeadConfig& config, int64_t rows);
 FlowHeadScratch flow_head_scratch(Arena& arena, const FlowHeadConfig& config, int64_t rows);
 
-// x_t [N, D], t [N], z [N, W] -> acts.v [N, D] (and what the backward reads).
+// x_t [N, D], t [N] or [1], z [N, W] -> acts.v [N, D] (and what the backward reads). t [1] is one
+// time shared by every row (an ODE step of sampling): the time MLP then runs once, not per row.
 void flow_head_forward(Context& ctx, const FlowHeadConfig& config, const FlowHeadActs& acts,
                        const FlowHeadParams& params, const Tensor& x_t, const Tensor& t,
                        const Tensor& z);
 // d_v [N, D] -> d_z [N, W] (overwritten; empty skips it) and the parameter gradients (+=). x_t is
-// data: it gets no gradient. Inputs and acts as in the forward.
+// data: it gets no gradient. Inputs and acts as in the forward, which must have had t [N]: a
+// shared t [1] is forward-only (an Error here).
 void flow_head_backward(Context& ctx, const FlowHeadConfig& config, const Tensor& d_z,
                         const FlowHeadParams& grads, const FlowHeadScratch& scratch,
                         const Tensor& d_v, const FlowHeadActs& acts, const FlowHeadParams& params,

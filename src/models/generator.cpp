@@ -212,7 +212,7 @@ struct Generator::Impl {
 
   // Flow sampling over M tokens (R = M or 2M head rows).
   struct SampleBuffers {
-    Tensor x_rows, z_rows, t_rows, x, v1, x_pred, v_mix;
+    Tensor x_rows, z_rows, t, x, v1, x_pred, v_mix;
   };
   int64_t sample_tokens = 0;
   bool sample_guided = false;
@@ -269,7 +269,7 @@ using SB = Generator::Impl::SampleBuffers;
 std::vector<Slot<SB>> sample_slots(const GeneratorConfig& c, int64_t M, int64_t R) {
   const int64_t D = c.head.channels;
   return {{&SB::x_rows, "x rows", {R, D}}, {&SB::z_rows, "z rows", {R, c.head.condition}},
-          {&SB::t_rows, "t rows", {R}},    {&SB::x, "x", {M, D}},
+          {&SB::t, "t", {1}},              {&SB::x, "x", {M, D}},
           {&SB::v1, "v1", {M, D}},         {&SB::x_pred, "x pred", {M, D}},
           {&SB::v_mix, "v guided", {M, D}}};
 }
@@ -514,8 +514,8 @@ Tensor guided_velocity(Context& ctx, const GeneratorConfig& config, Generator::I
   const int64_t M = m.sample_tokens;
   copy(ctx, m.sb.x_rows.slice(0, M), x);
   if (m.sample_guided) copy(ctx, m.sb.x_rows.slice(M, M), x);
-  fill(ctx, m.sb.t_rows, t);
-  flow_head_forward(ctx, config.head, m.f_acts, m.hp, m.sb.x_rows, m.sb.t_rows, m.sb.z_rows);
+  fill(ctx, m.sb.t, t);  // one t for every row: the head's time MLP runs once per call
+  flow_head_forward(ctx, config.head, m.f_acts, m.hp, m.sb.x_rows, m.sb.t, m.sb.z_rows);
   if (!m.sample_guided) return m.f_acts.v;
   const Tensor v_c = m.f_acts.v.slice(0, M), v_u = m.f_acts.v.slice(M, M);
   copy(ctx, m.sb.v_mix, v_u);

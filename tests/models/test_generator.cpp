@@ -12,6 +12,7 @@
 
 #include "models/generator.h"
 #include "model_test.h"
+#include "expect_error.h"
 #include "op_test.h"
 #include "ops/philox.h"
 #include "ref/flow_head.h"
@@ -199,6 +200,45 @@ TEST(Generator, FlowHeadMatchesReference) {
     expect_nmse(to_doubles(download(ctx(), acts.v)), flat(f.v), 1e-10, "v");
     expect_nmse(gdz.get(), flat(b.d_z), 1e-9, "d_z");
     expect_grads_match(store, grads_since(store, grads0), pack_params(store, b.grads), 1e-8);
+  }
+}
+
+// One t shared by every row (t [1], as sampling passes it): the forward against the reference with
+// t repeated, and against the device's own per-row forward, at row counts around the GEMM tiles
+// (16, 64); every activation starts as NaN, so the rows the shared form skips are never read. The
+// backward needs per-row activations and refuses t [1].
+TEST(Generator, FlowHeadSharedTimeMatchesReference) {
+  const models::FlowHeadConfig hc{15, 17, 33, 2, 32, 1e-6f};
+  for (const int rows : {1, 15, 16, 17, 63, 64, 65}) {
+    const uint64_t seed = fresh_seed();
+    SCOPED_TRACE("seed=" + std::to_string(seed) + " rows=" + std::to_string(rows));
+    ParamStore store;
+    models::flow_head_declare(store, "head.", hc);
+    store.allocate(ctx());
+    const ref::Vec P = random_params(store, seed);
+    upload(ctx(), store.flat_params(), to_floats(P));
+    const ref::Mat x = random_mat(rows, hc.channels, seed + 2), z = random_mat(rows, hc.condition, seed + 3);
+    const double t = random_vec(1, seed + 5, 0, 1)[0];
+    Guarded gx({rows, hc.channels}, "x_t"), gt({1}, "t"), gt_rows({rows}, "t rows"), gz({rows, hc.condition}, "z");
+    const ref::Vec t_rows = ref::Vec::Constant(rows, t);
+    gx.set(x), gt.set(ref::Vec(t_rows.head(1))), gt_rows.set(t_rows), gz.set(z);
+    const size_t capacity = 2 * models::flow_head_acts_size(hc, rows) + models::flow_head_scratch_size(hc, rows);
+    Arena arena(ctx(), capacity, "head test");
+    fill(ctx(), arena.alloc({int64_t(capacity)}, "poison"), std::numeric_limits<float>::quiet_NaN());
+    arena.reset();
+    const auto shared = models::flow_head_acts(arena, hc, rows), per_row = models::flow_head_acts(arena, hc, rows);
+    const auto p = models::flow_head_params(store, "head.", hc, false);
+    models::flow_head_forward(ctx(), hc, shared, p, gx, gt, gz);
+    models::flow_head_forward(ctx(), hc, per_row, p, gx, gt_rows, gz);
+    const ref::Vec v = to_doubles(download(ctx(), shared.v));
+    const auto f = ref::flow_head_forward(hc, unpack_params(store, P), "head.", x, t_rows, z);
+    expect_nmse(v, flat(f.v), 1e-10, "v with a shared t");
+    expect_nmse(v, to_doubles(download(ctx(), per_row.v)), 1e-12, "shared t against t per row");
+    if (rows == 1) continue;  // t [1] is t per row
+    const auto scratch = models::flow_head_scratch(arena, hc, rows);
+    const auto g = models::flow_head_params(store, "head.", hc, true);
+    expect_error([&] { models::flow_head_backward(ctx(), hc, Tensor(), g, scratch, shared.v, shared, p, gx, gt, gz); },
+                 Status::invalid_argument, {"flow_head_backward", "'t'", "forward-only"});
   }
 }
 
