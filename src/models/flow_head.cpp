@@ -248,7 +248,7 @@ void flow_head_backward(Context& ctx, const FlowHeadConfig& config, const Tensor
     ops::axpy(ctx, s.d_sy, s.d_sy_part, 1.0f);
   }
   ops::linear_backward(ctx, Tensor(), g.in_w, g.in_b, s.d_x, x_t, p.in_w);
-  // y = t_emb + c_emb: both branches receive d_y.
+  // y = t_emb + cond(z): both branches receive d_y.
   ops::activation_backward(ctx, Activation::silu, s.d_y, s.d_sy, a.y);
   ops::linear_backward(ctx, d_z, g.cond_w, g.cond_b, s.d_y, z, p.cond_w);
   ops::linear_backward(ctx, s.d_t1s, g.time2_w, g.time2_b, s.d_y, a.t1s, p.time2_w);
