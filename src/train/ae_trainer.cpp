@@ -31,6 +31,9 @@ AeTrainReport train_autoencoder(Context& ctx, const AeTrainOptions& o, std::ostr
     stats = resumed->stats;
   } else {
     config = models::AeConfig::preset(o.preset);
+    require(o.width >= 0 && o.latent >= 0, name + ": --width and --latent must be positive (0: the preset's)");
+    if (o.width > 0) config.width = o.width;
+    if (o.latent > 0) config.latent = o.latent;
     if (o.dropout >= 0) config.dropout = o.dropout;
     if (!o.loss.empty()) config.loss = o.loss;
     config.loss_kind();  // rejects an unknown name before any work

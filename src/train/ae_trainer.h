@@ -26,6 +26,8 @@ struct AeTrainOptions : TrainOptions {
   }
   std::string loss;               // "l1" | "smooth_l1"; empty: the preset's (l1, the paper's)
   int window = 64;                // frames per sample, a multiple of 4
+  int width = 0;                  // hidden conv channels; 0: the preset's
+  int latent = 0;                 // latent channels; 0: the preset's
 };
 
 struct AeTrainReport : LoopReport {

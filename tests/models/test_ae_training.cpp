@@ -91,6 +91,34 @@ TEST(AeTraining, CheckpointErrorsNameTheFile) {
   }
 }
 
+// --width and --latent override the preset's sizes; the checkpoint records them, and a resumed run
+// keeps the checkpoint's sizes whatever the options say.
+TEST(AeTraining, WidthAndLatentOverrideThePreset) {
+  train::AeTrainOptions o = small_run("sized", 2);
+  o.width = 48;
+  o.latent = 16;
+  train::train_autoencoder(ctx(), o);
+  const train::AeCheckpoint c = train::read_ae_checkpoint(o.out);
+  EXPECT_EQ(c.config.width, 48);
+  EXPECT_EQ(c.config.latent, 16);
+  EXPECT_EQ(c.file.tensor("dec.in.weight").shape, (Shape{48, 3, 16}));  // [C_out, K, C_in]
+
+  train::AeTrainOptions more = small_run("sized", 3);
+  more.resume = o.out;
+  train::train_autoencoder(ctx(), more);
+  EXPECT_EQ(train::read_ae_checkpoint(more.out).config.latent, 16);
+
+  train::AeTrainOptions bad = small_run("bad-width", 2);
+  bad.width = -1;
+  try {
+    train::train_autoencoder(ctx(), bad);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.status(), Status::invalid_argument);
+    EXPECT_NE(std::string(e.what()).find("--width"), std::string::npos) << e.what();
+  }
+}
+
 // Training `tiny` with the default (L1) loss for several hundred steps: the loss must fall by half
 // and the test-split MPJPE must beat predicting the training mean pose at every frame by a wide
 // margin. (Halving an L1 loss asks more than halving SmoothL1, which is quadratic near zero.)

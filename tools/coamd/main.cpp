@@ -364,6 +364,9 @@ int main(int argc, char** argv) {
   auto* train_ae = group("train", "Train a model")->add_subcommand("ae", "Train the three-stream autoencoder");
   add_train_options(train_ae, ae_train);
   train_ae->add_option("--window", ae_train.window, "Frames per window (multiple of 4)")->capture_default_str();
+  train_ae->add_option("--width", ae_train.width, "Hidden conv channels (default: the preset's)");
+  train_ae->add_option("--latent", ae_train.latent,
+                       "Latent channels (default: the preset's; the generator's preset must have as many)");
   train_ae->add_option("--loss", ae_train.loss,
                        "Per-stream loss: l1 (the paper's eq. 2, default) or smooth_l1 (the released code's)");
   train_ae->callback([&] { replicated(ae_train, [&](coamd::Context& ctx, const auto& o, std::ostream* progress) {
