@@ -1,6 +1,9 @@
 #include "io/safetensors.h"
 
+#include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -39,12 +42,51 @@ std::vector<T> non_negative_integers(const json& value, const std::string& sourc
 
 const char* dtype_tag(DType d) { return d == DType::f32 ? "F32" : "I32"; }
 
+// The file's dtypes: what each becomes in memory and its element size.
+struct StoredType {
+  DType dtype;
+  size_t bytes;
+  float (*to_float)(uint16_t);  // for the 2-byte float types
+};
+bool stored_type(const std::string& tag, StoredType& out) {
+  if (tag == "F32") out = {DType::f32, 4, nullptr};
+  else if (tag == "I32") out = {DType::i32, 4, nullptr};
+  else if (tag == "F16") out = {DType::f32, 2, float_from_f16};
+  else if (tag == "BF16") out = {DType::f32, 2, float_from_bf16};
+  else return false;
+  return true;
+}
+
+bool stored_as_f16(const HostTensor& t) { return t.dtype == DType::f32 && t.storage == FloatStorage::f16; }
+
+size_t stored_bytes(const HostTensor& t) {
+  return static_cast<size_t>(shape_numel(t.shape)) * (stored_as_f16(t) ? 2 : 4);
+}
+
+std::string element_string(float v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.9g", v);
+  return text;
+}
+
 // The host is little-endian (x86, ARM as used here), as the format requires: raw copies suffice.
 void append_raw(std::string& out, const void* data, size_t bytes) {
   out.append(static_cast<const char*>(data), bytes);
 }
 
 }  // namespace
+
+uint16_t f16_from_float(float value) { return Eigen::numext::bit_cast<uint16_t>(Eigen::half(value)); }
+
+float float_from_f16(uint16_t bits) { return static_cast<float>(Eigen::half(Eigen::half_impl::raw_uint16_to_half(bits))); }
+
+// bfloat16 is float32's upper half.
+float float_from_bf16(uint16_t bits) {
+  const uint32_t wide = static_cast<uint32_t>(bits) << 16;
+  float out;
+  std::memcpy(&out, &wide, 4);
+  return out;
+}
 
 void Safetensors::put(const std::string& name, const Shape& shape, std::vector<float> values) {
   require(shape_numel(shape) == static_cast<int64_t>(values.size()),
@@ -66,6 +108,28 @@ const HostTensor& Safetensors::tensor(const std::string& name) const {
   const auto it = tensors_.find(name);
   if (it == tensors_.end()) format_fail(source_, "has no tensor '" + name + "'");
   return it->second;
+}
+
+void Safetensors::store_floats_as(FloatStorage storage) {
+  // Every value is checked before any changes, so a refused file is left as it was.
+  for (const int pass : {0, 1})
+    for (auto& [name, t] : tensors_) {
+      if (t.dtype != DType::f32) continue;
+      if (pass == 1) t.storage = storage;
+      if (storage != FloatStorage::f16) continue;
+      for (size_t i = 0; i < t.f32.size(); ++i) {
+        const float half = float_from_f16(f16_from_float(t.f32[i]));
+        if (pass == 1) {
+          t.f32[i] = half;
+        } else if (!std::isfinite(half)) {
+          fail(Status::numeric_error,
+               "safetensors file '" + source_ + "': tensor '" + name + "' element " + std::to_string(i) + " is " +
+                   element_string(t.f32[i]) +
+                   (std::isfinite(t.f32[i]) ? ", beyond float16's range (65504): store it as F32"
+                                            : ": weights must be finite"));
+        }
+      }
+    }
 }
 
 const HostTensor& Safetensors::checked(const std::string& name, DType dtype,
@@ -98,8 +162,8 @@ std::string Safetensors::serialize() const {
   json header = json::object();
   size_t offset = 0;
   for (const auto& [name, t] : tensors_) {
-    const size_t bytes = static_cast<size_t>(shape_numel(t.shape)) * 4;
-    header[name] = {{"dtype", dtype_tag(t.dtype)}, {"shape", t.shape},
+    const size_t bytes = stored_bytes(t);
+    header[name] = {{"dtype", stored_as_f16(t) ? "F16" : dtype_tag(t.dtype)}, {"shape", t.shape},
                     {"data_offsets", {offset, offset + bytes}}};
     offset += bytes;
   }
@@ -113,7 +177,12 @@ std::string Safetensors::serialize() const {
   out += text;
   for (const auto& entry : tensors_) {
     const HostTensor& t = entry.second;
-    if (t.dtype == DType::f32)
+    if (stored_as_f16(t)) {
+      for (const float v : t.f32) {
+        const uint16_t bits = f16_from_float(v);
+        append_raw(out, &bits, 2);
+      }
+    } else if (t.dtype == DType::f32)
       append_raw(out, t.f32.data(), t.f32.size() * 4);
     else
       append_raw(out, t.i32.data(), t.i32.size() * 4);
@@ -122,8 +191,7 @@ std::string Safetensors::serialize() const {
 }
 
 Safetensors Safetensors::parse(const std::string& bytes, const std::string& source) {
-  Safetensors file;
-  file.source_ = source;
+  Safetensors file(source);
   if (bytes.size() < 8)
     format_fail(source, "is truncated: " + std::to_string(bytes.size()) + " bytes, no header");
   uint64_t length = 0;
@@ -164,16 +232,15 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
       continue;
     }
     HostTensor t;
+    StoredType stored{};
     size_t begin = 0, end = 0;
     try {
       const std::string dtype = it->at("dtype").get<std::string>();
-      if (dtype == "F32")
-        t.dtype = DType::f32;
-      else if (dtype == "I32")
-        t.dtype = DType::i32;
-      else
+      if (!stored_type(dtype, stored))
         format_fail(source, "tensor '" + name + "' has unsupported dtype " + dtype +
-                                " (only F32 and I32 are read)");
+                                " (F32, F16, BF16 and I32 are read)");
+      t.dtype = stored.dtype;
+      if (dtype == "F16") t.storage = FloatStorage::f16;
       t.shape = non_negative_integers<int64_t>(it->at("shape"), source, "tensor '" + name + "': shape");
       const auto offsets =
           non_negative_integers<size_t>(it->at("data_offsets"), source, "tensor '" + name + "': data_offsets");
@@ -188,12 +255,12 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
     size_t elements = std::count(t.shape.begin(), t.shape.end(), 0) ? 0 : 1;
     for (size_t i = 0; i < t.shape.size() && elements > 0; ++i) {
       const auto d = static_cast<uint64_t>(t.shape[i]);
-      if (d > data_size / 4 / elements)
+      if (d > data_size / stored.bytes / elements)
         format_fail(source, "tensor '" + name + "' " + shape_string(t.shape) + " needs more than the " +
                                 std::to_string(data_size) + " bytes of the data section");
       elements *= d;
     }
-    const size_t bytes_needed = elements * 4;
+    const size_t bytes_needed = elements * stored.bytes;
     if (end < begin || end - begin != bytes_needed)
       format_fail(source, "tensor '" + name + "' " + shape_string(t.shape) + " needs " +
                               std::to_string(bytes_needed) + " bytes but its data_offsets span " +
@@ -203,7 +270,18 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
                               std::to_string(end) + " of a " + std::to_string(data_size) +
                               "-byte data section");
     const char* src = bytes.data() + data_start + begin;
-    if (t.dtype == DType::f32) {
+    if (stored.to_float != nullptr) {
+      t.f32.resize(elements);
+      for (size_t i = 0; i < elements; ++i) {
+        uint16_t bits = 0;
+        std::memcpy(&bits, src + 2 * i, 2);
+        t.f32[i] = stored.to_float(bits);
+        // Another converter's overflow shows as inf: refused here, as writing refuses it.
+        if (!std::isfinite(t.f32[i]))
+          format_fail(source, "tensor '" + name + "' element " + std::to_string(i) + " is " +
+                                  element_string(t.f32[i]) + ": weights must be finite");
+      }
+    } else if (t.dtype == DType::f32) {
       t.f32.resize(bytes_needed / 4);
       if (bytes_needed > 0) std::memcpy(t.f32.data(), src, bytes_needed);
     } else {

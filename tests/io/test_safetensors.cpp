@@ -118,8 +118,8 @@ TEST(Safetensors, CorruptHeadersAreFormatErrors) {
   expect_error([&] { Safetensors::parse(with_header("{not json"), "x.st"); }, Status::format_error,
                {"x.st", "JSON"});
   expect_error([&] {
-    Safetensors::parse(with_header(R"({"w":{"dtype":"F16","shape":[2],"data_offsets":[0,4]}})"), "x.st");
-  }, Status::format_error, {"'w'", "F16"});
+    Safetensors::parse(with_header(R"({"w":{"dtype":"F64","shape":[2],"data_offsets":[0,4]}})"), "x.st");
+  }, Status::format_error, {"'w'", "F64"});
   expect_error([&] {
     Safetensors::parse(with_header(R"({"w":{"dtype":"F32","shape":[3],"data_offsets":[0,8]}})"), "x.st");
   }, Status::format_error, {"'w'", "needs 12 bytes"});
