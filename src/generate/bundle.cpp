@@ -127,7 +127,8 @@ LoadedModels load_bundle(Context& ctx, const BundleFiles& files) {
   return m;
 }
 
-std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory) {
+std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory,
+                                     io::FloatStorage storage) {
   for (const auto& [flag, path] : {std::pair{"--ae", checkpoints.ae}, {"--recognizer", checkpoints.recognizer},
                                    {"--generator", checkpoints.generator}})
     require(!path.empty(), std::string("bundle: give ") + flag + " CHECKPOINT.safetensors");
@@ -138,6 +139,7 @@ std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::
   io::Safetensors parts[] = {without_paths(train::inference_weights(ae.file)),
                              without_paths(train::inference_weights(mar.file)),
                              without_paths(train::inference_weights(gen.file))};
+  for (auto& part : parts) part.store_floats_as(storage);
   // The generator's sources become the bundle's own files, named and digested as shipped.
   for (const auto& [key, part] : {std::pair{"ae", 0}, {"text_encoder", 1}}) {
     nlohmann::json source = nlohmann::json::parse(parts[2].meta(key));

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "generate/generate.h"
+#include "io/safetensors.h"
 #include "runtime/context.h"
 #include "train/ae_checkpoint.h"
 #include "train/gen_checkpoint.h"
@@ -58,8 +59,11 @@ LoadedModels load_bundle(Context& ctx, const BundleFiles& files);
 // (train::inference_weights), each file atomically, after all three were read and checked. The
 // generator names its sources as the bundle's files with their digests, and no file keeps a path
 // of the training machine (train.options' data directory keeps its last name), so a recipe gives
-// the same bytes wherever it runs.
+// the same bytes wherever it runs. `storage` f16 rounds the weights to half precision (half the
+// size; Status::numeric_error naming the checkpoint and tensor for a weight beyond 65504); every
+// bundle reader takes either. The inputs may be bundles too, to convert one.
 // Returns the paths written.
-std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory);
+std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory,
+                                     io::FloatStorage storage);
 
 }  // namespace coamd::generate

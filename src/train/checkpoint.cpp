@@ -28,7 +28,7 @@ io::Safetensors check_checkpoint(io::Safetensors file, const std::string& format
 }
 
 io::Safetensors inference_weights(const io::Safetensors& file) {
-  io::Safetensors out;
+  io::Safetensors out(file.source());
   out.metadata = file.metadata;
   out.metadata.erase("train.rng");
   const std::string ema = kEmaPrefix;

@@ -22,16 +22,19 @@
 #include "data/skeleton.h"
 #include "eval/kinematics.h"
 #include "generate/edit.h"
+#include "generate/bundle.h"
 #include "generate/generate.h"
 #include "generate/pipeline.h"
 #include "expect_error.h"
 #include "gif_frames.h"
 #include "io/atomic_file.h"
+#include "io/safetensors.h"
 #include "op_test.h"
 #include "runtime/error.h"
 #include "scratch.h"
 #include "synth_fixture.h"
 #include "train/ae_checkpoint.h"
+#include "train/checkpoint.h"
 #include "train/gen_checkpoint.h"
 #include "train/gen_inputs.h"
 #include "train/mar_checkpoint.h"
@@ -523,7 +526,7 @@ TEST_F(GenerateCli, EditWritesTheEditedMotion) {
 TEST_F(GenerateCli, ABundleGeneratesWhatItsCheckpointsDo) {
   const std::string bundle = path("bundle");
   ASSERT_EQ(run("bundle --ae '" + path("ae.safetensors") + "' --recognizer '" + path("mar.safetensors") +
-                "' --generator '" + path("gen.safetensors") + "' --out '" + bundle + "'"),
+                "' --generator '" + path("gen.safetensors") + "' --out '" + bundle + "' --dtype f32"),
             0);
   for (const char* part : {"ae", "recognizer", "generator"})
     EXPECT_TRUE(std::filesystem::exists(bundle + "/" + part + ".safetensors")) << part;
@@ -549,6 +552,88 @@ TEST_F(GenerateCli, ABundleGeneratesWhatItsCheckpointsDo) {
                 "' --generator '" + path("gen.safetensors") + "' --out '" + path("bad-bundle") + "'"),
             0);
   EXPECT_FALSE(std::filesystem::exists(path("bad-bundle")));
+}
+
+// An F16 bundle (the default) holds the weights rounded to half precision: half the bytes, and
+// every reader turns them back into exactly those rounded float32 values, so it generates what an
+// F32 bundle of the rounded weights does, bit for bit, and close to the unrounded one.
+TEST_F(GenerateCli, AnF16BundleIsHalfTheSizeAndAgreesWithTheF32One) {
+  auto pack = [&](const std::string& from, const std::string& out, const std::string& flags) {
+    const bool files = from.empty();
+    const std::string ae = files ? path("ae.safetensors") : from + "/ae.safetensors";
+    const std::string mar = files ? path("mar.safetensors") : from + "/recognizer.safetensors";
+    const std::string gen = files ? path("gen.safetensors") : from + "/generator.safetensors";
+    return run("bundle --ae '" + ae + "' --recognizer '" + mar + "' --generator '" + gen + "' --out '" + out + "'" + flags);
+  };
+  const std::string f32 = path("bundle-f32"), f16 = path("bundle-f16"), widened = path("bundle-f16-as-f32");
+  ASSERT_EQ(pack("", f32, " --dtype f32"), 0);
+  ASSERT_EQ(pack("", f16, ""), 0);
+  ASSERT_EQ(pack(f16, widened, " --dtype f32"), 0);  // a bundle converts like checkpoints
+  EXPECT_NE(pack("", path("bundle-bad"), " --dtype f64"), 0);
+  EXPECT_FALSE(std::filesystem::exists(path("bundle-bad")));
+  for (const char* part : {"ae", "recognizer", "generator"}) {
+    const std::string name = std::string("/") + part + ".safetensors";
+    const io::Safetensors half = io::read_safetensors(f16 + name), full = io::read_safetensors(f32 + name);
+    size_t floats = 0;
+    for (const auto& [tensor, t] : half.tensors()) {
+      if (t.dtype != DType::f32) continue;
+      EXPECT_EQ(t.storage, io::FloatStorage::f16) << part << " " << tensor;
+      floats += t.f32.size();
+      const std::vector<float>& exact = full.f32(tensor);
+      for (size_t i = 0; i < exact.size(); ++i)  // rounded, not just close: within half a half-ulp
+        ASSERT_EQ(t.f32[i], io::float_from_f16(io::f16_from_float(exact[i]))) << part << " " << tensor << "[" << i << "]";
+    }
+    // Two bytes fewer per weight; the header's shorter offsets save a few more.
+    const double saved = double(std::filesystem::file_size(f32 + name)) - double(std::filesystem::file_size(f16 + name));
+    EXPECT_NEAR(saved, 2.0 * floats, 8.0 * half.tensors().size() + 8) << part;
+  }
+  const std::string quick = " 'a person walks forward' --frames 24 --steps 3 --ode-steps 2 --quiet --seed ";
+  auto generate_from = [&](const std::string& bundle, int seed, const std::string& out) {
+    EXPECT_EQ(run("generate --model '" + bundle + "'" + quick + std::to_string(seed) + " -o '" + path(out) + "'"), 0);
+    return data::read_npy<float>(path(out)).data;
+  };
+  float worst = 0;
+  for (int seed : {1, 2, 3}) {
+    const auto half = generate_from(f16, seed, "f16.npy");
+    EXPECT_EQ(generate_from(f16, seed, "f16-again.npy"), half) << "seed " << seed;
+    EXPECT_EQ(generate_from(widened, seed, "widened.npy"), half) << "seed " << seed;
+    const auto full = generate_from(f32, seed, "f32.npy");
+    ASSERT_EQ(full.size(), half.size());
+    for (size_t i = 0; i < full.size(); ++i) worst = std::max(worst, std::fabs(full[i] - half[i]));
+  }
+  // Each weight moves by at most 2^-12 of itself. Seen: up to 3.1e-4 m on these random-weight tiny
+  // models (the default model: 4 to 11 mm over 4 to 8 s, README); 1 cm here would be a real change.
+  EXPECT_LT(worst, 0.01f);
+  std::printf("f16 vs f32 bundle: max coordinate difference %.3g m over seeds 1-3\n", worst);
+  auto embed = [&](const std::string& bundle, const std::string& out) {
+    EXPECT_EQ(run("embed text 'a person walks forward' 'a person jumps up' --model '" + bundle + "' --out '" + path(out) + "'"), 0);
+    return data::read_npy<float>(path(out)).data;
+  };
+  const auto text_half = embed(f16, "text-f16.npy"), text_full = embed(f32, "text-f32.npy");
+  ASSERT_EQ(text_half.size(), text_full.size());
+  float text_worst = 0;
+  for (size_t i = 0; i < text_full.size(); ++i) text_worst = std::max(text_worst, std::fabs(text_full[i] - text_half[i]));
+  EXPECT_LT(text_worst, 2e-3f);  // unit-length embeddings; seen: up to 8.7e-5
+  std::printf("f16 vs f32 bundle: max text-embedding difference %.3g\n", text_worst);
+
+  // A weight a half cannot hold: the f16 bundle is refused naming the checkpoint and the tensor,
+  // nothing is written, and f32 still packs it.
+  io::Safetensors huge = io::read_safetensors(path("gen.safetensors"));
+  std::string tensor;
+  const io::Safetensors shipped = train::inference_weights(huge);
+  for (const auto& [name, t] : shipped.tensors())
+    if (t.dtype == DType::f32 && !t.f32.empty()) tensor = name;
+  ASSERT_FALSE(tensor.empty());
+  const std::string stored = huge.has(train::kEmaPrefix + tensor) ? train::kEmaPrefix + tensor : tensor;
+  std::vector<float> values = huge.f32(stored);
+  values.back() = -1e5f;
+  huge.put(stored, huge.tensor(stored).shape, values);
+  io::write_safetensors(path("gen-huge.safetensors"), huge);
+  const generate::BundleFiles sources{path("ae.safetensors"), path("mar.safetensors"), path("gen-huge.safetensors")};
+  expect_error([&] { generate::pack_bundle(sources, path("bundle-huge"), io::FloatStorage::f16); },
+               Status::numeric_error, {"gen-huge.safetensors", "'" + tensor + "'", "65504"});
+  EXPECT_FALSE(std::filesystem::exists(path("bundle-huge")));
+  EXPECT_EQ(generate::pack_bundle(sources, path("bundle-huge"), io::FloatStorage::f32).size(), 3u);
 }
 
 // The lengths `coamd generate` and the C API give each prompt: frames as whole tokens, or for 0

@@ -873,8 +873,14 @@ int main(int argc, char** argv) {
   bundle_cmd->add_option("--recognizer", bundle_checkpoints.recognizer, "Recognizer checkpoint (coamd train recognizer)")->required();
   bundle_cmd->add_option("--generator", bundle_checkpoints.generator, "Generator checkpoint (coamd train generator)")->required();
   bundle_cmd->add_option("--out", bundle_out, "Bundle directory (ae, recognizer, generator .safetensors)")->required();
+  // f16 by default: a bundle is for inference, half the size, and the default model's outputs
+  // move by millimetres and its recognition not at all (README); f32 keeps the exact weights.
+  std::string bundle_dtype = "f16";
+  bundle_cmd->add_option("--dtype", bundle_dtype, "Weight storage: f16 (half the size) or f32 (exact)")->capture_default_str();
   bundle_cmd->callback([&] {
-    for (const auto& path : coamd::generate::pack_bundle(bundle_checkpoints, bundle_out)) std::printf("wrote %s\n", path.c_str());
+    coamd::require(bundle_dtype == "f16" || bundle_dtype == "f32", "bundle: --dtype must be f16 or f32, got '" + bundle_dtype + "'");
+    const auto storage = bundle_dtype == "f16" ? coamd::io::FloatStorage::f16 : coamd::io::FloatStorage::f32;
+    for (const auto& path : coamd::generate::pack_bundle(bundle_checkpoints, bundle_out, storage)) std::printf("wrote %s\n", path.c_str());
   });
 
   // `tune-gemm`: searches CLBlast's GEMM parameters on the device (COAMD_CLBLAST_TUNING=<out> uses them).
