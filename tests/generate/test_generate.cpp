@@ -601,8 +601,9 @@ TEST_F(GenerateCli, AnF16BundleIsHalfTheSizeAndAgreesWithTheF32One) {
     ASSERT_EQ(full.size(), half.size());
     for (size_t i = 0; i < full.size(); ++i) worst = std::max(worst, std::fabs(full[i] - half[i]));
   }
-  // Each weight moves by at most 2^-12 of itself. Seen: up to 3.1e-4 m on these random-weight tiny
-  // models (the default model: 4 to 11 mm over 4 to 8 s, README); 1 cm here would be a real change.
+  // Each weight moves by at most 2^-12 of itself. Seen: up to 5.8e-4 m on these random-weight tiny
+  // models (gtest seeds 0 to 9; the default model: 4 to 11 mm, README); 1 cm here would be a real
+  // change.
   EXPECT_LT(worst, 0.01f);
   std::printf("f16 vs f32 bundle: max coordinate difference %.3g m over seeds 1-3\n", worst);
   auto embed = [&](const std::string& bundle, const std::string& out) {
@@ -613,7 +614,7 @@ TEST_F(GenerateCli, AnF16BundleIsHalfTheSizeAndAgreesWithTheF32One) {
   ASSERT_EQ(text_half.size(), text_full.size());
   float text_worst = 0;
   for (size_t i = 0; i < text_full.size(); ++i) text_worst = std::max(text_worst, std::fabs(text_full[i] - text_half[i]));
-  EXPECT_LT(text_worst, 2e-3f);  // unit-length embeddings; seen: up to 8.7e-5
+  EXPECT_LT(text_worst, 2e-3f);  // unit-length embeddings; seen: up to 1.4e-4
   std::printf("f16 vs f32 bundle: max text-embedding difference %.3g\n", text_worst);
 
   // A weight a half cannot hold: the f16 bundle is refused naming the checkpoint and the tensor,
