@@ -74,6 +74,20 @@ foreach(source IN LISTS COAMD_CAPI_C_TESTS)
                                           RESOURCE_LOCK opencl SKIP_RETURN_CODE 77 TIMEOUT 600)
 endforeach()
 
+# The model checks again on the tiny bundle stored as float16 (`coamd bundle`'s default): the C
+# API reads it through the same converting reader.
+set(COAMD_CAPI_BUNDLE_F16 ${COAMD_CAPI_BUNDLE}-f16)
+add_test(NAME capi_tiny_bundle_f16 COMMAND coamd_cli bundle --ae ${COAMD_CAPI_BUNDLE}/ae.safetensors
+                                           --recognizer ${COAMD_CAPI_BUNDLE}/recognizer.safetensors
+                                           --generator ${COAMD_CAPI_BUNDLE}/generator.safetensors
+                                           --out ${COAMD_CAPI_BUNDLE_F16} --dtype f16)
+set_tests_properties(capi_tiny_bundle_f16 PROPERTIES FIXTURES_REQUIRED capi_bundle FIXTURES_SETUP capi_bundle_f16)
+add_test(NAME test_capi_model_f16 COMMAND test_capi_model ${COAMD_CAPI_BUNDLE_F16}
+                                          ${CMAKE_CURRENT_BINARY_DIR}/test_capi_model_f16-out)
+set_tests_properties(test_capi_model_f16 PROPERTIES FIXTURES_REQUIRED capi_bundle_f16 ENVIRONMENT "${COAMD_CAPI_ENV}"
+                                                    RESOURCE_LOCK opencl SKIP_RETURN_CODE 77 TIMEOUT 600)
+add_dependencies(capi_tests coamd_cli)
+
 # The example program on the tiny bundle: exit 0 only when every call succeeded.
 add_test(NAME capi_example COMMAND example_generate "a person walks forward"
                                    ${CMAKE_CURRENT_BINARY_DIR}/capi-example-walk ${COAMD_CAPI_BUNDLE})
