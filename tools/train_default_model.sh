@@ -20,6 +20,10 @@ out=${OUT:-$root/model}
 scale=${SCALE:-1}
 preset=${PRESET:-tiny}
 clips=${CLIPS:-2000}
+# tiny's 64-channel autoencoder loses which hand moves (a left-hand wave decodes with both wrists
+# 225-330 mm off); 256 channels with tiny's 64 latent channels keep the generator at tiny.
+ae_size=()
+[ "$preset" = tiny ] && ae_size=(--width "${AE_WIDTH:-256}")
 steps() { awk -v n="$1" -v s="$scale" 'BEGIN { v = int(n * s); print (v < 10 ? 10 : v) }'; }
 
 mkdir -p "$work"
@@ -43,9 +47,9 @@ if [ -z "${DATA:-}" ]; then
   rm -rf "$work/synth"
   stage "procedural data" "$coamd" synth --out "$work/synth" --clips "$clips" --seed 1
 fi
-stage autoencoder "$coamd" train ae --data "$data" --preset "$preset" --seed 1 --steps "$(steps 8000)" --batch 32 --window 64 \
+stage autoencoder "$coamd" train ae --data "$data" --preset "$preset" "${ae_size[@]}" --seed 1 --steps "$(steps 8000)" --batch 32 --window 64 \
     --lr 1e-3 --warmup 300 --schedule cosine --ema 0.999 --log "$work/ae.csv" --out "$work/ae.safetensors"
-stage recognizer "$coamd" train recognizer --data "$data" --preset "$preset" --seed 1 --steps "$(steps 1000)" --batch 32 \
+stage recognizer "$coamd" train recognizer --data "$data" --preset "$preset" --seed 1 --steps "$(steps 1500)" --batch 32 \
     --lr 5e-4 --warmup 100 --schedule cosine --dropout 0 --log "$work/recognizer.csv" --out "$work/recognizer.safetensors"
 rm -rf "$work/generator.safetensors.cache"
 stage generator "$coamd" train generator --data "$data" --ae "$work/ae.safetensors" --text "$work/recognizer.safetensors" \
