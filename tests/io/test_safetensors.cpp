@@ -1,3 +1,4 @@
+#include "expect_error.h"
 #include "io/safetensors.h"
 
 #include <gtest/gtest.h>
@@ -13,6 +14,8 @@
 
 namespace coamd::io {
 namespace {
+
+using test::expect_error;
 
 namespace fs = std::filesystem;
 
@@ -40,17 +43,6 @@ Safetensors sample(uint64_t seed) {
   return f;
 }
 
-void expect_error(const std::function<void()>& f, Status status,
-                  const std::vector<std::string>& needles) {
-  try {
-    f();
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.status(), status) << e.what();
-    for (const auto& n : needles)
-      EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << "'" << n << "' not in: " << e.what();
-  }
-}
 
 TEST(Safetensors, RoundTripKeepsEveryTensorAndMetadataBitExact) {
   const fs::path dir = scratch_dir("roundtrip");

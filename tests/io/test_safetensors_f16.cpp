@@ -9,11 +9,14 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
+#include "expect_error.h"
 #include "io/safetensors.h"
 #include "runtime/error.h"
 
 namespace coamd::io {
 namespace {
+
+using test::expect_error;
 
 constexpr uint16_t kMaxFinite = 0x7bff;  // 65504
 constexpr uint16_t kInf = 0x7c00;
@@ -149,16 +152,6 @@ TEST(Float16, BFloat16IsFloat32sUpperHalf) {
   EXPECT_EQ(float_from_bf16(0x7f7f), std::ldexp(255.0f, 120));  // largest finite
 }
 
-void expect_error(const std::function<void()>& f, Status status, const std::vector<std::string>& needles) {
-  try {
-    f();
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.status(), status) << e.what();
-    for (const auto& n : needles)
-      EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << "'" << n << "' not in: " << e.what();
-  }
-}
 
 // A file with float tensors of random values (and the edge cases), an int tensor and metadata.
 Safetensors sample(uint64_t seed) {

@@ -7,6 +7,7 @@
 
 #include "data/synth.h"
 #include "eval/ae_eval.h"
+#include "expect_error.h"
 #include "io/safetensors.h"
 #include "op_test.h"
 #include "scratch.h"
@@ -110,13 +111,7 @@ TEST(AeTraining, WidthAndLatentOverrideThePreset) {
 
   train::AeTrainOptions bad = small_run("bad-width", 2);
   bad.width = -1;
-  try {
-    train::train_autoencoder(ctx(), bad);
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.status(), Status::invalid_argument);
-    EXPECT_NE(std::string(e.what()).find("--width"), std::string::npos) << e.what();
-  }
+  expect_error([&] { train::train_autoencoder(ctx(), bad); }, Status::invalid_argument, {"--width"});
 }
 
 // Training `tiny` with the default (L1) loss for several hundred steps: the loss must fall by half
