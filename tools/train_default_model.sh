@@ -7,7 +7,8 @@
 #
 # Every step is deterministic on a given OpenCL device, so the same device type and build give
 # the same bytes; model/README.md states the device, the time it took and the files' digests.
-# COAMD (the coamd binary, default build/coamd) and OUT (the bundle directory, default model/)
+# COAMD (the coamd binary, default build/coamd), OUT (the bundle directory, default model/) and CFG
+# (the bundle's CFG scale, default 2)
 # may be overridden; SCALE=0.1 runs a tenth of every step count (at least 10), for trying the
 # recipe. benchmarks/quality/run.sh runs the same recipe with PRESET (default tiny), DATA (a dataset
 # directory instead of the procedural one) and CLIPS (procedural clips, default 2000).
@@ -55,7 +56,9 @@ rm -rf "$work/generator.safetensors.cache"
 stage generator "$coamd" train generator --data "$data" --ae "$work/ae.safetensors" --text "$work/recognizer.safetensors" \
     --preset "$preset" --seed 1 --steps "$(steps 6000)" --batch 32 --lr 5e-4 --warmup 300 --schedule cosine \
     --ema-decay 0.999 --eval-every 1000 --eval-samples 64 --log "$work/generator.csv" --out "$work/generator.safetensors"
+# The bundle samples at CFG 2 unless told otherwise: on this recipe's model the paper's 4.5
+# stretches raised arms and doubles FID (model/README.md measures 2, 2.5 and 4.5). CFG overrides it.
 stage bundle "$coamd" bundle --ae "$work/ae.safetensors" --recognizer "$work/recognizer.safetensors" \
-    --generator "$work/generator.safetensors" --out "$out"
+    --generator "$work/generator.safetensors" --cfg "${CFG:-2}" --out "$out"
 echo "trained in $(( $(date +%s) - start )) s" | tee -a "$log"
 (cd "$out" && sha256sum ae.safetensors recognizer.safetensors generator.safetensors) | tee -a "$log"

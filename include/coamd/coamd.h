@@ -152,7 +152,8 @@ typedef struct coamd_generate_options {
   int steps;                 /* masked generation steps K, >= 1 (12) */
   int ode_steps;             /* flow ODE steps per prediction, >= 1 (16) */
   coamd_ode_solver ode;      /* (heun) */
-  float cfg_scale;           /* classifier-free guidance scale s, finite (4.5) */
+  float cfg_scale;           /* classifier-free guidance scale s, finite; NaN (the default): the
+                                model's own, its bundle's (coamd bundle --cfg), else 4.5 */
   int guidance;              /* 1: recognizer guidance, 0: none (1) */
   float gamma;               /* guidance step, finite (1.0) */
   coamd_guidance_weights weights; /* (JBM) */

@@ -344,7 +344,7 @@ class Model:
         """Motions for texts (a str or a list): a list of (frames, 22, 3) arrays. The length of each,
         in seconds or frames (one for all or one per text; 4 to 196 frames, rounded down to a
         multiple of 4), or None (for all or in the list): the model's length predictor draws it. The same seed gives the
-        same motions. Options left None keep `coamd generate`'s defaults (cfg 4.5, guidance on,
+        same motions. Options left None keep `coamd generate`'s defaults (cfg: the model's own, guidance on,
         gamma 1, steps 12, ode_steps 16, ode "heun", weights "jbm")."""
         arr, count = _texts(texts, "a text")
         if seconds is not None and frames is not None:

@@ -114,7 +114,7 @@ class TinyModel(unittest.TestCase):
         error(lambda: self.model.generate("a person walks", frames=3), "invalid argument", "frames[0] is 3")
         error(lambda: self.model.generate(["a walk", " "], frames=40), "invalid argument", "texts[1] is empty")
         error(lambda: self.model.generate("a walk", frames=40, steps=0), "invalid argument", "options.steps")
-        error(lambda: self.model.generate("a walk", frames=40, cfg=float("nan")), "invalid argument", "cfg_scale")
+        error(lambda: self.model.generate("a walk", frames=40, cfg=float("inf")), "invalid argument", "cfg_scale")
         bad = self.walk.copy()
         bad[3, 5, 1] = np.nan
         error(lambda: self.model.recognize(bad), "numeric error", "frame 3, joint 5")

@@ -43,7 +43,7 @@ generate::GenerateOptions options_of(const coamd_generate_options* given) {
   const int ode = enum_value(o.ode), weights = enum_value(o.weights);
   require(ode == COAMD_ODE_EULER || ode == COAMD_ODE_HEUN,
           "options.ode is " + std::to_string(ode) + "; give COAMD_ODE_EULER or COAMD_ODE_HEUN");
-  require(std::isfinite(o.cfg_scale), "options.cfg_scale is not finite");
+  require(!std::isinf(o.cfg_scale), "options.cfg_scale is infinite; give a finite scale or NaN (the model's own)");
   require(std::isfinite(o.gamma), "options.gamma is not finite");
   require(o.guidance == 0 || o.guidance == 1, "options.guidance is " + std::to_string(o.guidance) + "; give 0 or 1");
   require(o.guidance_once == 0 || o.guidance_once == 1,

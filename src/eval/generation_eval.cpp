@@ -1,6 +1,7 @@
 #include "eval/generation_eval.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cctype>
 #include <chrono>
 #include <ostream>
@@ -167,6 +168,7 @@ std::vector<GenerationVariant> generation_variants(const std::vector<std::string
   const std::vector<float> scales = cfg.empty() ? std::vector<float>{base.flow.guidance_scale} : cfg;
   const std::vector<float> gammas = gamma.empty() ? std::vector<float>{base.gamma} : gamma;
   const auto number = [](float v) {
+    if (std::isnan(v)) return std::string("the model's");  // generate::cfg_scale's own scale
     char text[32];
     std::snprintf(text, sizeof text, "%g", double(v));
     return std::string(text);

@@ -1,5 +1,6 @@
 #include "generate/bundle.h"
 
+#include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -81,10 +82,24 @@ train::GenCheckpoint read_bundle_generator(const std::string& path) {
 }
 
 Models LoadedModels::models() const {
-  return {*ae, ae_checkpoint.stats, *mar, mar_checkpoint.stats, *generator};
+  return {*ae, ae_checkpoint.stats, *mar, mar_checkpoint.stats, *generator, cfg_scale};
 }
 
 namespace {
+
+constexpr const char* kSamplingKey = "sampling";
+
+// The generator file's sampling.cfg_scale: Status::format_error naming the file when malformed.
+float bundled_cfg_scale(const train::GenCheckpoint& gen) {
+  const auto it = gen.file.metadata.find(kSamplingKey);
+  if (it == gen.file.metadata.end()) return kPaperCfgScale;
+  const nlohmann::json j = nlohmann::json::parse(it->second, nullptr, false);
+  if (!j.is_object() || !j.contains("cfg_scale") || !j["cfg_scale"].is_number() ||
+      !std::isfinite(j["cfg_scale"].get<double>()))
+    fail(Status::format_error, "'" + gen.file.source() + "': metadata '" + kSamplingKey + "' is " + it->second +
+                                   ", expected {\"cfg_scale\": a finite number}");
+  return j["cfg_scale"].get<float>();
+}
 
 // Status::format_error when the generator was not trained on latents and texts of these widths.
 void check_fit(const train::AeCheckpoint& ae, const train::MarCheckpoint& mar, const train::GenCheckpoint& gen) {
@@ -119,6 +134,7 @@ LoadedModels load_bundle(Context& ctx, const BundleFiles& files) {
   m.mar_checkpoint = read_bundle_recognizer(files.recognizer);
   m.generator_checkpoint = read_bundle_generator(files.generator);
   check_fit(m.ae_checkpoint, m.mar_checkpoint, m.generator_checkpoint);
+  m.cfg_scale = bundled_cfg_scale(m.generator_checkpoint);
   m.ae = train::load_autoencoder(ctx, m.ae_checkpoint);
   m.mar = train::load_recognizer(ctx, m.mar_checkpoint);
   m.generator = train::load_generator(ctx, m.generator_checkpoint);
@@ -128,7 +144,8 @@ LoadedModels load_bundle(Context& ctx, const BundleFiles& files) {
 }
 
 std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory,
-                                     io::FloatStorage storage) {
+                                     io::FloatStorage storage, std::optional<float> cfg_scale) {
+  require(!cfg_scale || std::isfinite(*cfg_scale), "bundle: --cfg must be finite");
   for (const auto& [flag, path] : {std::pair{"--ae", checkpoints.ae}, {"--recognizer", checkpoints.recognizer},
                                    {"--generator", checkpoints.generator}})
     require(!path.empty(), std::string("bundle: give ") + flag + " CHECKPOINT.safetensors");
@@ -140,6 +157,8 @@ std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::
                              without_paths(train::inference_weights(mar.file)),
                              without_paths(train::inference_weights(gen.file))};
   for (auto& part : parts) part.store_floats_as(storage);
+  if (cfg_scale) parts[2].metadata[kSamplingKey] = nlohmann::json{{"cfg_scale", *cfg_scale}}.dump();
+  bundled_cfg_scale(gen);  // an input bundle's malformed scale fails here, not at loading
   // The generator's sources become the bundle's own files, named and digested as shipped.
   for (const auto& [key, part] : {std::pair{"ae", 0}, {"text_encoder", 1}}) {
     nlohmann::json source = nlohmann::json::parse(parts[2].meta(key));

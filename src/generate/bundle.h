@@ -11,6 +11,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "generate/generate.h"
@@ -49,6 +50,7 @@ struct LoadedModels {
   std::unique_ptr<models::Recognizer> mar;
   std::unique_ptr<models::Generator> generator;
   std::unique_ptr<models::LengthPredictor> length_predictor;  // null when the generator has none
+  float cfg_scale = kPaperCfgScale;  // the generator file's sampling.cfg_scale (absent: the paper's)
   Models models() const;
 };
 // Reads all three files before building any network; each error names its file. Checks that the
@@ -61,9 +63,11 @@ LoadedModels load_bundle(Context& ctx, const BundleFiles& files);
 // of the training machine (train.options' data directory keeps its last name), so a recipe gives
 // the same bytes wherever it runs. `storage` f16 rounds the weights to half precision (half the
 // size; Status::numeric_error naming the checkpoint and tensor for a weight beyond 65504); every
-// bundle reader takes either. The inputs may be bundles too, to convert one.
+// bundle reader takes either. The inputs may be bundles too, to convert one. `cfg_scale`, when
+// given, becomes the generator file's sampling.cfg_scale: the scale generation uses unless told
+// otherwise (an input bundle's own is kept when not given).
 // Returns the paths written.
 std::vector<std::string> pack_bundle(const BundleFiles& checkpoints, const std::string& directory,
-                                     io::FloatStorage storage);
+                                     io::FloatStorage storage, std::optional<float> cfg_scale = std::nullopt);
 
 }  // namespace coamd::generate

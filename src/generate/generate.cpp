@@ -164,8 +164,15 @@ std::vector<data::Motion> decode_motions(Context& ctx, const Models& m, const st
   return motions;
 }
 
+float cfg_scale(const GenerateOptions& options, const Models& models) {
+  return std::isnan(options.flow.guidance_scale) ? models.cfg_scale : options.flow.guidance_scale;
+}
+
 std::vector<Sample> generate(Context& ctx, const Models& m, const std::vector<Request>& requests,
-                             const GenerateOptions& o, int max_tokens) {
+                             const GenerateOptions& options, int max_tokens) {
+  GenerateOptions o = options;
+  o.flow.guidance_scale = cfg_scale(options, m);
+  require(std::isfinite(o.flow.guidance_scale), "generate: the CFG scale must be finite");
   check_models(m);
   require(!requests.empty(), "generate: no prompts");
   require(o.steps >= 1 && o.flow.steps >= 1, "generate: steps and ODE steps must be >= 1");

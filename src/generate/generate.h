@@ -20,6 +20,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,10 @@ namespace coamd::generate {
 // the single step predicts all l). Status::invalid_argument for K < 1 or l < 1.
 std::vector<int> cosine_schedule(int steps, int tokens);
 
+// The CFG scale of model-spec §3.3 for HumanML3D (KIT: 2.5): what a generator samples with when
+// neither its bundle nor the caller names one.
+inline constexpr float kPaperCfgScale = 4.5f;
+
 // The three networks with the statistics of their inputs (each checkpoint carries its own).
 struct Models {
   models::Autoencoder& ae;
@@ -43,6 +48,7 @@ struct Models {
   models::Recognizer& mar;
   const data::NormStats& mar_stats;
   models::Generator& generator;
+  float cfg_scale = kPaperCfgScale;  // the generator's own CFG scale (its bundle's sampling.cfg_scale)
 };
 
 // Which recognizer embeddings the guidance score S sums (paper tables 7 and 8), by the streams
@@ -55,8 +61,9 @@ struct GenerateOptions {
   int steps = 12;  // K (CoAMD's eval config; MARDM uses 18)
   // The ODE: Heun with 16 steps, chosen by measurement (README, benchmarks/quality/ode_choice.sh):
   // the 32 head evaluations of the paper's Euler 32, with a fifth of its distance to a converged
-  // solution. CFG scale 4.5 (HumanML3D, model-spec §3.3).
-  models::FlowSampling flow{16, models::OdeSolver::heun, 4.5f};
+  // solution. The CFG scale NaN (the default) takes the generator's own (Models::cfg_scale): the
+  // scale that suits a model depends on its data and size (the paper: 4.5 HumanML3D, 2.5 KIT).
+  models::FlowSampling flow{16, models::OdeSolver::heun, std::numeric_limits<float>::quiet_NaN()};
   bool guidance = true;
   float gamma = 1.0f;  // paper appendix A.3
   models::GuidanceWeights weights;  // J+B+M (0.7 fused, 0.1 each stream); joint_only() for J
@@ -79,6 +86,9 @@ struct Sample {
   data::Motion motion;              // decoded, denormalised: metres
   std::vector<float> scores;        // S at each guidance update, before the update is applied
 };
+
+// The CFG scale generation uses: options.flow.guidance_scale, or the generator's own when NaN.
+float cfg_scale(const GenerateOptions& options, const Models& models);
 
 // Runs the loop over the batch. Status::invalid_argument for an empty text, a length outside
 // [1, max_tokens] or mismatched edit tensors; the models must agree on D and the text size.

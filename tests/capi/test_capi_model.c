@@ -51,6 +51,7 @@ static int starts_with(const char* path, const char* magic) {
 static void check_options(coamd_model* model) {
   const char* texts[] = {"a person walks forward"};
   coamd_motion* out[1] = {(coamd_motion*)0x1};
+  CHECK(isnan(coamd_generate_options_default().cfg_scale)); /* the model's own scale */
   coamd_generate_options o = fast_options(1);
   o.steps = 0;
   CHECK_STATUS(coamd_model_generate(model, texts, NULL, 1, &o, out), COAMD_INVALID_ARGUMENT, "options.steps");
@@ -62,7 +63,7 @@ static void check_options(coamd_model* model) {
   o.ode = (coamd_ode_solver)7;
   CHECK_STATUS(coamd_model_generate(model, texts, NULL, 1, &o, out), COAMD_INVALID_ARGUMENT, "options.ode");
   o = fast_options(1);
-  o.cfg_scale = NAN;
+  o.cfg_scale = INFINITY; /* NaN is the model's own scale; an infinite one is refused */
   CHECK_STATUS(coamd_model_generate(model, texts, NULL, 1, &o, out), COAMD_INVALID_ARGUMENT, "cfg_scale");
   o = fast_options(1);
   o.gamma = INFINITY;

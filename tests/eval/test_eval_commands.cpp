@@ -35,7 +35,7 @@ TEST(EvalAblations, RowsByKeyAndSweeps) {
     EXPECT_EQ(rows[i].name, names[i]);
     EXPECT_EQ(rows[i].generation.guidance, i != 1) << names[i];
     EXPECT_EQ(rows[i].generation.guidance_at_end, i == 2) << names[i];
-    EXPECT_EQ(rows[i].generation.flow.guidance_scale, base.flow.guidance_scale);
+    EXPECT_TRUE(std::isnan(rows[i].generation.flow.guidance_scale)) << names[i];  // the model's own
     EXPECT_EQ(rows[i].generation.gamma, base.gamma);
   }
   using W = std::array<float, models::kMarEmbeddings>;
@@ -62,13 +62,14 @@ TEST(EvalAblations, RowsByKeyAndSweeps) {
   EXPECT_THROW(generate::guidance_weights_by_name("jbmx"), Error);
 }
 
-// Every row generates from the same seeds and captions: the w/o MAR row at the default CFG of an
+// Every row generates from the same seeds and captions: the w/o MAR row at the model's CFG of an
 // ablation run is the single-row unguided run's; another CFG scale and guidance by the joint
 // stream change the motions (the fixture's generator is random, so its condition matters).
 TEST(EvalAblations, RowsDifferBySamplingAlone) {
   eval::GenerationEvalOptions o = fast_options();
   o.repeats = 1;
-  o.variants = eval::generation_variants({"no-mar", "mar-j"}, {o.generation.flow.guidance_scale, 1.0f}, {}, o.generation);
+  // The fixture's bundle names no scale, so its own is the paper's.
+  o.variants = eval::generation_variants({"no-mar", "mar-j"}, {generate::kPaperCfgScale, 1.0f}, {}, o.generation);
   const eval::GenerationEvalReport ablations = eval::evaluate_generation(ctx(), o);
   ASSERT_EQ(ablations.rows.size(), 5u);
   EXPECT_EQ(ablations.rows[1].name, "w/o MAR, cfg 4.5");

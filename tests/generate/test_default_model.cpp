@@ -23,18 +23,20 @@ namespace {
 constexpr int kRecipeClips = 2000;
 constexpr uint64_t kRecipeSeed = 1;
 
-// Stated accuracy and motion bounds. Measured on the shipped model (model/README.md, f16 bundle):
-// top-1 0.883 on the 300 test clips; over gtest seeds 1..12 "walks forward" travelled 3.4-9.2 m
-// in 4 s with the wrists within 0.11 m of their start; "raises the left hand" lifted the left wrist
-// 0.80-1.21 m and the right one 0.12 m at most, "... the right hand" the right wrist 0.42-1.04 m
-// and the left one 0.09 m at most; a raise drifted 0.19 m at most; at most 5 of 80 frames floated.
-// At CFG 4.5 a raised arm stretches: its worst bone varied 0.20-0.38 m (a walk's 0.06-0.18 m).
+// Stated accuracy and motion bounds. Measured on the shipped model (model/README.md, F16, its
+// bundled CFG scale 2): top-1 0.883 on the 300 test clips; over gtest seeds 1..40 "walks forward"
+// travelled 3.0-5.9 m in 4 s with the wrists within 0.12 m of their start; "raises the left hand"
+// lifted the left wrist 0.80-1.10 m and the right one 0.20 m at most, "... the right hand" the
+// right wrist 0.70-1.13 m and the left one 0.13 m at most; a raise drifted 0.14 m at most; the
+// worst bone varied 0.04-0.14 m in a walk and 0.17-0.31 m in a raise; at most 2 of 80 frames
+// floated.
 constexpr double kMinTop1 = 0.80;
 constexpr double kMinWalkForward = 1.0;     // m travelled by the pelvis in 4 s of "walks forward"
 constexpr double kMaxIdleLift = 0.2;        // m a wrist rises when the prompt does not ask
-constexpr double kMinHandLift = 0.30;       // m the named wrist rises
+constexpr double kMinHandLift = 0.40;       // m the named wrist rises
+constexpr double kMaxOtherHandLift = 0.35;  // m the other wrist rises: it must not follow the named one
 constexpr double kMaxStandingTravel = 0.5;  // m a raise prompt may drift
-constexpr double kMaxBoneVariation = 0.45;  // m, largest max - min of a bone within a motion
+constexpr double kMaxBoneVariation = 0.40;  // m, largest max - min of a bone within a motion
 constexpr double kMaxOffFloorShare = 0.20;  // frames floating or penetrating
 
 class DefaultModel : public ::testing::Test {
@@ -87,9 +89,9 @@ TEST_F(DefaultModel, GeneratedMotionsDoWhatThePromptsSay) {
   EXPECT_GE(f[0].forward_travel, kMinWalkForward);
   EXPECT_LE(std::max(f[0].left_hand_lift, f[0].right_hand_lift), kMaxIdleLift);
   EXPECT_GE(f[1].left_hand_lift, kMinHandLift);
-  EXPECT_LE(f[1].right_hand_lift, kMaxIdleLift) << "the left-hand prompt raised the right hand too";
+  EXPECT_LE(f[1].right_hand_lift, kMaxOtherHandLift) << "the left-hand prompt raised the right hand too";
   EXPECT_GE(f[2].right_hand_lift, kMinHandLift);
-  EXPECT_LE(f[2].left_hand_lift, kMaxIdleLift) << "the right-hand prompt raised the left hand too";
+  EXPECT_LE(f[2].left_hand_lift, kMaxOtherHandLift) << "the right-hand prompt raised the left hand too";
   for (int i : {1, 2}) EXPECT_LE(std::hypot(f[i].forward_travel, f[i].left_travel), kMaxStandingTravel) << prompts[i];
 }
 

@@ -554,6 +554,44 @@ TEST_F(GenerateCli, ABundleGeneratesWhatItsCheckpointsDo) {
   EXPECT_FALSE(std::filesystem::exists(path("bad-bundle")));
 }
 
+// `coamd bundle --cfg S` makes S the bundle's own CFG scale: generation without --cfg samples with
+// it, --cfg still overrides it, re-bundling keeps it, and a bundle naming none samples at 4.5.
+TEST_F(GenerateCli, ABundlesCfgScaleIsWhatGenerationUsesUnlessToldOtherwise) {
+  const std::string sources = " --ae '" + path("ae.safetensors") + "' --recognizer '" + path("mar.safetensors") +
+                              "' --generator '" + path("gen.safetensors") + "' --dtype f32 --out '";
+  ASSERT_EQ(run("bundle" + sources + path("cfg2") + "' --cfg 2"), 0);
+  ASSERT_EQ(run("bundle" + sources + path("cfg-none") + "'"), 0);
+  const std::string in2 = path("cfg2");
+  ASSERT_EQ(run("bundle --ae '" + in2 + "/ae.safetensors' --recognizer '" + in2 + "/recognizer.safetensors' --generator '" +
+                in2 + "/generator.safetensors' --dtype f32 --out '" + path("cfg2-again") + "'"),
+            0);
+  const auto motion = [&](const std::string& bundle, const std::string& flags, const std::string& name) {
+    const std::string args = "generate 'a person jumps up' --model '" + path(bundle) + "' --frames 24 --seed 5 " +
+                             "--steps 3 --ode-steps 2 --quiet " + flags + " -o '" + path(name) + "' --json '" +
+                             path(name + ".json") + "'";
+    EXPECT_EQ(run(args), 0) << args;
+    return data::read_npy<float>(path(name)).data;
+  };
+  const auto own = motion("cfg2", "", "own.npy");
+  EXPECT_EQ(own, motion("cfg-none", "--cfg 2", "told2.npy"));
+  EXPECT_EQ(own, motion("cfg2-again", "", "again.npy"));
+  EXPECT_EQ(motion("cfg2", "--cfg 4.5", "told45.npy"), motion("cfg-none", "", "paper.npy"));
+  EXPECT_NE(own, motion("cfg-none", "", "paper2.npy"));
+  EXPECT_EQ(nlohmann::json::parse(io::read_file(path("own.npy.json"))).at("settings").at("cfg"), 2.0);
+  EXPECT_EQ(nlohmann::json::parse(io::read_file(path("paper.npy.json"))).at("settings").at("cfg"), 4.5);
+
+  // A malformed scale is refused when loading, naming the file.
+  io::Safetensors gen = io::read_safetensors(path("cfg2/generator.safetensors"));
+  gen.metadata["sampling"] = "{\"cfg_scale\": \"high\"}";
+  std::filesystem::create_directories(path("cfg-bad"));
+  for (const char* part : {"ae", "recognizer"})
+    std::filesystem::copy_file(path(std::string("cfg2/") + part + ".safetensors"),
+                               path(std::string("cfg-bad/") + part + ".safetensors"));
+  io::write_safetensors(path("cfg-bad/generator.safetensors"), gen);
+  expect_error([&] { generate::load_bundle(ctx(), generate::bundle_in(path("cfg-bad"))); }, Status::format_error,
+               {"cfg-bad/generator.safetensors", "sampling"});
+}
+
 // An F16 bundle (the default) holds the weights rounded to half precision: half the bytes, and
 // every reader turns them back into exactly those rounded float32 values, so it generates what an
 // F32 bundle of the rounded weights does, bit for bit, and close to the unrounded one.
@@ -668,14 +706,15 @@ std::pair<int, std::string> run_capturing(const std::string& args) {
 }
 
 // The sampling defaults are the documented ones (README, coamd.h, the Python docstring: K 12, Heun
-// 16, CFG 4.5, guidance on, gamma 1), and the CLI's --ode of generate, edit and eval generation
-// shows the library's solver.
+// 16, the model's own CFG scale (4.5 for a bundle naming none), guidance on, gamma 1), and the
+// CLI's --ode of generate, edit and eval generation shows the library's solver.
 TEST(GenerateDefaults, LibraryAndCliDefaultsAreTheDocumentedOnes) {
   const generate::GenerateOptions d;
   EXPECT_EQ(d.steps, 12);
   EXPECT_EQ(d.flow.solver, models::OdeSolver::heun);
   EXPECT_EQ(d.flow.steps, 16);
-  EXPECT_EQ(d.flow.guidance_scale, 4.5f);
+  EXPECT_TRUE(std::isnan(d.flow.guidance_scale));
+  EXPECT_EQ(generate::kPaperCfgScale, 4.5f);
   EXPECT_TRUE(d.guidance);
   EXPECT_EQ(d.gamma, 1.0f);
   EXPECT_FALSE(d.guidance_at_end);

@@ -44,7 +44,12 @@ TEST_P(ActivationTest, BackwardMatchesReference) {
     in.set(x);
     d_out.set(g);
     ops::activation_backward(ctx(), a, d_in, d_out, in, 0.2f);
-    expect_nmse(d_in.get(), ref::activation_backward(a, g, x, 0.2), 1e-12, "backward");
+    // d_in = g f'(x) with f' rounded to float: the error is absolute in f', so it is measured
+    // against the incoming gradient's scale. f' crosses zero (GELU near -0.75, SiLU near -1.28),
+    // where the error relative to d_in itself would judge the rounding of one tiny element.
+    const ref::Vec got = d_in.get(), want = ref::activation_backward(a, g, x, 0.2);
+    ASSERT_TRUE(got.allFinite()) << "backward wrote a non-finite element";
+    EXPECT_LE((got - want).squaredNorm() / g.squaredNorm(), 1e-12) << "backward";
   }
 }
 

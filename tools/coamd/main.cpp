@@ -9,6 +9,7 @@
 #include <exception>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <iostream>
 #include <string>
 
@@ -642,7 +643,7 @@ int main(int argc, char** argv) {
     sub->add_option("--steps", gen.options.steps, "Masked generation steps K")->capture_default_str();
     sub->add_option("--ode", gen.ode, "Flow ODE solver: euler or heun")->capture_default_str();
     sub->add_option("--ode-steps", gen.options.flow.steps, "ODE steps per prediction")->capture_default_str();
-    sub->add_option("--cfg", gen.options.flow.guidance_scale, "Classifier-free guidance scale s")->capture_default_str();
+    sub->add_option("--cfg", gen.options.flow.guidance_scale, "Classifier-free guidance scale s (default: the model's own; 4.5 when its bundle names none)");
     sub->add_option("--gamma", gen.options.gamma, "Recognizer guidance step gamma")->capture_default_str();
     sub->add_flag("--no-guidance", gen.no_guidance, "No recognizer guidance");
     sub->add_flag("--guidance-once", gen.options.guidance_at_end, "Guide once after the last step (table 8's w/o autoregression)");
@@ -677,8 +678,8 @@ int main(int argc, char** argv) {
     if (!gen.quiet) o.progress = [](int k, int steps) { std::fprintf(stderr, "step %d/%d\n", k + 1, steps); };
     return o;
   };
-  auto settings_json = [&](const coamd::generate::GenerateOptions& o) {
-    return nlohmann::json{{"steps", o.steps}, {"ode", gen.ode}, {"ode_steps", o.flow.steps}, {"cfg", o.flow.guidance_scale},
+  auto settings_json = [&](const coamd::generate::GenerateOptions& o, const coamd::generate::Models& models) {
+    return nlohmann::json{{"steps", o.steps}, {"ode", gen.ode}, {"ode_steps", o.flow.steps}, {"cfg", coamd::generate::cfg_scale(o, models)},
                           {"guidance", o.guidance}, {"gamma", o.gamma}, {"guidance_once", o.guidance_at_end},
                           {"weights", gen.weights}, {"seed", o.seed}, {"model", gen.model.empty() ? "default" : gen.model},
                           {"ae", gen.ae}, {"recognizer", gen.recognizer}, {"generator", gen.generator}};
@@ -730,7 +731,7 @@ int main(int argc, char** argv) {
           std::printf("  guidance S: %.4f before the first update, %.4f before the last\n", samples[i].scores.front(),
                       samples[i].scores.back());
       }
-      for (const auto& path : coamd::generate::write_motions(gen.out, motions, texts, settings_json(options)))
+      for (const auto& path : coamd::generate::write_motions(gen.out, motions, texts, settings_json(options, loaded.models())))
         std::printf("wrote %s\n", path.c_str());
     });
   });
@@ -756,7 +757,7 @@ int main(int argc, char** argv) {
       for (const auto& s : r.seams)
         std::printf("  seam at frame %d: mean joint speed %.3f m/s (%.2fx the input's median %.3f m/s)\n", s.frame,
                     s.speed, r.typical_speed > 0 ? s.speed / r.typical_speed : 0.0, r.typical_speed);
-      auto settings = settings_json(options);
+      auto settings = settings_json(options, loaded.models());
       settings["input"] = gen.motion;
       settings["edited_tokens"] = r.edited;
       for (const auto& path : coamd::generate::write_motions(gen.out, {r.motion}, {gen.texts.front()}, settings))
@@ -826,7 +827,7 @@ int main(int argc, char** argv) {
   auto* eval_generation = group("eval", "Evaluate a model")->add_subcommand("generation", "Tables 1, 7, 8: R-precision, FID, MM-Dist, Diversity, CLIP-score and physical plausibility of generated vs real test motions, with ablation rows and sweeps");
   add_eval_set_options(eval_generation, gen_eval);
   eval_generation->add_option("--multimodality", gen_eval.multimodality_prompts, "MultiModality over the first N captions, 30 generations each (0: off; the protocol: 96)")->capture_default_str();
-  eval_generation->add_option("--cfg", gen_eval_cfg, "Classifier-free guidance scale s; several (1,2,4): a row for each (default 4.5)")->delimiter(',');
+  eval_generation->add_option("--cfg", gen_eval_cfg, "Classifier-free guidance scale s; several (1,2,4): a row for each (default: the model's own; 4.5 when its bundle names none)")->delimiter(',');
   eval_generation->add_option("--gamma", gen_eval_gamma, "Recognizer guidance step gamma; several: a row for each guided row and value (default 1)")->delimiter(',');
   eval_generation->add_flag("--guidance-once", gen_eval.generation.guidance_at_end, "Guide once after the last step (w/o autoregression)");
   auto* rows_option = eval_generation->add_option("--rows", gen_eval_rows, "Generated rows: guided, no-mar, once, mar-j, mar-jb, mar-jm, mar-jbm (comma-separated)")->delimiter(',');
@@ -852,7 +853,7 @@ int main(int argc, char** argv) {
   auto* eval_edit = group("eval", "Evaluate a model")->add_subcommand("edit", "Table 6: temporal inpainting, outpainting, prefix and suffix of real test motions, table-1 scores and the seams");
   add_eval_set_options(eval_edit, edit_eval);
   eval_edit->add_option("--tasks", edit_eval.tasks, "Editing tasks (inpaint, outpaint, prefix, suffix)")->delimiter(',')->capture_default_str();
-  eval_edit->add_option("--cfg", edit_eval.generation.flow.guidance_scale, "Classifier-free guidance scale s")->capture_default_str();
+  eval_edit->add_option("--cfg", edit_eval.generation.flow.guidance_scale, "Classifier-free guidance scale s (default: the model's own; 4.5 when its bundle names none)");
   eval_edit->add_option("--gamma", edit_eval.generation.gamma, "Recognizer guidance step gamma")->capture_default_str();
   eval_edit->callback([&] {
     finish_eval_set_options(edit_eval);
@@ -877,10 +878,12 @@ int main(int argc, char** argv) {
   // move by millimetres and its recognition not at all (README); f32 keeps the exact weights.
   std::string bundle_dtype = "f16";
   bundle_cmd->add_option("--dtype", bundle_dtype, "Weight storage: f16 (half the size) or f32 (exact)")->capture_default_str();
+  std::optional<float> bundle_cfg;
+  bundle_cmd->add_option("--cfg", bundle_cfg, "CFG scale generation uses with this bundle unless given another (default: an input bundle's, else 4.5)");
   bundle_cmd->callback([&] {
     coamd::require(bundle_dtype == "f16" || bundle_dtype == "f32", "bundle: --dtype must be f16 or f32, got '" + bundle_dtype + "'");
     const auto storage = bundle_dtype == "f16" ? coamd::io::FloatStorage::f16 : coamd::io::FloatStorage::f32;
-    for (const auto& path : coamd::generate::pack_bundle(bundle_checkpoints, bundle_out, storage)) std::printf("wrote %s\n", path.c_str());
+    for (const auto& path : coamd::generate::pack_bundle(bundle_checkpoints, bundle_out, storage, bundle_cfg)) std::printf("wrote %s\n", path.c_str());
   });
 
   // `tune-gemm`: searches CLBlast's GEMM parameters on the device (COAMD_CLBLAST_TUNING=<out> uses them).
