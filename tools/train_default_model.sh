@@ -8,7 +8,7 @@
 # Every step is deterministic on a given OpenCL device, so the same device type and build give
 # the same bytes; model/README.md states the device, the time it took and the files' digests.
 # COAMD (the coamd binary, default build/coamd), OUT (the bundle directory, default model/) and CFG
-# (the bundle's CFG scale, default 2)
+# (the bundle's CFG scale, default 2), and AE_WIDTH (the tiny autoencoder's channels, default 256)
 # may be overridden; SCALE=0.1 runs a tenth of every step count (at least 10), for trying the
 # recipe. benchmarks/quality/run.sh runs the same recipe with PRESET (default tiny), DATA (a dataset
 # directory instead of the procedural one) and CLIPS (procedural clips, default 2000).

@@ -42,17 +42,18 @@ std::vector<T> non_negative_integers(const json& value, const std::string& sourc
 
 const char* dtype_tag(DType d) { return d == DType::f32 ? "F32" : "I32"; }
 
-// The file's dtypes: what each becomes in memory and its element size.
+// The file's dtypes: what each becomes in memory, how it is written back, and its element size.
 struct StoredType {
   DType dtype;
+  FloatStorage storage;  // BF16 is written back as F32
   size_t bytes;
   float (*to_float)(uint16_t);  // for the 2-byte float types
 };
 bool stored_type(const std::string& tag, StoredType& out) {
-  if (tag == "F32") out = {DType::f32, 4, nullptr};
-  else if (tag == "I32") out = {DType::i32, 4, nullptr};
-  else if (tag == "F16") out = {DType::f32, 2, float_from_f16};
-  else if (tag == "BF16") out = {DType::f32, 2, float_from_bf16};
+  if (tag == "F32") out = {DType::f32, FloatStorage::f32, 4, nullptr};
+  else if (tag == "I32") out = {DType::i32, FloatStorage::f32, 4, nullptr};
+  else if (tag == "F16") out = {DType::f32, FloatStorage::f16, 2, float_from_f16};
+  else if (tag == "BF16") out = {DType::f32, FloatStorage::f32, 2, float_from_bf16};
   else return false;
   return true;
 }
@@ -240,7 +241,7 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
         format_fail(source, "tensor '" + name + "' has unsupported dtype " + dtype +
                                 " (F32, F16, BF16 and I32 are read)");
       t.dtype = stored.dtype;
-      if (dtype == "F16") t.storage = FloatStorage::f16;
+      t.storage = stored.storage;
       t.shape = non_negative_integers<int64_t>(it->at("shape"), source, "tensor '" + name + "': shape");
       const auto offsets =
           non_negative_integers<size_t>(it->at("data_offsets"), source, "tensor '" + name + "': data_offsets");
