@@ -66,7 +66,7 @@ foreach(source IN LISTS COAMD_CAPI_C_TESTS)
   get_filename_component(name ${source} NAME_WE)
   add_dependencies(capi_tests ${name})
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE coamd_shared Threads::Threads)
+  target_link_libraries(${name} PRIVATE coamd_shared Threads::Threads m)  # m: the checks use sqrt
   set_target_properties(${name} PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
   target_compile_options(${name} PRIVATE -Wall -Wextra)
   add_test(NAME ${name} COMMAND ${name} ${COAMD_CAPI_BUNDLE} ${CMAKE_CURRENT_BINARY_DIR}/${name}-out)

@@ -158,6 +158,9 @@ typedef struct coamd_generate_options {
   float gamma;               /* guidance step, finite (1.0) */
   coamd_guidance_weights weights; /* (JBM) */
   int guidance_once;         /* 1: guide once after the last step instead of every step (0) */
+  int cleanup;               /* 1: bones to fixed lengths and planted feet pinned, as the CLI writes
+                                motions; 0: the network's own joints (1). An edit's kept frames
+                                are never changed. */
 } coamd_generate_options;
 
 /* The defaults of `coamd generate`. */

@@ -79,7 +79,8 @@ def _load_library():
 class _Options(ctypes.Structure):
     _fields_ = [("seed", ctypes.c_uint), ("steps", ctypes.c_int), ("ode_steps", ctypes.c_int),
                 ("ode", ctypes.c_int), ("cfg_scale", ctypes.c_float), ("guidance", ctypes.c_int),
-                ("gamma", ctypes.c_float), ("weights", ctypes.c_int), ("guidance_once", ctypes.c_int)]
+                ("gamma", ctypes.c_float), ("weights", ctypes.c_int), ("guidance_once", ctypes.c_int),
+                ("cleanup", ctypes.c_int)]
 
 
 _lib = _load_library()
@@ -317,7 +318,7 @@ class Model:
         return bool(self._int(_lib.coamd_model_has_length_predictor))
 
     @staticmethod
-    def _options(seed, cfg, guidance, gamma, steps, ode_steps, ode, weights, guidance_once):
+    def _options(seed, cfg, guidance, gamma, steps, ode_steps, ode, weights, guidance_once, raw):
         o = _lib.coamd_generate_options_default()
         if not 0 <= int(seed) < 2 ** 32:
             raise ValueError(f"seed must be 0 to 2**32 - 1, got {seed}")
@@ -329,6 +330,7 @@ class Model:
             o.guidance = 1 if guidance else 0
         if guidance_once is not None:
             o.guidance_once = 1 if guidance_once else 0
+        o.cleanup = 0 if raw else 1
         if ode is not None:
             if ode not in _ODES:
                 raise ValueError(f"ode must be one of {sorted(_ODES)}, got {ode!r}")
@@ -340,12 +342,13 @@ class Model:
         return o
 
     def generate(self, texts, seconds=None, frames=None, seed=0, cfg=None, guidance=None, gamma=None, steps=None,
-                 ode_steps=None, ode=None, weights=None, guidance_once=None):
+                 ode_steps=None, ode=None, weights=None, guidance_once=None, raw=False):
         """Motions for texts (a str or a list): a list of (frames, 22, 3) arrays. The length of each,
         in seconds or frames (one for all or one per text; 4 to 196 frames, rounded down to a
         multiple of 4), or None (for all or in the list): the model's length predictor draws it. The same seed gives the
         same motions. Options left None keep `coamd generate`'s defaults (cfg: the model's own, guidance on,
-        gamma 1, steps 12, ode_steps 16, ode "heun", weights "jbm")."""
+        gamma 1, steps 12, ode_steps 16, ode "heun", weights "jbm"). The bones have fixed lengths and planted
+        feet are pinned, as `coamd generate` writes them; raw=True: the network's own joints."""
         arr, count = _texts(texts, "a text")
         if seconds is not None and frames is not None:
             raise ValueError("generate: give seconds or frames, not both")
@@ -360,7 +363,7 @@ class Model:
                        for v in per]
             if any(v <= 0 for v, g in zip(lengths, per) if g is not None):
                 raise ValueError(f"generate: lengths must be positive, got {per}")
-        o = self._options(seed, cfg, guidance, gamma, steps, ode_steps, ode, weights, guidance_once)
+        o = self._options(seed, cfg, guidance, gamma, steps, ode_steps, ode, weights, guidance_once, raw)
         out = (_P * count)()
         _check(_lib.coamd_model_generate(self._handle(), arr, (ctypes.c_int * count)(*lengths), count,
                                          ctypes.byref(o), out))
@@ -371,14 +374,15 @@ class Model:
         return motions
 
     def edit(self, motion, text, mode=None, ranges=None, seed=0, cfg=None, guidance=None, gamma=None, steps=None,
-             ode_steps=None, ode=None, weights=None, guidance_once=None):
+             ode_steps=None, ode=None, weights=None, guidance_once=None, raw=False):
         """The motion with part regenerated from text: mode "inpaint", "outpaint", "prefix" or
-        "suffix", or ranges of seconds such as "1.5s-3.0s,4s-5s". The kept frames are unchanged."""
+        "suffix", or ranges of seconds such as "1.5s-3.0s,4s-5s". The kept frames are unchanged; the
+        regenerated ones take their bone lengths (raw=True: the network's own joints)."""
         if (mode is None) == (ranges is None):
             raise ValueError("edit: give mode or ranges")
         if mode is not None and mode not in _EDIT_MODES:
             raise ValueError(f"edit: mode must be one of {sorted(_EDIT_MODES)}, got {mode!r}")
-        o = self._options(seed, cfg, guidance, gamma, steps, ode_steps, ode, weights, guidance_once)
+        o = self._options(seed, cfg, guidance, gamma, steps, ode_steps, ode, weights, guidance_once, raw)
         out = _P()
         with _Motion.of(motion) as m:
             _check(_lib.coamd_model_edit(self._handle(), m.handle, _text(text, "text"),

@@ -53,6 +53,18 @@ class TinyModel(unittest.TestCase):
         two_seconds, = self.model.generate("a person jumps up", seconds=2.1, seed=1, **FAST)
         self.assertEqual(two_seconds.shape, (40, 22, 3))
 
+    def test_generate_fixes_bone_lengths_unless_raw(self):
+        parents = [0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19]  # of joints 1..21
+
+        def bone_variation(m):
+            lengths = np.linalg.norm(m[:, 1:] - m[:, parents], axis=2)
+            return float((lengths.max(axis=0) - lengths.min(axis=0)).max())
+
+        raw, = self.model.generate("a person walks forward", frames=40, seed=3, raw=True, **FAST)
+        self.assertLess(bone_variation(self.walk), 1e-4)
+        self.assertGreater(bone_variation(raw), 1e-3)
+        np.testing.assert_array_equal(raw[:, 0], self.walk[:, 0])  # the clean-up keeps the pelvis
+
     def test_edit_keeps_the_given_frames(self):
         edited = self.model.edit(self.walk, "a person jumps up", mode="inpaint", seed=2, **FAST)
         self.assertEqual(edited.shape, self.walk.shape)

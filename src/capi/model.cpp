@@ -48,6 +48,7 @@ generate::GenerateOptions options_of(const coamd_generate_options* given) {
   require(o.guidance == 0 || o.guidance == 1, "options.guidance is " + std::to_string(o.guidance) + "; give 0 or 1");
   require(o.guidance_once == 0 || o.guidance_once == 1,
           "options.guidance_once is " + std::to_string(o.guidance_once) + "; give 0 or 1");
+  require(o.cleanup == 0 || o.cleanup == 1, "options.cleanup is " + std::to_string(o.cleanup) + "; give 0 or 1");
   require(weights == COAMD_GUIDANCE_JBM || weights == COAMD_GUIDANCE_JOINT_ONLY,
           "options.weights is " + std::to_string(weights) +
               "; give COAMD_GUIDANCE_JBM or COAMD_GUIDANCE_JOINT_ONLY");
@@ -58,6 +59,7 @@ generate::GenerateOptions options_of(const coamd_generate_options* given) {
   out.flow.solver = ode == COAMD_ODE_HEUN ? models::OdeSolver::heun : models::OdeSolver::euler;
   out.flow.guidance_scale = o.cfg_scale;
   out.guidance = o.guidance == 1;
+  out.cleanup = o.cleanup == 1;
   out.gamma = o.gamma;
   if (weights == COAMD_GUIDANCE_JOINT_ONLY) out.weights = models::GuidanceWeights::joint_only();
   out.guidance_at_end = o.guidance_once == 1;
@@ -188,6 +190,7 @@ coamd_generate_options coamd_generate_options_default(void) {
   o.gamma = d.gamma;
   o.weights = COAMD_GUIDANCE_JBM;
   o.guidance_once = d.guidance_at_end ? 1 : 0;
+  o.cleanup = d.cleanup ? 1 : 0;
   return o;
 }
 

@@ -79,6 +79,8 @@ struct EvalSetOptions {
   uint64_t seed = 0;
   generate::GenerateOptions generation;  // guidance on or off, K, CFG...; its seed is ignored
   std::ostream* progress = nullptr;
+  // The paper's protocol judges the network's own motions: no clean-up unless asked for.
+  EvalSetOptions() { generation.cleanup = false; }
 };
 
 // The split's real motions (from each entry's first frame, at most 196 frames, whole 4-frame

@@ -140,7 +140,10 @@ std::vector<EditResult> edit_motions(Context& ctx, const Models& m, const std::v
     results[i].edited = edited;
     requests.push_back({edits[i].text, L, results[i].given, edited});
   }
-  std::vector<Sample> samples = generate(ctx, m, requests, options, max_tokens);
+  // Cleaned after the kept frames are back, so that the clean-up leaves them as they are.
+  GenerateOptions raw = options;
+  raw.cleanup = false;
+  std::vector<Sample> samples = generate(ctx, m, requests, raw, max_tokens);
   const double fps = data::smpl22().fps;
   for (size_t i = 0; i < edits.size(); ++i) {
     const data::Motion& motion = *edits[i].motion;
@@ -151,6 +154,11 @@ std::vector<EditResult> edit_motions(Context& ctx, const Models& m, const std::v
     r.scores = std::move(samples[i].scores);
     r.motion = motion;
     meet_kept_frames(samples[i].motion, edited, r.motion);
+    if (options.cleanup) {
+      std::vector<uint8_t> kept(motion.frames, 1);
+      for (int t = 0; t < frames; ++t) kept[t] = !edited[t / 4];
+      r.cleanup = clean_motion(r.motion, fps, kept, median_bone_lengths(r.motion, kept));
+    }
     const std::vector<double> speeds = eval::clip_kinematics(r.motion, fps).mean_joint_speed;
     r.typical_speed = eval::percentile(eval::clip_kinematics(motion, fps).mean_joint_speed, 50);
     for (int l = 1; l < L; ++l)

@@ -290,6 +290,7 @@ std::vector<Sample> generate(Context& ctx, const Models& m, const std::vector<Re
   for (int b = 0; b < B; ++b) {
     out[b].latents.assign(tokens.begin() + size_t(b) * L * D, tokens.begin() + (size_t(b) * L + lengths[b]) * D);
     out[b].motion = motions[b];
+    if (o.cleanup) out[b].cleanup = clean_motion(out[b].motion, data::smpl22().fps);
   }
   return out;
 }

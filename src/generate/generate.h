@@ -26,6 +26,7 @@
 
 #include "data/motion.h"
 #include "data/normalization.h"
+#include "generate/cleanup.h"
 #include "models/autoencoder.h"
 #include "models/generator.h"
 #include "models/recognizer.h"
@@ -69,6 +70,7 @@ struct GenerateOptions {
   models::GuidanceWeights weights;  // J+B+M (0.7 fused, 0.1 each stream); joint_only() for J
   bool guidance_at_end = false;     // one guidance step after the loop (table 8, w/o autoregression)
   uint64_t seed = 0;                // sample b draws from philox::derive_seed(seed, b)
+  bool cleanup = true;              // generate/cleanup.h on the decoded motions; false: the network's own
   std::function<void(int step, int steps)> progress;  // called before each step (0-based)
 };
 
@@ -83,7 +85,8 @@ struct Request {
 
 struct Sample {
   std::vector<float> latents;       // [l, D]
-  data::Motion motion;              // decoded, denormalised: metres
+  data::Motion motion;              // decoded, denormalised: metres; cleaned unless options.cleanup is off
+  CleanupReport cleanup;            // what the clean-up changed (zeros without it)
   std::vector<float> scores;        // S at each guidance update, before the update is applied
 };
 

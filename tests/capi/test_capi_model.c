@@ -33,6 +33,28 @@ static int same_motion(const coamd_motion* a, const coamd_motion* b) {
   return frames == frames_of(b) && memcmp(values(a), values(b), sizeof(float) * frames * COAMD_JOINTS * 3) == 0;
 }
 
+/* The largest max - min of a bone's length over the frames (SMPL-22 parents). */
+static double bone_variation(const coamd_motion* m) {
+  static const int parents[COAMD_JOINTS] = {-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19};
+  const float* v = values(m);
+  double worst = 0;
+  int j, t, c;
+  for (j = 1; v && j < COAMD_JOINTS; ++j) {
+    double lo = 1e30, hi = -1e30;
+    for (t = 0; t < frames_of(m); ++t) {
+      double d2 = 0;
+      for (c = 0; c < 3; ++c) {
+        const double d = v[(t * COAMD_JOINTS + j) * 3 + c] - v[(t * COAMD_JOINTS + parents[j]) * 3 + c];
+        d2 += d * d;
+      }
+      lo = sqrt(d2) < lo ? sqrt(d2) : lo;
+      hi = sqrt(d2) > hi ? sqrt(d2) : hi;
+    }
+    worst = hi - lo > worst ? hi - lo : worst;
+  }
+  return worst;
+}
+
 static long file_size(const char* path) {
   struct stat st;
   return stat(path, &st) == 0 ? (long)st.st_size : -1;
@@ -71,6 +93,9 @@ static void check_options(coamd_model* model) {
   o = fast_options(1);
   o.guidance = 2;
   CHECK_STATUS(coamd_model_generate(model, texts, NULL, 1, &o, out), COAMD_INVALID_ARGUMENT, "options.guidance");
+  o = fast_options(1);
+  o.cleanup = 2;
+  CHECK_STATUS(coamd_model_generate(model, texts, NULL, 1, &o, out), COAMD_INVALID_ARGUMENT, "options.cleanup");
   o = fast_options(1);
   o.weights = (coamd_guidance_weights)5;
   CHECK_STATUS(coamd_model_generate(model, texts, NULL, 1, &o, out), COAMD_INVALID_ARGUMENT, "options.weights");
@@ -155,7 +180,7 @@ int main(int argc, char** argv) {
   const char* texts[] = {"a person walks forward", "someone waves a hand"};
   const int frames[] = {40, 0};
   coamd_motion *first[2] = {NULL, NULL}, *again[2] = {NULL, NULL}, *other[2] = {NULL, NULL};
-  coamd_motion *unguided = NULL, *edited = NULL, *short_motion = NULL, *read_back = NULL;
+  coamd_motion *unguided = NULL, *raw = NULL, *edited = NULL, *short_motion = NULL, *read_back = NULL;
   coamd_generate_options o = fast_options(3);
   int has = 0, embed = 0, classes = 0, found = 0, indices[3], i, f, d;
   float scores[3];
@@ -202,6 +227,12 @@ int main(int argc, char** argv) {
   REQUIRE_OK(coamd_model_generate(model, texts, frames, 1, &o, &unguided));
   CHECK(frames_of(unguided) == 40 && !same_motion(first[0], unguided));
   o.guidance = 1;
+  /* The clean-up (on by default) fixes the bone lengths; cleanup 0 gives the network's own joints. */
+  CHECK(coamd_generate_options_default().cleanup == 1);
+  o.cleanup = 0;
+  REQUIRE_OK(coamd_model_generate(model, texts, frames, 1, &o, &raw));
+  CHECK(bone_variation(first[0]) < 1e-4 && bone_variation(raw) > 1e-3);
+  o.cleanup = 1;
 
   /* Editing: inpaint regenerates tokens [2, 8) of 10, so frames 0-7 and 32-39 stay as given. */
   CHECK_STATUS(coamd_model_edit(model, first[0], "a person jumps up", (coamd_edit_mode)9, NULL, &o, &edited),
@@ -327,6 +358,7 @@ int main(int argc, char** argv) {
     coamd_motion_free(other[i]);
   }
   coamd_motion_free(unguided);
+  coamd_motion_free(raw);
   coamd_motion_free(edited);
   coamd_motion_free(short_motion);
   coamd_motion_free(read_back);

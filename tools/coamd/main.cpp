@@ -631,7 +631,7 @@ int main(int argc, char** argv) {
     std::string prompts_file, model, ae, recognizer, generator, ode = "heun", weights = "jbm", motion, mode, regenerate, map;
     double seconds = 0;
     int frames = 0;
-    bool no_guidance = false, quiet = false;
+    bool no_guidance = false, quiet = false, raw = false;
     coamd::generate::GenerateOptions options;
     coamd::generate::OutputPaths out;
   } gen;
@@ -655,6 +655,7 @@ int main(int argc, char** argv) {
     sub->add_option("--gif", gen.out.gif, "Also an animated stick figure");
     sub->add_option("--bvh", gen.out.bvh, "Also BVH joint rotations on an SMPL-22 skeleton");
     sub->add_option("--json", gen.out.json, "Also the joints and the settings as JSON");
+    sub->add_flag("--raw", gen.raw, "The network's own joints: no bone-length fit, no foot locking");
     sub->add_flag("--quiet", gen.quiet, "No progress on stderr");
   };
   // The bundle's files with --ae / --recognizer / --generator in place of its own.
@@ -674,6 +675,7 @@ int main(int argc, char** argv) {
     coamd::generate::GenerateOptions o = gen.options;
     o.flow.solver = ode_solver(gen.ode, "generate");
     o.guidance = !gen.no_guidance;
+    o.cleanup = !gen.raw;
     o.weights = coamd::generate::guidance_weights_by_name(gen.weights);
     if (!gen.quiet) o.progress = [](int k, int steps) { std::fprintf(stderr, "step %d/%d\n", k + 1, steps); };
     return o;
@@ -681,7 +683,7 @@ int main(int argc, char** argv) {
   auto settings_json = [&](const coamd::generate::GenerateOptions& o, const coamd::generate::Models& models) {
     return nlohmann::json{{"steps", o.steps}, {"ode", gen.ode}, {"ode_steps", o.flow.steps}, {"cfg", coamd::generate::cfg_scale(o, models)},
                           {"guidance", o.guidance}, {"gamma", o.gamma}, {"guidance_once", o.guidance_at_end},
-                          {"weights", gen.weights}, {"seed", o.seed}, {"model", gen.model.empty() ? "default" : gen.model},
+                          {"weights", gen.weights}, {"seed", o.seed}, {"cleanup", o.cleanup}, {"model", gen.model.empty() ? "default" : gen.model},
                           {"ae", gen.ae}, {"recognizer", gen.recognizer}, {"generator", gen.generator}};
   };
   // eval/kinematics.h's measures, the ones synth-report prints for datasets.
@@ -695,6 +697,13 @@ int main(int argc, char** argv) {
                 ev::mean_of(k.skate_speeds), 100 * ev::share_above(k.skate_speeds, ev::kSkateSpeed), ev::kSkateSpeed,
                 k.spike_frames, k.spike_candidates, ev::percentile(k.mean_joint_speed, 50),
                 ev::percentile(k.mean_joint_speed, 100));
+  };
+
+  auto print_cleanup = [](const coamd::generate::CleanupReport& c, bool applied) {
+    if (!applied) return;
+    std::printf("  clean-up: bone lengths fixed (largest change %.1f mm); %d foot-frames planted, feet moved up "
+                "to %.1f mm, %d beyond the leg's reach\n",
+                1000 * c.bone_change, c.locked_frames, 1000 * c.foot_shift, c.out_of_reach);
   };
 
   auto* generate_cmd = app.add_subcommand("generate", "Generate motions from texts (guided masked autoregression)");
@@ -727,6 +736,7 @@ int main(int argc, char** argv) {
       for (size_t i = 0; i < samples.size(); ++i) {
         motions.push_back(samples[i].motion);
         print_quality("prompt " + std::to_string(i + 1) + " '" + texts[i] + "'", samples[i].motion);
+        print_cleanup(samples[i].cleanup, options.cleanup);
         if (!samples[i].scores.empty())
           std::printf("  guidance S: %.4f before the first update, %.4f before the last\n", samples[i].scores.front(),
                       samples[i].scores.back());
@@ -754,6 +764,7 @@ int main(int argc, char** argv) {
       const auto loaded = coamd::generate::load_bundle(ctx, bundle_files());
       const auto r = coamd::generate::edit_motion(ctx, loaded.models(), motion, gen.texts.front(), edited, options);
       print_quality("edited", r.motion);
+      print_cleanup(r.cleanup, options.cleanup);
       for (const auto& s : r.seams)
         std::printf("  seam at frame %d: mean joint speed %.3f m/s (%.2fx the input's median %.3f m/s)\n", s.frame,
                     s.speed, r.typical_speed > 0 ? s.speed / r.typical_speed : 0.0, r.typical_speed);
@@ -784,7 +795,7 @@ int main(int argc, char** argv) {
   // `eval generation` (tables 1, 7, 8) and `eval edit` (table 6) share the set they score against
   // and the sampling flags.
   std::string eval_model, eval_json, eval_weights = "jbm", eval_ode = "heun";
-  bool eval_no_guidance = false;
+  bool eval_no_guidance = false, eval_cleanup = false;
   auto add_eval_set_options = [&](CLI::App* sub, coamd::eval::EvalSetOptions& o) {
     sub->add_option("--data", o.data_dir, "Dataset directory")->required();
     sub->add_option("--evaluator", o.evaluator, "Evaluator checkpoint (coamd train evaluator)")->required();
@@ -801,11 +812,13 @@ int main(int argc, char** argv) {
     sub->add_flag("--no-guidance", eval_no_guidance, "No recognizer guidance (the w/o MAR row)");
     sub->add_option("--weights", eval_weights, "Guidance embeddings: jbm (0.7 fused + 0.1 each stream), or the streams j, jb, jm alone")
         ->capture_default_str();
+    sub->add_flag("--cleanup", eval_cleanup, "Judge the motions as coamd generate writes them (bone lengths fixed, feet locked), not the network's own");
     sub->add_option("--json", eval_json, "Also write the results as JSON (with the command line and the checkpoints' SHA-256)");
   };
   // The options as the evaluations take them, checked before anything is loaded.
   auto finish_eval_set_options = [&](coamd::eval::EvalSetOptions& o) {
     o.generation.guidance = !eval_no_guidance;
+    o.generation.cleanup = eval_cleanup;
     o.generation.flow.solver = ode_solver(eval_ode, "eval");
     o.generation.weights = coamd::generate::guidance_weights_by_name(eval_weights);
     if (!eval_model.empty()) o.bundle = coamd::generate::bundle_in(eval_model);
