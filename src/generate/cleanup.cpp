@@ -35,6 +35,12 @@ Vec2 horizontal(const data::Motion& m, int t, int j) {
 
 bool frozen_at(const std::vector<uint8_t>& frozen, int t) { return !frozen.empty() && frozen[t]; }
 
+void check_frozen(const data::Motion& motion, const std::vector<uint8_t>& frozen, const char* what) {
+  require(frozen.empty() || frozen.size() == size_t(motion.frames), std::string(what) + ": frozen has " +
+                                                                         std::to_string(frozen.size()) + " flags for " +
+                                                                         std::to_string(motion.frames) + " frames");
+}
+
 struct Leg {
   int hip, knee, ankle;
 };
@@ -76,9 +82,9 @@ Vec3 body_forward(const data::Motion& m, int t, const data::Skeleton& s) {
   return Vec3::UnitY().cross(point(m, t, s.r_hip) - point(m, t, s.l_hip));
 }
 
-// Every bone to its length: the legs by IK towards the network's ankles (so that feet stay where
-// it put them), every other bone along its own direction.
-double fit_bones(data::Motion& m, const data::Skeleton& s, const std::vector<double>& lengths,
+// Every bone to its length: the legs by IK towards the network's ankles in `raw` (so that feet
+// stay where it put them), every other bone along its own direction.
+double fit_bones(data::Motion& m, const data::Motion& raw, const data::Skeleton& s, const std::vector<double>& lengths,
                  const std::vector<uint8_t>& frozen) {
   double change = 0;
   std::vector<int> leg_of_ankle(m.joints, -1);
@@ -89,22 +95,21 @@ double fit_bones(data::Motion& m, const data::Skeleton& s, const std::vector<dou
   }
   for (int t = 0; t < m.frames; ++t) {
     if (frozen_at(frozen, t)) continue;
-    const data::Motion raw{1, m.joints, std::vector<float>(m.at(t, 0), m.at(t, 0) + 3 * m.joints)};
     for (int j = 1; j < m.joints; ++j)
-      change = std::max(change, std::abs((point(raw, 0, j) - point(raw, 0, s.parents[j])).norm() - lengths[j]));
-    const Vec3 forward = body_forward(raw, 0, s);
+      change = std::max(change, std::abs((point(raw, t, j) - point(raw, t, s.parents[j])).norm() - lengths[j]));
+    const Vec3 forward = body_forward(raw, t, s);
     for (int j = 1; j < m.joints; ++j) {  // parents come before their children
       if (knee[j]) continue;              // placed with its leg's ankle
       if (const int i = leg_of_ankle[j]; i >= 0) {
         const Leg& leg = kLegs[i];
-        const LimbPose pose = reach(point(m, t, leg.hip), point(raw, 0, leg.knee), point(raw, 0, leg.ankle),
+        const LimbPose pose = reach(point(m, t, leg.hip), point(raw, t, leg.knee), point(raw, t, leg.ankle),
                                     lengths[leg.knee], lengths[leg.ankle], forward);
         set_point(m, t, leg.knee, pose.middle);
         set_point(m, t, leg.ankle, pose.end);
         continue;
       }
       const Vec3 parent = point(m, t, s.parents[j]);
-      const Vec3 bone = point(raw, 0, j) - point(raw, 0, s.parents[j]);
+      const Vec3 bone = point(raw, t, j) - point(raw, t, s.parents[j]);
       const double length = bone.norm();
       // A zero-length bone has no direction of its own: it points up, as a standing body's does.
       Vec3 direction = length > 1e-9 ? Vec3(bone / length) : Vec3::UnitY();
@@ -113,7 +118,7 @@ double fit_bones(data::Motion& m, const data::Skeleton& s, const std::vector<dou
         // network's height (the foot pitches about the ankle) where the foot's length reaches it.
         // Toes point forwards at least a little: the network's foot is sometimes a few millimetres
         // long, its heading then turning from frame to frame.
-        const double rise = std::clamp((raw.at(0, j)[1] - parent[1]) / std::max(lengths[j], 1e-9), -1.0, 1.0);
+        const double rise = std::clamp((raw.at(t, j)[1] - parent[1]) / std::max(lengths[j], 1e-9), -1.0, 1.0);
         const Vec2 ahead = Vec2(forward[0], forward[2]).normalized();
         Vec2 flat(direction[0], direction[2]);
         flat += std::max(0.0, 0.1 - flat.dot(ahead)) * ahead;
@@ -241,9 +246,7 @@ std::vector<double> median_bone_lengths(const data::Motion& motion, const std::v
   const auto& parents = data::smpl22().parents;
   require(motion.joints == static_cast<int>(parents.size()),
           "median_bone_lengths: the motion has " + std::to_string(motion.joints) + " joints, expected 22 (SMPL)");
-  require(frozen.empty() || frozen.size() == size_t(motion.frames), "median_bone_lengths: frozen has " +
-                                                                         std::to_string(frozen.size()) + " flags for " +
-                                                                         std::to_string(motion.frames) + " frames");
+  check_frozen(motion, frozen, "median_bone_lengths");
   const bool any_frozen = std::any_of(frozen.begin(), frozen.end(), [](uint8_t f) { return f != 0; });
   std::vector<double> lengths(motion.joints, 0.0);
   for (int j = 0; j < motion.joints; ++j) {
@@ -260,9 +263,7 @@ CleanupReport clean_motion(data::Motion& motion, double fps, const std::vector<u
                            const std::vector<double>& lengths) {
   const data::Skeleton& s = data::smpl22();
   data::check_motion(motion, s, "clean_motion: the motion");
-  require(frozen.empty() || frozen.size() == size_t(motion.frames), "clean_motion: frozen has " +
-                                                                         std::to_string(frozen.size()) + " flags for " +
-                                                                         std::to_string(motion.frames) + " frames");
+  check_frozen(motion, frozen, "clean_motion");
   require(lengths.empty() || lengths.size() == size_t(motion.joints),
           "clean_motion: " + std::to_string(lengths.size()) + " bone lengths for 22 joints");
   for (double l : lengths)
@@ -270,7 +271,7 @@ CleanupReport clean_motion(data::Motion& motion, double fps, const std::vector<u
 
   const data::Motion raw = motion;
   CleanupReport report;
-  report.bone_change = fit_bones(motion, s, lengths.empty() ? median_bone_lengths(motion) : lengths, frozen);
+  report.bone_change = fit_bones(motion, raw, s, lengths.empty() ? median_bone_lengths(motion, frozen) : lengths, frozen);
   const auto contact = planted_feet(motion, fps);
   for (int foot = 0; foot < 2; ++foot) {
     const auto offsets = foot_offsets(motion, contact, foot, frozen);

@@ -54,9 +54,10 @@ struct CleanupReport {
 // the frames `frozen` marks when it marks any.
 std::vector<double> median_bone_lengths(const data::Motion& motion, const std::vector<uint8_t>& frozen = {});
 
-// Status::invalid_argument unless the motion has SMPL-22's 22 joints, `lengths` (empty: the
-// motion's medians) one per joint and `frozen` (empty: none) one per frame; Status::numeric_error
-// for a non-finite joint. The report's bone_change covers the unfrozen frames.
+// Status::invalid_argument unless the motion has SMPL-22's 22 joints, `lengths` (empty:
+// median_bone_lengths(motion, frozen), the kept frames' when there are any) one per joint and
+// `frozen` (empty: none) one per frame; Status::numeric_error for a non-finite joint. The report's
+// bone_change covers the unfrozen frames.
 CleanupReport clean_motion(data::Motion& motion, double fps, const std::vector<uint8_t>& frozen = {},
                            const std::vector<double>& lengths = {});
 

@@ -157,7 +157,7 @@ std::vector<EditResult> edit_motions(Context& ctx, const Models& m, const std::v
     if (options.cleanup) {
       std::vector<uint8_t> kept(motion.frames, 1);
       for (int t = 0; t < frames; ++t) kept[t] = !edited[t / 4];
-      r.cleanup = clean_motion(r.motion, fps, kept, median_bone_lengths(r.motion, kept));
+      r.cleanup = clean_motion(r.motion, fps, kept);  // bones as the kept frames
     }
     const std::vector<double> speeds = eval::clip_kinematics(r.motion, fps).mean_joint_speed;
     r.typical_speed = eval::percentile(eval::clip_kinematics(motion, fps).mean_joint_speed, 50);

@@ -83,7 +83,7 @@ TEST_F(DefaultModel, GeneratedMotionsDoWhatThePromptsSay) {
     const eval::ClipKinematics k = eval::clip_kinematics(m);
     const double skating = eval::share_above(k.skate_speeds, eval::kSkateSpeed);
     std::printf("'%s': forward %.2f m, left %.2f m, turn %.0f deg, hands L %.2f R %.2f m, bones vary %.4f m, "
-                "floating %d penetrating %d of %d frames, skating %.2f (network's own bones %.3f m)\n",
+                "floating %d penetrating %d of %d frames, skating %.2f (the clean-up moved a bone's length up to %.3f m)\n",
                 prompts[i].c_str(), f[i].forward_travel, f[i].left_travel, f[i].turn_degrees, f[i].left_hand_lift,
                 f[i].right_hand_lift, k.bone_variation, k.floating_frames, k.penetrating_frames, m.frames, skating,
                 samples[i].cleanup.bone_change);
