@@ -124,11 +124,14 @@ def bench_ae(name, quick):
 
 
 class AdaLNBlock(nn.Module):
-    """DiT adaLN-Zero pre-norm block as in the spec (LN without affine, eps 1e-6)."""
+    """DiT adaLN-Zero pre-norm block as in the spec (LN without affine, eps 1e-6). dropout: of the
+    attention probabilities and of the attention branch's output before its gate, as
+    models::TransformerBlock trains the generator (0 in the block benchmark, as coamd's)."""
 
-    def __init__(self, width, heads, ffn):
+    def __init__(self, width, heads, ffn, dropout=0.0):
         super().__init__()
         self.heads = heads
+        self.dropout = dropout
         self.ada = nn.Linear(width, 6 * width)
         self.q, self.k, self.v, self.o = (nn.Linear(width, width) for _ in range(4))
         self.fc1, self.fc2 = nn.Linear(width, ffn), nn.Linear(ffn, width)
@@ -140,7 +143,10 @@ class AdaLNBlock(nn.Module):
         q, k, v = (p(h).view(b, l, self.heads, -1).transpose(1, 2) for p in (self.q, self.k, self.v))
         att = (q @ k.transpose(-1, -2)) / (q.shape[-1] ** 0.5)
         att = att.masked_fill(key_padding[:, None, None, :], float("-inf")).softmax(-1)
-        x = x + ga * self.o((att @ v).transpose(1, 2).reshape(b, l, w))
+        if self.dropout:
+            att = F.dropout(att, self.dropout, self.training)
+        o = self.o((att @ v).transpose(1, 2).reshape(b, l, w))
+        x = x + ga * (F.dropout(o, self.dropout, self.training) if self.dropout else o)
         h = F.layer_norm(x, (w,), eps=1e-6) * (1 + cm) + sm
         return x + gm * self.fc2(F.gelu(self.fc1(h), approximate="tanh"))
 
@@ -214,7 +220,9 @@ def bench_generator(name, quick):
     torch.manual_seed(0)
     D, W, L, B = cfg["latent"], cfg["width"], 49, cfg["batch"]
     inp, cond = nn.Linear(D, W), nn.Linear(cfg["text"], W)
-    blocks = nn.ModuleList(AdaLNBlock(W, cfg["heads"], 4 * W) for _ in range(cfg["layers"]))
+    # The presets' dropouts (models::MaskedTransformerConfig): 0.2 after the positions, of the
+    # attention probabilities and of the attention branch.
+    blocks = nn.ModuleList(AdaLNBlock(W, cfg["heads"], 4 * W, 0.2) for _ in range(cfg["layers"]))
     head = FlowHead(D, W, cfg["head_width"], cfg["head_blocks"])
     mask_token = nn.Parameter(torch.zeros(D))
     modules = nn.ModuleList([inp, cond, blocks, head])
