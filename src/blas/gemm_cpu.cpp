@@ -190,8 +190,13 @@ void drop_dead_entries() {
   }
 }
 
-// Makes room for `need` more bytes by dropping the least recently used entries.
-void evict(PackCache& c, size_t need) {
+// Makes room for `need` more bytes by dropping the least recently used entries. An OpenCL buffer
+// is freed only once the commands queued on it have run, and a generation queues thousands before
+// it waits: without the finish, every packing evicted in a loop whose weights exceed the cache
+// (`paper`: 1.6 GB of them) stayed allocated, and `coamd generate` grew past 24 GB.
+void evict(Context& ctx, PackCache& c, size_t need) {
+  if (c.entries.empty() || c.bytes + need <= kCacheBytes) return;
+  ctx.finish();
   while (!c.entries.empty() && c.bytes + need > kCacheBytes) {
     auto oldest = c.entries.begin();
     for (auto it = c.entries.begin(); it != c.entries.end(); ++it)
@@ -237,7 +242,7 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
     drop_dead_entries();
     c = &caches[ctx.cl_context()()];
     c->context = ctx.cl_context();
-    evict(*c, bytes);
+    evict(ctx, *c, bytes);
     PackEntry fresh;
     fresh.packed.data = make_tensor(ctx, {static_cast<int64_t>(std::max<size_t>(p.size(), 1))},
                                     "gemm packed '" + x.name + "'");
