@@ -1,6 +1,7 @@
 #include "blas/clblast_tuning_file.h"
 
 #include "io/atomic_file.h"
+#include "io/json_fields.h"
 #include "runtime/error.h"
 
 namespace coamd {
@@ -13,9 +14,10 @@ json parse_clblast_tuning_document(const std::string& text, const std::string& n
     if (!doc.is_object() || doc.value("format", std::string()) != kClblastTuningFormat)
       fail(Status::format_error, "'" + name + "' is not a CLBlast tuning file (its \"format\" is not \"" +
                                      kClblastTuningFormat + "\"; `coamd tune-gemm --out` writes one)");
-    if (doc.value("version", 0) != kClblastTuningVersion)
-      fail(Status::format_error, "'" + name + "': CLBlast tuning version " +
-                                     doc.value("version", json()).dump() + " is not " +
+    const std::string what = "'" + name + "': CLBlast tuning";
+    const int version = io::json_field<int>(doc, "version", what);
+    if (version != kClblastTuningVersion)
+      fail(Status::format_error, what + " version " + std::to_string(version) + " is not " +
                                      std::to_string(kClblastTuningVersion));
     return doc;
   } catch (const json::exception& e) {
@@ -41,13 +43,8 @@ std::vector<ClblastTuning> parse_clblast_tuning(const std::string& text, const s
         if (!params.is_object())
           fail(Status::format_error, where + ", kernel '" + kernel + "': parameters are not an object");
         ClblastParameters& out = t.kernels[kernel];
-        for (const auto& [parameter, value] : params.items()) {
-          // A float or negative number would not convert to size_t (undefined or wrapped).
-          if (!value.is_number_unsigned())
-            fail(Status::format_error, where + ", kernel '" + kernel + "': parameter '" + parameter + "' is " +
-                                           value.dump() + ", not a non-negative integer");
-          out[parameter] = value.get<size_t>();
-        }
+        for (const auto& parameter : params.items())
+          out[parameter.key()] = io::json_field<size_t>(params, parameter.key(), where + ", kernel '" + kernel + "'");
       }
       entries.push_back(t);
     }

@@ -1,6 +1,7 @@
 #include "blas/gemm_cpu.h"
 
 #include <algorithm>
+#include <atomic>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -142,8 +143,8 @@ Tensor scratch(Context& ctx, int slot, size_t elements) {
 // Packed copies of parameter operands, so that a weight is packed once per update rather than on
 // every call (issue 5). An entry is valid while the operand's param_version equals the stamp it
 // was packed at: every write to parameters changes it (tensor.h). Entries are per OpenCL context,
-// held like scratch(); beyond kCacheBytes per context the least recently used go.
-constexpr size_t kCacheBytes = size_t(1) << 30;
+// held like scratch(); beyond the capacity per context the least recently used go.
+std::atomic<size_t> cache_capacity{kDefaultPackCacheBytes};
 
 struct PackKey {
   cl_mem buffer;
@@ -195,9 +196,10 @@ void drop_dead_entries() {
 // it waits: without the finish, every packing evicted in a loop whose weights exceed the cache
 // (`paper`: 1.6 GB of them) stayed allocated, and `coamd generate` grew past 24 GB.
 void evict(Context& ctx, PackCache& c, size_t need) {
-  if (c.entries.empty() || c.bytes + need <= kCacheBytes) return;
+  const size_t capacity = cache_capacity;
+  if (c.entries.empty() || c.bytes + need <= capacity) return;
   ctx.finish();
-  while (!c.entries.empty() && c.bytes + need > kCacheBytes) {
+  while (!c.entries.empty() && c.bytes + need > capacity) {
     auto oldest = c.entries.begin();
     for (auto it = c.entries.begin(); it != c.entries.end(); ++it)
       if (it->second.last_use < oldest->second.last_use) oldest = it;
@@ -208,7 +210,7 @@ void evict(Context& ctx, PackCache& c, size_t need) {
 
 // Whether pack_operand keeps X's packing as p in the cache: X is a parameter, p not too large.
 bool cacheable(const PackedOperand& p, const Tensor& x) {
-  return param_version(x) != 0 && p.size() * 4 <= kCacheBytes;
+  return param_version(x) != 0 && p.size() * 4 <= cache_capacity;
 }
 
 // X packed as p: from the cache when X is a parameter (packing it there on a miss), else into
@@ -259,6 +261,10 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
 }
 
 }  // namespace
+
+void set_pack_cache_capacity(size_t bytes) { cache_capacity = bytes; }
+
+size_t pack_cache_capacity() { return cache_capacity; }
 
 PackCacheStats pack_cache_stats(Context& ctx) {
   std::lock_guard<std::mutex> lock(cache_mutex);

@@ -57,6 +57,13 @@ struct PackCacheStats {
 };
 PackCacheStats pack_cache_stats(Context& ctx);
 
+// The most bytes of packings the cache keeps per context; a packing larger than that is made in
+// scratch on every call. A lower capacity takes effect at the next pack into the cache, which
+// evicts the least recently used packings until the new one fits.
+constexpr size_t kDefaultPackCacheBytes = size_t(1) << 30;
+void set_pack_cache_capacity(size_t bytes);
+size_t pack_cache_capacity();
+
 // C_i = alpha * op(A_i) op(B_i) + beta * C_i (+ bias[j] on every column j of every C_i unless bias
 // is empty); gemm.cpp has checked the operands.
 void gemm_strided_batched(Context& ctx, const GemmShape& shape, float alpha, const Tensor& a,

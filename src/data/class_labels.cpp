@@ -9,6 +9,7 @@
 #include "data/bandai.h"
 #include "data/motion_split.h"
 #include "io/atomic_file.h"
+#include "io/json_fields.h"
 #include "runtime/error.h"
 
 namespace coamd::data {
@@ -41,7 +42,7 @@ EntryClasses read_entry_classes(const std::string& path, const Dataset& dataset)
     if (j.is_object() && j.contains("classes") && j.contains("clips")) {  // `coamd labels`
       for (const json& c : j.at("classes")) names.push_back(c.at("name").get<std::string>());
       for (const auto& [id, clip] : j.at("clips").items()) {
-        std::vector<int> classes = clip.at("labels").get<std::vector<int>>();
+        std::vector<int> classes = io::json_field<std::vector<int>>(clip, "labels", "'" + path + "': clip '" + id + "'");
         for (int c : classes)
           if (c < 0 || c >= static_cast<int>(names.size()))
             fail(Status::format_error, "'" + path + "': clip '" + id + "' has class " + std::to_string(c) +

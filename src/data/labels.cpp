@@ -1,6 +1,7 @@
 #include "data/labels.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -70,6 +71,11 @@ std::vector<TaggedWord> split_tagged(const std::vector<std::string>& tokens, con
     const size_t slash = t.rfind('/');
     if (slash == std::string::npos || slash == 0 || slash + 1 == t.size())
       fail(Status::format_error, where + ": token '" + t + "' is not word/POS");
+    // Phrases are compared word by word after splitting at white space, so a word holding some
+    // (a tab inside a token) would not even match itself.
+    if (std::any_of(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(slash),
+                    [](unsigned char c) { return std::isspace(c); }))
+      fail(Status::format_error, where + ": token '" + t + "' has white space in its word");
     out.push_back({lower(t.substr(0, slash)), t.substr(slash + 1)});
   }
   return out;

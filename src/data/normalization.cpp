@@ -5,6 +5,7 @@
 
 #include "data/npy.h"
 #include "io/atomic_file.h"
+#include "io/json_fields.h"
 #include "runtime/error.h"
 
 namespace coamd::data {
@@ -88,11 +89,11 @@ NormStats stats_from_json(const std::string& text, const std::string& source) {
   NormStats stats;
   try {
     const auto j = nlohmann::json::parse(text);
-    stats.mean = j.at("mean").get<std::vector<float>>();
-    stats.std = j.at("std").get<std::vector<float>>();
-    stats.frames = j.value("frames", int64_t{0});
-    stats.std_floor = j.value("std_floor", 0.0f);
-    if (j.contains("dims") && j.at("dims").get<int>() != stats.dims())
+    stats.mean = io::json_field<std::vector<float>>(j, "mean", source);
+    stats.std = io::json_field<std::vector<float>>(j, "std", source);
+    stats.frames = io::json_field(j, "frames", int64_t{0}, source);
+    stats.std_floor = io::json_field(j, "std_floor", 0.0f, source);
+    if (j.contains("dims") && io::json_field<int>(j, "dims", source) != stats.dims())
       fail(Status::format_error, source + ": 'dims' does not match the length of 'mean'");
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, source + " is not a statistics JSON object: " + e.what());

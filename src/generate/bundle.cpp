@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "io/atomic_file.h"
+#include "io/json_fields.h"
 #include "io/safetensors.h"
 #include "runtime/error.h"
 #include "train/checkpoint.h"
@@ -94,11 +95,7 @@ float bundled_cfg_scale(const train::GenCheckpoint& gen) {
   const auto it = gen.file.metadata.find(kSamplingKey);
   if (it == gen.file.metadata.end()) return kPaperCfgScale;
   const nlohmann::json j = nlohmann::json::parse(it->second, nullptr, false);
-  if (!j.is_object() || !j.contains("cfg_scale") || !j["cfg_scale"].is_number() ||
-      !std::isfinite(j["cfg_scale"].get<double>()))
-    fail(Status::format_error, "'" + gen.file.source() + "': metadata '" + kSamplingKey + "' is " + it->second +
-                                   ", expected {\"cfg_scale\": a finite number}");
-  return j["cfg_scale"].get<float>();
+  return io::json_field<float>(j, "cfg_scale", "'" + gen.file.source() + "': metadata '" + kSamplingKey + "'");
 }
 
 // Status::format_error when the generator was not trained on latents and texts of these widths.

@@ -5,10 +5,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "io/atomic_file.h"
+#include "io/json_fields.h"
 #include "runtime/error.h"
 
 namespace coamd::io {
@@ -26,15 +26,15 @@ static_assert(sizeof(float) == 4 && sizeof(int32_t) == 4, "4-byte elements");
 constexpr uint64_t kMaxHeaderBytes = 100 << 20;
 constexpr int kMaxHeaderDepth = 3;
 
-// A JSON array of integers in [0, T's max] (a float or out-of-range value would not convert).
+// A JSON array of integers in [0, T's max].
 template <class T>
 std::vector<T> non_negative_integers(const json& value, const std::string& source, const std::string& what) {
   if (!value.is_array()) format_fail(source, what + " is not an array");
   std::vector<T> out;
   for (const json& v : value) {
-    const bool fits = v.is_number_unsigned() ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<T>::max())
-                      : v.is_number_integer() && v.get<int64_t>() >= 0;
-    if (!fits) format_fail(source, what + " holds " + v.dump() + ", not an integer in range");
+    const bool negative = v.is_number_integer() && !v.is_number_unsigned() && v.get<int64_t>() < 0;
+    if (!detail::json_fits<T>(v) || negative)
+      format_fail(source, what + " holds " + v.dump() + ", not an integer in range");
     out.push_back(v.get<T>());
   }
   return out;

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "data/skeleton.h"
+#include "io/json_fields.h"
 #include "ops/activation.h"
 #include "ops/dropout.h"
 #include "ops/elementwise.h"
@@ -54,15 +55,16 @@ ops::Regression AeConfig::loss_kind() const {
 AeConfig AeConfig::from_json(const std::string& text) {
   AeConfig c;
   try {
+    const std::string what = "autoencoder config";
     const auto j = nlohmann::json::parse(text);
-    c.width = j.value("width", c.width);
-    c.latent = j.value("latent", c.latent);
-    c.joints = j.value("joints", c.joints);
-    c.depth = j.value("depth", c.depth);
-    c.dilation_growth = j.value("dilation_growth", c.dilation_growth);
-    c.dropout = j.value("dropout", c.dropout);
-    c.skeleton = j.value("skeleton", c.skeleton);
-    c.loss = j.value("loss", c.loss);
+    c.width = io::json_field(j, "width", c.width, what);
+    c.latent = io::json_field(j, "latent", c.latent, what);
+    c.joints = io::json_field(j, "joints", c.joints, what);
+    c.depth = io::json_field(j, "depth", c.depth, what);
+    c.dilation_growth = io::json_field(j, "dilation_growth", c.dilation_growth, what);
+    c.dropout = io::json_field(j, "dropout", c.dropout, what);
+    c.skeleton = io::json_field(j, "skeleton", c.skeleton, what);
+    c.loss = io::json_field(j, "loss", c.loss, what);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, std::string("autoencoder config JSON: ") + e.what());
   }

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "io/json_fields.h"
 #include "models/slots.h"
 #include "ops/activation.h"
 #include "ops/concat.h"
@@ -239,17 +240,18 @@ std::string EvaluatorConfig::to_json() const {
 EvaluatorConfig EvaluatorConfig::from_json(const std::string& text) {
   EvaluatorConfig c;
   try {
+    const std::string what = "evaluator config";
     const auto j = nlohmann::json::parse(text);
-    c.motion_dim = j.value("motion_dim", c.motion_dim);
-    c.movement = j.value("movement", c.movement);
-    c.motion_hidden = j.value("motion_hidden", c.motion_hidden);
-    c.word = j.value("word", c.word);
-    c.pos = j.value("pos", c.pos);
-    c.text_hidden = j.value("text_hidden", c.text_hidden);
-    c.embedding = j.value("embedding", c.embedding);
-    c.dropout = j.value("dropout", c.dropout);
-    c.slope = j.value("slope", c.slope);
-    c.eps = j.value("eps", c.eps);
+    c.motion_dim = io::json_field(j, "motion_dim", c.motion_dim, what);
+    c.movement = io::json_field(j, "movement", c.movement, what);
+    c.motion_hidden = io::json_field(j, "motion_hidden", c.motion_hidden, what);
+    c.word = io::json_field(j, "word", c.word, what);
+    c.pos = io::json_field(j, "pos", c.pos, what);
+    c.text_hidden = io::json_field(j, "text_hidden", c.text_hidden, what);
+    c.embedding = io::json_field(j, "embedding", c.embedding, what);
+    c.dropout = io::json_field(j, "dropout", c.dropout, what);
+    c.slope = io::json_field(j, "slope", c.slope, what);
+    c.eps = io::json_field(j, "eps", c.eps, what);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, std::string("evaluator config JSON: ") + e.what());
   }

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <numeric>
 
+#include "io/json_fields.h"
 #include "models/slots.h"
 #include "ops/dropout.h"
 #include "ops/elementwise.h"
@@ -83,32 +84,33 @@ std::string GeneratorConfig::to_json() const {
 GeneratorConfig GeneratorConfig::from_json(const std::string& text) {
   GeneratorConfig c;
   try {
+    const std::string what = "generator config";
     const auto j = nlohmann::json::parse(text);
     const auto t = j.value("transformer", nlohmann::json::object());
     MaskedTransformerConfig& m = c.transformer;
-    m.channels = t.value("channels", m.channels);
-    m.width = t.value("width", m.width);
-    m.layers = t.value("layers", m.layers);
-    m.heads = t.value("heads", m.heads);
-    m.ffn = t.value("ffn", m.ffn);
-    m.condition = t.value("condition", m.condition);
-    m.dropout = t.value("dropout", m.dropout);
-    m.attention_dropout = t.value("attention_dropout", m.attention_dropout);
+    m.channels = io::json_field(t, "channels", m.channels, what);
+    m.width = io::json_field(t, "width", m.width, what);
+    m.layers = io::json_field(t, "layers", m.layers, what);
+    m.heads = io::json_field(t, "heads", m.heads, what);
+    m.ffn = io::json_field(t, "ffn", m.ffn, what);
+    m.condition = io::json_field(t, "condition", m.condition, what);
+    m.dropout = io::json_field(t, "dropout", m.dropout, what);
+    m.attention_dropout = io::json_field(t, "attention_dropout", m.attention_dropout, what);
     // A config without the key predates residual dropout: its model was trained without it.
-    m.residual_dropout = t.value("residual_dropout", 0.0f);
-    m.eps = t.value("eps", m.eps);
+    m.residual_dropout = io::json_field(t, "residual_dropout", 0.0f, what);
+    m.eps = io::json_field(t, "eps", m.eps, what);
     const auto h = j.value("head", nlohmann::json::object());
     FlowHeadConfig& f = c.head;
-    f.channels = h.value("channels", f.channels);
-    f.condition = h.value("condition", f.condition);
-    f.width = h.value("width", f.width);
-    f.blocks = h.value("blocks", f.blocks);
-    f.frequency_dim = h.value("frequency_dim", f.frequency_dim);
-    f.eps = h.value("eps", f.eps);
-    c.multiplier = j.value("multiplier", c.multiplier);
-    c.cfg_drop = j.value("cfg_drop", c.cfg_drop);
-    c.corrupt_noise = j.value("corrupt_noise", c.corrupt_noise);
-    c.corrupt_mask = j.value("corrupt_mask", c.corrupt_mask);
+    f.channels = io::json_field(h, "channels", f.channels, what);
+    f.condition = io::json_field(h, "condition", f.condition, what);
+    f.width = io::json_field(h, "width", f.width, what);
+    f.blocks = io::json_field(h, "blocks", f.blocks, what);
+    f.frequency_dim = io::json_field(h, "frequency_dim", f.frequency_dim, what);
+    f.eps = io::json_field(h, "eps", f.eps, what);
+    c.multiplier = io::json_field(j, "multiplier", c.multiplier, what);
+    c.cfg_drop = io::json_field(j, "cfg_drop", c.cfg_drop, what);
+    c.corrupt_noise = io::json_field(j, "corrupt_noise", c.corrupt_noise, what);
+    c.corrupt_mask = io::json_field(j, "corrupt_mask", c.corrupt_mask, what);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, std::string("generator config JSON: ") + e.what());
   }

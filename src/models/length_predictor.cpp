@@ -3,6 +3,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "io/json_fields.h"
 #include "ops/activation.h"
 #include "ops/dropout.h"
 #include "ops/info_nce.h"
@@ -36,13 +37,14 @@ std::string LengthPredictorConfig::to_json() const {
 LengthPredictorConfig LengthPredictorConfig::from_json(const std::string& text) {
   LengthPredictorConfig c;
   try {
+    const std::string what = "length predictor config";
     const auto j = nlohmann::json::parse(text);
-    c.input = j.value("input", c.input);
-    c.hidden = j.value("hidden", c.hidden);
-    c.classes = j.value("classes", c.classes);
-    c.dropout = j.value("dropout", c.dropout);
-    c.slope = j.value("slope", c.slope);
-    c.eps = j.value("eps", c.eps);
+    c.input = io::json_field(j, "input", c.input, what);
+    c.hidden = io::json_field(j, "hidden", c.hidden, what);
+    c.classes = io::json_field(j, "classes", c.classes, what);
+    c.dropout = io::json_field(j, "dropout", c.dropout, what);
+    c.slope = io::json_field(j, "slope", c.slope, what);
+    c.eps = io::json_field(j, "eps", c.eps, what);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, std::string("length predictor config JSON: ") + e.what());
   }

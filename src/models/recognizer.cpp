@@ -7,6 +7,7 @@
 #include <random>
 
 #include "data/skeleton.h"
+#include "io/json_fields.h"
 #include "models/slots.h"
 #include "ops/activation.h"
 #include "ops/concat.h"
@@ -88,28 +89,29 @@ std::string MarConfig::to_json() const {
 MarConfig MarConfig::from_json(const std::string& text) {
   MarConfig c;
   try {
+    const std::string what = "recognizer config";
     const auto j = nlohmann::json::parse(text);
-    c.width = j.value("width", c.width);
-    c.heads = j.value("heads", c.heads);
-    c.ffn = j.value("ffn", c.ffn);
-    c.layers = j.value("layers", c.layers);
-    c.embed = j.value("embed", c.embed);
-    c.dropout = j.value("dropout", c.dropout);
-    c.joints = j.value("joints", c.joints);
-    c.skeleton = j.value("skeleton", c.skeleton);
-    c.streams = j.value("streams", c.streams);
-    c.text_width = j.value("text_width", c.text_width);
-    c.text_heads = j.value("text_heads", c.text_heads);
-    c.text_ffn = j.value("text_ffn", c.text_ffn);
-    c.text_layers = j.value("text_layers", c.text_layers);
-    c.word_dim = j.value("word_dim", c.word_dim);
-    c.freeze_words = j.value("freeze_words", c.freeze_words);
-    c.max_tokens = j.value("max_tokens", c.max_tokens);
-    c.temperature = j.value("temperature", c.temperature);
-    c.recognition_temperature = j.value("recognition_temperature", c.recognition_temperature);
-    c.recognition_weight = j.value("recognition_weight", c.recognition_weight);
-    c.false_negative_threshold = j.value("false_negative_threshold", c.false_negative_threshold);
-    c.false_negatives = j.value("false_negatives", c.false_negatives);
+    c.width = io::json_field(j, "width", c.width, what);
+    c.heads = io::json_field(j, "heads", c.heads, what);
+    c.ffn = io::json_field(j, "ffn", c.ffn, what);
+    c.layers = io::json_field(j, "layers", c.layers, what);
+    c.embed = io::json_field(j, "embed", c.embed, what);
+    c.dropout = io::json_field(j, "dropout", c.dropout, what);
+    c.joints = io::json_field(j, "joints", c.joints, what);
+    c.skeleton = io::json_field(j, "skeleton", c.skeleton, what);
+    c.streams = io::json_field(j, "streams", c.streams, what);
+    c.text_width = io::json_field(j, "text_width", c.text_width, what);
+    c.text_heads = io::json_field(j, "text_heads", c.text_heads, what);
+    c.text_ffn = io::json_field(j, "text_ffn", c.text_ffn, what);
+    c.text_layers = io::json_field(j, "text_layers", c.text_layers, what);
+    c.word_dim = io::json_field(j, "word_dim", c.word_dim, what);
+    c.freeze_words = io::json_field(j, "freeze_words", c.freeze_words, what);
+    c.max_tokens = io::json_field(j, "max_tokens", c.max_tokens, what);
+    c.temperature = io::json_field(j, "temperature", c.temperature, what);
+    c.recognition_temperature = io::json_field(j, "recognition_temperature", c.recognition_temperature, what);
+    c.recognition_weight = io::json_field(j, "recognition_weight", c.recognition_weight, what);
+    c.false_negative_threshold = io::json_field(j, "false_negative_threshold", c.false_negative_threshold, what);
+    c.false_negatives = io::json_field(j, "false_negatives", c.false_negatives, what);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, std::string("recognizer config JSON: ") + e.what());
   }

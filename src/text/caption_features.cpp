@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <unordered_set>
 
+#include "io/json_fields.h"
 #include "runtime/error.h"
 #include "runtime/splitmix.h"
 #include "text/vocabulary.h"
@@ -89,8 +90,8 @@ WordVectors WordVectors::read(const io::Safetensors& file) {
   WordVectors v;
   try {
     const auto j = nlohmann::json::parse(file.meta("word_vectors"));
-    v.dim_ = j.at("dim").get<int>();
-    v.words_ = j.at("words").get<std::vector<std::string>>();
+    v.dim_ = io::json_field<int>(j, "dim", where);
+    v.words_ = io::json_field<std::vector<std::string>>(j, "words", where);
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, where + ": " + e.what());
   }

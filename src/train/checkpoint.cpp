@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "io/json_fields.h"
 #include "runtime/error.h"
 
 namespace coamd::train {
@@ -119,7 +120,8 @@ std::mt19937_64 read_rng(const io::Safetensors& file) {
 
 uint64_t checkpoint_seed(const io::Safetensors& file) {
   try {
-    return nlohmann::json::parse(file.meta("train.options")).at("seed").get<uint64_t>();
+    return io::json_field<uint64_t>(nlohmann::json::parse(file.meta("train.options")), "seed",
+                                    quoted(file) + ": train.options");
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, quoted(file) + ": train.options: " + e.what());
   }

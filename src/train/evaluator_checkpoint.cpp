@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/json_fields.h"
 #include "runtime/error.h"
 #include "train/checkpoint.h"
 
@@ -34,7 +35,8 @@ EvaluatorCheckpoint read_evaluator_checkpoint(const std::string& path) {
                                    std::to_string(want));
   };
   try {
-    c.max_frames = nlohmann::json::parse(c.file.meta("train.options")).value("max_frames", c.max_frames);
+    c.max_frames = io::json_field(nlohmann::json::parse(c.file.meta("train.options")), "max_frames", c.max_frames,
+                                  "'" + path + "': train.options");
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, "'" + path + "': train.options: " + e.what());
   }

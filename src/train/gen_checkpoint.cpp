@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/json_fields.h"
 #include "runtime/error.h"
 #include "train/checkpoint.h"
 
@@ -12,8 +13,9 @@ nlohmann::json source_json(const FrozenSource& s, const char* width) {
   return {{"path", s.path}, {"digest", s.digest}, {width, s.width}};
 }
 
-FrozenSource source_from(const nlohmann::json& j, const char* width) {
-  return {j.at("path").get<std::string>(), j.at("digest").get<std::string>(), j.at(width).get<int>()};
+FrozenSource source_from(const nlohmann::json& j, const char* width, const std::string& what) {
+  return {io::json_field<std::string>(j, "path", what), io::json_field<std::string>(j, "digest", what),
+          io::json_field<int>(j, width, what)};
 }
 
 }  // namespace
@@ -45,8 +47,8 @@ GenCheckpoint gen_checkpoint(io::Safetensors file) {
   if (c.has_length_predictor)
     c.length_predictor = models::LengthPredictorConfig::from_json(c.file.meta("length_predictor"));
   try {
-    c.ae = source_from(nlohmann::json::parse(c.file.meta("ae")), "latent");
-    c.text_encoder = source_from(nlohmann::json::parse(c.file.meta("text_encoder")), "embed");
+    c.ae = source_from(nlohmann::json::parse(c.file.meta("ae")), "latent", "ae");
+    c.text_encoder = source_from(nlohmann::json::parse(c.file.meta("text_encoder")), "embed", "text_encoder");
     c.max_tokens = std::stoi(c.file.meta("max_tokens"));
     c.max_frames = std::stoi(c.file.meta("max_frames"));
   } catch (const std::exception& e) {

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "io/json_fields.h"
 #include "runtime/error.h"
 #include "train/checkpoint.h"
 
@@ -37,7 +38,8 @@ MarCheckpoint mar_checkpoint(io::Safetensors file) {
   c.vocabulary = text::Vocabulary::from_json(c.file.meta("vocabulary"));
   try {
     c.classes = nlohmann::json::parse(c.file.meta("classes")).get<std::vector<std::string>>();
-    c.max_frames = nlohmann::json::parse(c.file.meta("train.options")).value("max_frames", c.max_frames);
+    c.max_frames = io::json_field(nlohmann::json::parse(c.file.meta("train.options")), "max_frames", c.max_frames,
+                                  "'" + path + "': train.options");
   } catch (const nlohmann::json::exception& e) {
     fail(Status::format_error, "'" + path + "': classes or train.options: " + e.what());
   }

@@ -25,7 +25,7 @@ TEST(ClblastTuningFile, ParametersMustBeNonNegativeIntegers) {
     } catch (const Error& e) {
       EXPECT_EQ(e.status(), Status::format_error);
       EXPECT_NE(std::string(e.what()).find("'t.json'"), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find("parameter 'WGD'"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("kernel 'XgemmDirect': \"WGD\" is"), std::string::npos) << e.what();
     }
   }
   for (const char* doc : {R"({"format": "coamd-clblast-tuning", "version": 1, "entries": {"a": 1}})",
@@ -35,6 +35,24 @@ TEST(ClblastTuningFile, ParametersMustBeNonNegativeIntegers) {
     SCOPED_TRACE(doc);
     EXPECT_THROW(parse_clblast_tuning(doc, "t.json"), Error);
   }
+}
+
+// fuzz_clblast_tuning found a version of 2.2e203 converted to int.
+TEST(ClblastTuningFile, VersionMustBeTheIntegerOne) {
+  for (const char* version : {"2.22222e+203", "1.0", "-1e300", "\"1\"", "2", "null"}) {
+    SCOPED_TRACE(version);
+    const std::string doc =
+        std::string(R"({"format": "coamd-clblast-tuning", "entries": [], "version": )") + version + "}";
+    try {
+      parse_clblast_tuning(doc, "t.json");
+      ADD_FAILURE() << "accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.status(), Status::format_error);
+      EXPECT_NE(std::string(e.what()).find("'t.json': CLBlast tuning"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_TRUE(parse_clblast_tuning(R"({"format": "coamd-clblast-tuning", "version": 1, "entries": []})", "t.json")
+                  .empty());
 }
 
 }  // namespace

@@ -236,6 +236,56 @@ TEST(GemmPackCache, ANewStoreNeverSeesAnOldStoresPacking) {
   }
 }
 
+// A cache smaller than the weights in use (as `paper`'s 1.6 GB are beside the 1 GiB default) evicts
+// the least recently used packing on every miss: each product stays right, a repacking gives the
+// same bits, and the cache never holds more than its capacity. Evicting waits for the queue first
+// (gemm_cpu.cpp, evict), so no product here may read a packing freed under it.
+TEST(GemmPackCache, ACacheSmallerThanTheWeightsEvictsAndStaysRight) {
+  const Use u = kUses[0];
+  const uint64_t seed = fresh_seed();
+  SCOPED_TRACE(describe(u) + " seed=" + std::to_string(seed));
+  struct RestoreCapacity {
+    ~RestoreCapacity() { gemm_cpu::set_pack_cache_capacity(gemm_cpu::kDefaultPackCacheBytes); }
+  } restore;
+  ParamStore store;
+  for (int i = 0; i < 3; ++i) store.add("w" + std::to_string(i), weight_shape(u));
+  store.allocate(ctx());
+  for (size_t i = 0; i < 3; ++i) set_random(store.param(i), seed + i);
+  const Tensor x = make_tensor(ctx(), other_shape(u), "x");
+  set_random(x, seed + 5);
+
+  // One packing's bytes: the growth from the first weight's to the second's (the first miss
+  // dropped any dead store's packings left by earlier tests).
+  std::vector<std::vector<float>> first(3);
+  first[0] = multiply(u, store.param(0), x);
+  const size_t one_weight = gemm_cpu::pack_cache_stats(ctx()).bytes;
+  first[1] = multiply(u, store.param(1), x);
+  const size_t packing = gemm_cpu::pack_cache_stats(ctx()).bytes - one_weight;
+  ASSERT_GT(packing, 0u);
+
+  // Room for two of the three: cycling through them, every call misses and evicts the oldest.
+  gemm_cpu::set_pack_cache_capacity(2 * packing + packing / 2);
+  const Delta cycled = measure([&] {
+    for (int round = 0; round < 3; ++round)
+      for (size_t i = 0; i < 3; ++i) {
+        if (round == 0 && i < 2) continue;  // w0 and w1 are packed; w2 evicts w0
+        const std::vector<float> c = multiply(u, store.param(i), x);
+        if (first[i].empty()) first[i] = c;
+        EXPECT_EQ(c, first[i]) << "w" << i << " repacked after its eviction, round " << round;
+        EXPECT_LE(gemm_cpu::pack_cache_stats(ctx()).bytes, gemm_cpu::pack_cache_capacity());
+      }
+  });
+  EXPECT_EQ(cycled.packs, 7u);
+  EXPECT_EQ(cycled.hits, 0u);
+
+  // A capacity below one packing: nothing is cached, products are still right.
+  gemm_cpu::set_pack_cache_capacity(packing / 2);
+  const Delta uncached = measure([&] {
+    for (size_t i = 0; i < 3; ++i) EXPECT_EQ(multiply(u, store.param(i), x), first[i]);
+  });
+  EXPECT_EQ(uncached.packs + uncached.hits, 0u);
+}
+
 // Few rows times a parameter weight, as generation multiplies: x W^T (a linear layer) and x W, at
 // m through the 8-row tile edges (and the 4-row half of the last panel; 49 and 98 are a motion's
 // tokens without and with guidance) and n, k through the 32- and 16-wide vector edges, against the

@@ -43,6 +43,9 @@ TEST(SynthLabels, PhrasesFromHandmadeLines) {
   EXPECT_EQ(extract_phrases(tagged("Person/NOUN SIT/VERB")), (V{"sit"}));
   EXPECT_TRUE(extract_phrases(tagged("a/DET man/NOUN")).empty());
   test::expect_error([] { tagged("a/DET walk"); }, Status::format_error, {"test", "'walk'"});
+  // fuzz_labels found a tab for a word: its phrase did not match itself.
+  for (const char* token : {"\t/VERB", "wa\vlk/VERB", "\r/NOUN"})
+    test::expect_error([&] { split_tagged({token}, "test"); }, Status::format_error, {"test", "white space"});
 }
 
 TEST(SynthLabels, PhraseMatching) {
