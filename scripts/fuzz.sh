@@ -15,11 +15,12 @@ if [ "${1:-}" = "--seeds" ]; then seeds=1; shift; fi
 names=("$@")
 [ ${#names[@]} -eq 0 ] && names=("${all[@]}")
 
+jobs=$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc)  # nproc obeys both
 launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 CC=clang-15 CXX=clang++-15 cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=Release -DCOAMD_FUZZ=ON \
   -DCOAMD_BUILD_TESTS=OFF -DCOAMD_BUILD_BENCHMARKS=OFF "${launcher[@]}" >/dev/null
-cmake --build build-fuzz -j "$(nproc)" --target fuzzers fuzz_make_seeds >/dev/null
+cmake --build build-fuzz -j "$jobs" --target fuzzers fuzz_make_seeds >/dev/null
 if [ $seeds -eq 1 ]; then ./build-fuzz/fuzz/fuzz_make_seeds fuzz/corpus .; fi
 
 mkdir -p build-fuzz/artifacts

@@ -24,6 +24,7 @@ configure() {  # <dir> <sanitizers>
     "${launcher[@]}" >"$1/configure.log" 2>&1 || { cat "$1/configure.log"; exit 1; }
 }
 supp=$root/scripts/sanitizers
+jobs=$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc)  # nproc obeys both (this stage sets one to 1)
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$supp/ubsan.supp"
 
@@ -33,7 +34,7 @@ for stage in "${stages[@]}"; do
     asan)
       mkdir -p build-asan
       configure build-asan address,undefined
-      cmake --build build-asan -j "$(nproc)" --target host_tests >build-asan/build.log 2>&1 ||
+      cmake --build build-asan -j "$jobs" --target host_tests >build-asan/build.log 2>&1 ||
         { tail -40 build-asan/build.log; exit 1; }
       built=$(date +%s)
       ASAN_OPTIONS="detect_leaks=1:halt_on_error=1:detect_stack_use_after_return=1:strict_string_checks=1" \
@@ -46,7 +47,7 @@ for stage in "${stages[@]}"; do
       [ -d $bundle ] || { echo "sanitize tsan: run the asan stage first (it writes $bundle)"; exit 1; }
       mkdir -p build-tsan
       configure build-tsan thread
-      cmake --build build-tsan -j "$(nproc)" --target test_capi_threads >build-tsan/build.log 2>&1 ||
+      cmake --build build-tsan -j "$jobs" --target test_capi_threads >build-tsan/build.log 2>&1 ||
         { tail -40 build-tsan/build.log; exit 1; }
       built=$(date +%s)
       TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp" \
