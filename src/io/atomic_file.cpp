@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -69,35 +70,68 @@ int injected_write_error() {
 std::string read_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) io_fail("cannot open", path);
-  std::ostringstream data;
-  data << in.rdbuf();
+  // Read into a string of the file's size: a stringstream would hold a checkpoint twice. What a
+  // size does not cover (a pipe has none, /proc reports 0, a file may grow) is read as a stream.
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  in.seekg(0);
+  std::string bytes;
+  if (size > 0) {
+    bytes.resize(static_cast<size_t>(size));
+    in.read(bytes.data(), size);
+    bytes.resize(static_cast<size_t>(in.gcount()));
+  }
   if (in.bad()) io_fail("cannot read", path);
-  return data.str();
+  in.clear();
+  std::ostringstream rest;
+  rest << in.rdbuf();
+  if (in.bad()) io_fail("cannot read", path);
+  bytes += rest.str();
+  return bytes;
 }
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
+  write_file_atomic(path, bytes.size(), [&](const ByteSink& sink) { sink(bytes.data(), bytes.size()); });
+}
+
+void write_file_atomic(const std::string& path, size_t size, const std::function<void(const ByteSink&)>& produce) {
   const std::string temp = temporary_name(path);
   const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) io_fail("cannot create", temp);
+  const auto discard = [&] {
+    const int saved = errno;
+    ::close(fd);
+    ::unlink(temp.c_str());
+    errno = saved;
+  };
   const int injected = injected_write_error();
   // The hook fails the write once half the data is on disk, as a disk filling up would.
-  const size_t limit = injected != 0 ? bytes.size() / 2 : bytes.size();
+  const size_t limit = injected != 0 ? size / 2 : size;
   size_t written = 0;
-  while (written < bytes.size()) {
-    ssize_t n = -1;
-    if (written < limit)
-      n = ::write(fd, bytes.data() + written, limit - written);
-    else
-      errno = injected;
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int saved = errno;
-      ::close(fd);
-      ::unlink(temp.c_str());
-      errno = saved;
-      io_fail("cannot write", temp);
+  const ByteSink sink = [&](const void* data, size_t n) {
+    if (n > size - written)
+      fail(Status::internal, "'" + temp + "': more than the " + std::to_string(size) + " bytes announced");
+    const char* bytes = static_cast<const char*>(data);
+    for (size_t done = 0; done < n;) {
+      if (written == limit) {
+        errno = injected;
+        io_fail("cannot write", temp);
+      }
+      const ssize_t w = ::write(fd, bytes + done, std::min(n - done, limit - written));
+      if (w < 0 && errno == EINTR) continue;
+      if (w <= 0) io_fail("cannot write", temp);
+      done += static_cast<size_t>(w);
+      written += static_cast<size_t>(w);
     }
-    written += static_cast<size_t>(n);
+  };
+  try {
+    produce(sink);
+    if (written != size)
+      fail(Status::internal, "'" + temp + "': " + std::to_string(written) + " bytes written of the " +
+                                 std::to_string(size) + " announced");
+  } catch (...) {
+    discard();
+    throw;
   }
   const bool synced = ::fsync(fd) == 0;
   const int sync_errno = errno;

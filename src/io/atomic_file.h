@@ -3,6 +3,8 @@
 // either the old file or the complete new one, never a half-written checkpoint.
 #pragma once
 
+#include <cstddef>
+#include <functional>
 #include <string>
 
 namespace coamd::io {
@@ -18,5 +20,14 @@ std::string read_file(const std::string& path);
 // (counted from when the variable took its value) fails half-way through writing, as a full disk
 // or an I/O error would, so tests can check what a failed write leaves behind.
 void write_file_atomic(const std::string& path, const std::string& bytes);
+
+// Takes a file's bytes piece by piece, in order.
+using ByteSink = std::function<void(const void* data, size_t size)>;
+
+// write_file_atomic of the `size` bytes that `produce` passes to its sink as it makes them, so a
+// large file (a checkpoint) is never held whole in memory a second time. Status::internal when
+// `produce` gives other than `size` bytes; an exception from `produce` removes the temporary and
+// propagates, leaving `path` as it was.
+void write_file_atomic(const std::string& path, size_t size, const std::function<void(const ByteSink&)>& produce);
 
 }  // namespace coamd::io

@@ -70,11 +70,6 @@ std::string element_string(float v) {
   return text;
 }
 
-// The host is little-endian (x86, ARM as used here), as the format requires: raw copies suffice.
-void append_raw(std::string& out, const void* data, size_t bytes) {
-  out.append(static_cast<const char*>(data), bytes);
-}
-
 }  // namespace
 
 uint16_t f16_from_float(float value) { return Eigen::numext::bit_cast<uint16_t>(Eigen::half(value)); }
@@ -159,7 +154,7 @@ const std::string& Safetensors::meta(const std::string& key) const {
   return it->second;
 }
 
-std::string Safetensors::serialize() const {
+std::string Safetensors::header_text() const {
   json header = json::object();
   size_t offset = 0;
   for (const auto& [name, t] : tensors_) {
@@ -171,23 +166,45 @@ std::string Safetensors::serialize() const {
   if (!metadata.empty()) header["__metadata__"] = metadata;
   std::string text = header.dump();
   text.append((8 - text.size() % 8) % 8, ' ');  // keeps the data 8-byte aligned
-  std::string out;
-  out.reserve(8 + text.size() + offset);
-  uint64_t length = text.size();
-  append_raw(out, &length, 8);
-  out += text;
+  return text;
+}
+
+size_t Safetensors::serialized_size(const std::string& header) const {
+  size_t bytes = 8 + header.size();
+  for (const auto& entry : tensors_) bytes += stored_bytes(entry.second);
+  return bytes;
+}
+
+// The host is little-endian (x86, ARM as used here), as the format requires: raw copies suffice.
+void Safetensors::serialize_to(const std::string& header, const ByteSink& sink) const {
+  const uint64_t length = header.size();
+  sink(&length, 8);
+  sink(header.data(), header.size());
+  std::vector<uint16_t> halves;
   for (const auto& entry : tensors_) {
     const HostTensor& t = entry.second;
     if (stored_as_f16(t)) {
-      for (const float v : t.f32) {
-        const uint16_t bits = f16_from_float(v);
-        append_raw(out, &bits, 2);
+      // Converted a block at a time: a whole tensor's halves would be one more copy of it.
+      constexpr size_t kBlock = size_t(1) << 16;
+      for (size_t i = 0; i < t.f32.size(); i += kBlock) {
+        const size_t n = std::min(kBlock, t.f32.size() - i);
+        halves.resize(n);
+        for (size_t k = 0; k < n; ++k) halves[k] = f16_from_float(t.f32[i + k]);
+        sink(halves.data(), n * 2);
       }
-    } else if (t.dtype == DType::f32)
-      append_raw(out, t.f32.data(), t.f32.size() * 4);
-    else
-      append_raw(out, t.i32.data(), t.i32.size() * 4);
+    } else if (t.dtype == DType::f32) {
+      sink(t.f32.data(), t.f32.size() * 4);
+    } else {
+      sink(t.i32.data(), t.i32.size() * 4);
+    }
   }
+}
+
+std::string Safetensors::serialize() const {
+  const std::string header = header_text();
+  std::string out;
+  out.reserve(serialized_size(header));
+  serialize_to(header, [&](const void* data, size_t bytes) { out.append(static_cast<const char*>(data), bytes); });
   return out;
 }
 
@@ -308,7 +325,9 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
 }
 
 void write_safetensors(const std::string& path, const Safetensors& file) {
-  write_file_atomic(path, file.serialize());
+  const std::string header = file.header_text();
+  write_file_atomic(path, file.serialized_size(header),
+                    [&](const ByteSink& sink) { file.serialize_to(header, sink); });
 }
 
 Safetensors read_safetensors(const std::string& path) { return Safetensors::parse(read_file(path), path); }

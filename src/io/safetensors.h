@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "io/atomic_file.h"
 #include "runtime/tensor.h"
 
 namespace coamd::io {
@@ -68,6 +69,13 @@ class Safetensors {
   static Safetensors parse(const std::string& bytes, const std::string& source);
 
  private:
+  friend void write_safetensors(const std::string& path, const Safetensors& file);
+  // serialize() in pieces, so that write_safetensors streams a checkpoint to disk rather than
+  // holding its bytes whole beside the tensors: the padded JSON header, the file's size with that
+  // header, and the file's bytes handed to a sink in order.
+  std::string header_text() const;
+  size_t serialized_size(const std::string& header) const;
+  void serialize_to(const std::string& header, const ByteSink& sink) const;
   const HostTensor& checked(const std::string& name, DType dtype, const Shape& expected) const;
   std::map<std::string, HostTensor> tensors_;
   std::string source_ = "<memory>";

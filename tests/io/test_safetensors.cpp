@@ -10,6 +10,7 @@
 #include <random>
 
 #include "io/atomic_file.h"
+#include "op_test.h"
 #include "runtime/error.h"
 
 namespace coamd::io {
@@ -147,6 +148,80 @@ TEST(AtomicFile, ReplacesTheFileAndLeavesNoTemporaries) {
     EXPECT_EQ(e.path().filename(), "f.bin");
   }
   EXPECT_EQ(files, 1u);
+}
+
+// write_safetensors streams the file to disk a piece at a time (F16 tensors in blocks of 65,536
+// halves): the bytes must be serialize()'s, at sizes around the block.
+TEST(Safetensors, AStreamedWriteIsByteIdenticalToSerialize) {
+  const fs::path dir = scratch_dir("streamed");
+  const uint64_t seed = test::fresh_seed();
+  SCOPED_TRACE("seed=" + std::to_string(seed));
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> dist(-3.0f, 3.0f);
+  for (const size_t n : {size_t(1), size_t(65535), size_t(65536), size_t(65537), size_t(3 * 65536 + 17)}) {
+    SCOPED_TRACE(n);
+    Safetensors f = sample(rng());
+    std::vector<float> halves(n), full(n);
+    for (auto& v : halves) v = dist(rng);
+    for (auto& v : full) v = dist(rng);
+    f.put("halves", {static_cast<int64_t>(n)}, halves);
+    f.put("z.full", {static_cast<int64_t>(n)}, full);
+    f.store_floats_as(FloatStorage::f16);
+    const std::string path = (dir / "f.safetensors").string();
+    write_safetensors(path, f);
+    EXPECT_EQ(read_file(path), f.serialize());
+    EXPECT_EQ(read_safetensors(path).f32("halves"), f.f32("halves"));
+  }
+}
+
+// A producer that gives other bytes than it announced, or throws, leaves the previous file and no
+// temporary.
+TEST(AtomicFile, AStreamedWriteOfTheWrongSizeOrThatThrowsLeavesThePreviousFile) {
+  const fs::path dir = scratch_dir("atomic-stream");
+  const std::string path = (dir / "f.bin").string();
+  write_file_atomic(path, "previous");
+  const std::string data = "0123456789";
+  write_file_atomic(path, 10, [&](const ByteSink& sink) {
+    sink(data.data(), 3);
+    sink(data.data() + 3, 0);
+    sink(data.data() + 3, 7);
+  });
+  EXPECT_EQ(read_file(path), data);
+  expect_error([&] { write_file_atomic(path, 11, [&](const ByteSink& sink) { sink(data.data(), 10); }); },
+               Status::internal, {"10 bytes written of the 11 announced"});
+  expect_error([&] { write_file_atomic(path, 9, [&](const ByteSink& sink) { sink(data.data(), 10); }); },
+               Status::internal, {"more than the 9 bytes announced"});
+  expect_error(
+      [&] {
+        write_file_atomic(path, 10, [&](const ByteSink& sink) {
+          sink(data.data(), 5);
+          fail(Status::numeric_error, "the producer's own error");
+        });
+      },
+      Status::numeric_error, {"the producer's own error"});
+  EXPECT_EQ(read_file(path), data);
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.path() != path;
+  EXPECT_EQ(files, 0u) << "a temporary was left behind";
+}
+
+// read_file reads files of any size, and what has no size: a pipe, a /proc file (size 0).
+TEST(AtomicFile, ReadsRegularFilesPipesAndProcFiles) {
+  const fs::path dir = scratch_dir("read");
+  for (const size_t n : {size_t(0), size_t(1), size_t(4097), size_t(1) << 20}) {
+    std::string bytes(n, '\0');
+    for (size_t i = 0; i < n; ++i) bytes[i] = static_cast<char>(i * 131 + 7);
+    write_file_atomic((dir / "f").string(), bytes);
+    EXPECT_EQ(read_file((dir / "f").string()), bytes) << n;
+  }
+  EXPECT_NE(read_file("/proc/self/status").find("Pid:"), std::string::npos);
+  int fds[2];
+  ASSERT_EQ(::pipe(fds), 0);
+  const std::string through_pipe = "bytes through a pipe";
+  ASSERT_EQ(::write(fds[1], through_pipe.data(), through_pipe.size()), static_cast<ssize_t>(through_pipe.size()));
+  ::close(fds[1]);
+  EXPECT_EQ(read_file("/proc/self/fd/" + std::to_string(fds[0])), through_pipe);
+  ::close(fds[0]);
 }
 
 TEST(AtomicFile, FailuresAreIoErrorsNamingThePath) {
