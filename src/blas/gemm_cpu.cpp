@@ -7,6 +7,7 @@
 #include <mutex>
 #include <string>
 #include <tuple>
+#include <vector>
 
 #include "ops/check.h"
 
@@ -143,8 +144,14 @@ Tensor scratch(Context& ctx, int slot, size_t elements) {
 // Packed copies of parameter operands, so that a weight is packed once per update rather than on
 // every call (issue 5). An entry is valid while the operand's param_version equals the stamp it
 // was packed at: every write to parameters changes it (tensor.h). Entries are per OpenCL context,
-// held like scratch(); beyond the capacity per context the least recently used go.
-std::atomic<size_t> cache_capacity{kDefaultPackCacheBytes};
+// held like scratch(); what enters a full cache is decided by admit().
+std::atomic<size_t> capacity_setting{kAutoPackCacheCapacity};
+
+size_t capacity_of(const Context& ctx) {
+  const size_t set = capacity_setting;
+  if (set != kAutoPackCacheCapacity) return set;
+  return std::max<size_t>(kMinPackCacheBytes, static_cast<size_t>(ctx.info().global_memory / 4));
+}
 
 struct PackKey {
   cl_mem buffer;
@@ -165,9 +172,13 @@ struct PackEntry {
 struct PackCache {
   cl::Context context;
   std::map<PackKey, PackEntry> entries;
+  std::map<PackKey, uint64_t> declined;  // operands refused room, and the clock when last refused
   size_t bytes = 0;
   uint64_t clock = 0;
 };
+
+// Bounds `declined`: past this many (far more than a model's weights) it starts afresh.
+constexpr size_t kMaxDeclined = 1 << 14;
 
 std::mutex cache_mutex;
 std::map<cl_context, PackCache> caches;
@@ -191,26 +202,40 @@ void drop_dead_entries() {
   }
 }
 
-// Makes room for `need` more bytes by dropping the least recently used entries. An OpenCL buffer
-// is freed only once the commands queued on it have run, and a generation queues thousands before
-// it waits: without the finish, every packing evicted in a loop whose weights exceed the cache
-// (`paper`: 1.6 GB of them) stayed allocated, and `coamd generate` grew past 24 GB.
-void evict(Context& ctx, PackCache& c, size_t need) {
-  const size_t capacity = cache_capacity;
-  if (c.entries.empty() || c.bytes + need <= capacity) return;
-  ctx.finish();
-  while (!c.entries.empty() && c.bytes + need > capacity) {
-    auto oldest = c.entries.begin();
-    for (auto it = c.entries.begin(); it != c.entries.end(); ++it)
-      if (it->second.last_use < oldest->second.last_use) oldest = it;
-    c.bytes -= entry_bytes(oldest->second);
-    c.entries.erase(oldest);
+// Whether a packing of `need` bytes for `key` enters the cache. When it does not fit, it may evict
+// only entries last used before `key` was last refused room: colder than the newcomer. A loop over
+// more weights than fit (`paper` generation: 1.6 GB of them beside a 1 GiB cache) so keeps those
+// that fit and packs the rest in scratch, where plain LRU evicted every packing just before its
+// next use and hit nothing; a new set of weights displaces an idle one at its second use.
+// Evicting waits for the queue: an OpenCL buffer is freed only once the commands queued on it have
+// run, and a generation queues thousands before it waits, so without the finish every evicted
+// packing stayed allocated (`coamd generate` on `paper` grew past 24 GB).
+bool admit(Context& ctx, PackCache& c, const PackKey& key, size_t need, size_t capacity) {
+  const auto refused = c.declined.find(key);
+  const uint64_t refused_at = refused == c.declined.end() ? 0 : refused->second;
+  std::vector<std::map<PackKey, PackEntry>::iterator> coldest;
+  for (auto it = c.entries.begin(); it != c.entries.end(); ++it)
+    if (it->second.last_use < refused_at) coldest.push_back(it);
+  std::sort(coldest.begin(), coldest.end(),
+            [](const auto& a, const auto& b) { return a->second.last_use < b->second.last_use; });
+  size_t evicted = 0, freed = 0;
+  while (c.bytes - freed + need > capacity && evicted < coldest.size())
+    freed += entry_bytes(coldest[evicted++]->second);
+  if (c.bytes - freed + need > capacity) {
+    if (c.declined.size() >= kMaxDeclined) c.declined.clear();
+    c.declined[key] = ++c.clock;
+    return false;
   }
+  if (evicted > 0) ctx.finish();
+  for (size_t i = 0; i < evicted; ++i) c.entries.erase(coldest[i]);
+  c.bytes -= freed;
+  c.declined.erase(key);
+  return true;
 }
 
 // Whether pack_operand keeps X's packing as p in the cache: X is a parameter, p not too large.
-bool cacheable(const PackedOperand& p, const Tensor& x) {
-  return param_version(x) != 0 && p.size() * 4 <= cache_capacity;
+bool cacheable(const Context& ctx, const PackedOperand& p, const Tensor& x) {
+  return param_version(x) != 0 && p.size() * 4 <= capacity_of(ctx);
 }
 
 // X packed as p: from the cache when X is a parameter (packing it there on a miss), else into
@@ -219,7 +244,7 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
                            size_t cs, size_t stride, int slot) {
   const uint64_t version = param_version(x);
   const size_t bytes = p.size() * 4;
-  if (!cacheable(p, x))
+  if (!cacheable(ctx, p, x))
     return pack(ctx, p, x, rs, cs, stride, scratch(ctx, slot, p.size()));
   std::lock_guard<std::mutex> lock(cache_mutex);
   const PackKey key{x.buffer(), x.offset, p.rows, p.depth, p.width, rs, cs, stride, p.items};
@@ -229,7 +254,9 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
   if (found != caches.end()) {
     c = &found->second;
     const auto it = c->entries.find(key);
-    if (it != c->entries.end()) {
+    // An entry of a dead store (whose buffer handle a new store got) counts as a miss, so the
+    // dead store's other packings are dropped below as well.
+    if (it != c->entries.end() && !it->second.owner.expired()) {
       if (it->second.stamp == version) {
         it->second.last_use = ++c->clock;
         ++cache_stats[ctx.cl_context()()].hits;
@@ -244,7 +271,10 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
     drop_dead_entries();
     c = &caches[ctx.cl_context()()];
     c->context = ctx.cl_context();
-    evict(ctx, *c, bytes);
+    if (!admit(ctx, *c, key, bytes, capacity_of(ctx))) {
+      ++cache_stats[ctx.cl_context()()].declined;
+      return pack(ctx, p, x, rs, cs, stride, scratch(ctx, slot, p.size()));
+    }
     PackEntry fresh;
     fresh.packed.data = make_tensor(ctx, {static_cast<int64_t>(std::max<size_t>(p.size(), 1))},
                                     "gemm packed '" + x.name + "'");
@@ -262,9 +292,9 @@ PackedOperand pack_operand(Context& ctx, const PackedOperand& p, const Tensor& x
 
 }  // namespace
 
-void set_pack_cache_capacity(size_t bytes) { cache_capacity = bytes; }
+void set_pack_cache_capacity(size_t bytes) { capacity_setting = bytes; }
 
-size_t pack_cache_capacity() { return cache_capacity; }
+size_t pack_cache_capacity(Context& ctx) { return capacity_of(ctx); }
 
 PackCacheStats pack_cache_stats(Context& ctx) {
   std::lock_guard<std::mutex> lock(cache_mutex);
@@ -394,7 +424,7 @@ void gemm_strided_batched(Context& ctx, const GemmShape& s, float alpha, const T
   // streams it once, from its cached packing or in place, with op(A)'s few rows in L1, where the
   // transposed one computes 32-column tiles of which only m columns are stored (1 and 8 x 512 x
   // 1536: 0.47-0.50 -> 0.12-0.17 ms, README "Small-row GEMMs").
-  const bool b_cached = cacheable(packed_b_layout(s, stride_b, batch), b);
+  const bool b_cached = cacheable(ctx, packed_b_layout(s, stride_b, batch), b);
   const bool swap = s.m <= kSwapRows && s.n > s.m && !b_cached;
   const size_t rows = swap ? s.n : s.m, cols = swap ? s.m : s.n;
   // X (rows x k) and Z = Y^T (cols x k) as matrices with their strides.

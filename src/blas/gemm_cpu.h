@@ -50,19 +50,22 @@ void gemm_packed(Context& ctx, const GemmShape& shape, float alpha, const Packed
 
 // The packed-parameter cache of a context: packings reused and made (tests, benchmarks).
 struct PackCacheStats {
-  uint64_t hits = 0;   // packs skipped because the parameter was unchanged
-  uint64_t packs = 0;  // parameters packed into the cache (first use or after a write)
+  uint64_t hits = 0;      // packs skipped because the parameter was unchanged
+  uint64_t packs = 0;     // parameters packed into the cache (first use or after a write)
+  uint64_t declined = 0;  // parameters packed in scratch because the cache was full of warmer ones
   size_t entries = 0;
   size_t bytes = 0;
 };
 PackCacheStats pack_cache_stats(Context& ctx);
 
-// The most bytes of packings the cache keeps per context; a packing larger than that is made in
-// scratch on every call. A lower capacity takes effect at the next pack into the cache, which
-// evicts the least recently used packings until the new one fits.
-constexpr size_t kDefaultPackCacheBytes = size_t(1) << 30;
+// The most bytes of packings the cache keeps per context: by default a quarter of the device's
+// global memory (on a CPU device, the host's), at least 1 GiB; a packing larger than that is
+// made in scratch on every call. A set capacity (kAutoPackCacheCapacity restores the default)
+// applies to what enters the cache from then on.
+constexpr size_t kAutoPackCacheCapacity = ~size_t(0);
+constexpr size_t kMinPackCacheBytes = size_t(1) << 30;
 void set_pack_cache_capacity(size_t bytes);
-size_t pack_cache_capacity();
+size_t pack_cache_capacity(Context& ctx);
 
 // C_i = alpha * op(A_i) op(B_i) + beta * C_i (+ bias[j] on every column j of every C_i unless bias
 // is empty); gemm.cpp has checked the operands.

@@ -236,16 +236,18 @@ TEST(GemmPackCache, ANewStoreNeverSeesAnOldStoresPacking) {
   }
 }
 
-// A cache smaller than the weights in use (as `paper`'s 1.6 GB are beside the 1 GiB default) evicts
-// the least recently used packing on every miss: each product stays right, a repacking gives the
-// same bits, and the cache never holds more than its capacity. Evicting waits for the queue first
-// (gemm_cpu.cpp, evict), so no product here may read a packing freed under it.
-TEST(GemmPackCache, ACacheSmallerThanTheWeightsEvictsAndStaysRight) {
+// A cache smaller than the weights in use (as `paper`'s 1.6 GB were beside the old 1 GiB default):
+// a loop over them keeps the packings that fit and packs the rest in scratch (plain LRU evicted each
+// just before its next use and hit nothing), and a weight used twice while another idled displaces
+// the idle one. Every product stays right, a repacking gives the same bits, and the cache never
+// holds more than its capacity. Evicting waits for the queue first (gemm_cpu.cpp, admit), so no
+// product here may read a packing freed under it.
+TEST(GemmPackCache, ACacheSmallerThanTheWeightsKeepsWhatFitsAndStaysRight) {
   const Use u = kUses[0];
   const uint64_t seed = fresh_seed();
   SCOPED_TRACE(describe(u) + " seed=" + std::to_string(seed));
   struct RestoreCapacity {
-    ~RestoreCapacity() { gemm_cpu::set_pack_cache_capacity(gemm_cpu::kDefaultPackCacheBytes); }
+    ~RestoreCapacity() { gemm_cpu::set_pack_cache_capacity(gemm_cpu::kAutoPackCacheCapacity); }
   } restore;
   ParamStore store;
   for (int i = 0; i < 3; ++i) store.add("w" + std::to_string(i), weight_shape(u));
@@ -263,27 +265,36 @@ TEST(GemmPackCache, ACacheSmallerThanTheWeightsEvictsAndStaysRight) {
   const size_t packing = gemm_cpu::pack_cache_stats(ctx()).bytes - one_weight;
   ASSERT_GT(packing, 0u);
 
-  // Room for two of the three: cycling through them, every call misses and evicts the oldest.
+  // Room for two of the three.
   gemm_cpu::set_pack_cache_capacity(2 * packing + packing / 2);
-  const Delta cycled = measure([&] {
-    for (int round = 0; round < 3; ++round)
-      for (size_t i = 0; i < 3; ++i) {
-        if (round == 0 && i < 2) continue;  // w0 and w1 are packed; w2 evicts w0
-        const std::vector<float> c = multiply(u, store.param(i), x);
-        if (first[i].empty()) first[i] = c;
-        EXPECT_EQ(c, first[i]) << "w" << i << " repacked after its eviction, round " << round;
-        EXPECT_LE(gemm_cpu::pack_cache_stats(ctx()).bytes, gemm_cpu::pack_cache_capacity());
-      }
-  });
-  EXPECT_EQ(cycled.packs, 7u);
-  EXPECT_EQ(cycled.hits, 0u);
+  ASSERT_EQ(gemm_cpu::pack_cache_capacity(ctx()), 2 * packing + packing / 2);
+  // What the products of the weights `order` did to the counters: packs, hits, declined.
+  const auto run = [&](const std::vector<size_t>& order, bool bounded = true) {
+    const gemm_cpu::PackCacheStats before = gemm_cpu::pack_cache_stats(ctx());
+    for (const size_t i : order) {
+      const std::vector<float> c = multiply(u, store.param(i), x);
+      if (first[i].empty()) first[i] = c;
+      EXPECT_EQ(c, first[i]) << "w" << i;
+      if (bounded) EXPECT_LE(gemm_cpu::pack_cache_stats(ctx()).bytes, gemm_cpu::pack_cache_capacity(ctx()));
+    }
+    const gemm_cpu::PackCacheStats after = gemm_cpu::pack_cache_stats(ctx());
+    return std::vector<uint64_t>{after.packs - before.packs, after.hits - before.hits,
+                                 after.declined - before.declined};
+  };
+  using Counts = std::vector<uint64_t>;
+  // A loop over the three: w0 and w1 stay and hit, w2 is packed in scratch each time.
+  EXPECT_EQ(run({2, 0, 1, 2, 0, 1, 2}), (Counts{0, 4, 3}));
+  // w2 again, with w0 and w1 idle since its last use: it displaces w0 (the colder), and hits next.
+  EXPECT_EQ(run({2, 2}), (Counts{1, 1, 0}));
+  EXPECT_EQ(gemm_cpu::pack_cache_stats(ctx()).entries, 2u);
+  // w0 is now the newcomer: declined while w1 and w2 were used since, admitted when not.
+  EXPECT_EQ(run({0, 1, 2, 0}), (Counts{0, 2, 2}));
+  EXPECT_EQ(run({0}), (Counts{1, 0, 0}));
 
-  // A capacity below one packing: nothing is cached, products are still right.
+  // A capacity below one packing: nothing enters the cache (what it holds stays until displaced),
+  // and products are still right.
   gemm_cpu::set_pack_cache_capacity(packing / 2);
-  const Delta uncached = measure([&] {
-    for (size_t i = 0; i < 3; ++i) EXPECT_EQ(multiply(u, store.param(i), x), first[i]);
-  });
-  EXPECT_EQ(uncached.packs + uncached.hits, 0u);
+  EXPECT_EQ(run({0, 1, 2}, false), (Counts{0, 0, 0}));
 }
 
 // Few rows times a parameter weight, as generation multiplies: x W^T (a linear layer) and x W, at
