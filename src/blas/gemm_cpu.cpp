@@ -211,6 +211,10 @@ void drop_dead_entries() {
 // run, and a generation queues thousands before it waits, so without the finish every evicted
 // packing stayed allocated (`coamd generate` on `paper` grew past 24 GB).
 bool admit(Context& ctx, PackCache& c, const PackKey& key, size_t need, size_t capacity) {
+  if (c.bytes + need <= capacity) {
+    c.declined.erase(key);
+    return true;
+  }
   const auto refused = c.declined.find(key);
   const uint64_t refused_at = refused == c.declined.end() ? 0 : refused->second;
   std::vector<std::map<PackKey, PackEntry>::iterator> coldest;
@@ -226,7 +230,7 @@ bool admit(Context& ctx, PackCache& c, const PackKey& key, size_t need, size_t c
     c.declined[key] = ++c.clock;
     return false;
   }
-  if (evicted > 0) ctx.finish();
+  ctx.finish();
   for (size_t i = 0; i < evicted; ++i) c.entries.erase(coldest[i]);
   c.bytes -= freed;
   c.declined.erase(key);
