@@ -1,6 +1,7 @@
 #include "io/atomic_file.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -88,6 +89,39 @@ std::string read_file(const std::string& path) {
   if (in.bad()) io_fail("cannot read", path);
   bytes += rest.str();
   return bytes;
+}
+
+FileReader::FileReader(const std::string& path) : path_(path) {
+  fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd_ < 0) io_fail("cannot open", path);
+  struct stat info {};
+  if (::fstat(fd_, &info) != 0) {
+    const int saved = errno;
+    ::close(fd_);
+    errno = saved;
+    io_fail("cannot stat", path);
+  }
+  if (!S_ISREG(info.st_mode)) {
+    ::close(fd_);
+    fail(Status::io_error, "cannot read '" + path + "' in pieces: not a regular file");
+  }
+  size_ = static_cast<size_t>(info.st_size);
+}
+
+FileReader::~FileReader() { ::close(fd_); }
+
+void FileReader::read(size_t offset, size_t n, void* dst) const {
+  char* out = static_cast<char*>(dst);
+  for (size_t done = 0; done < n;) {
+    const ssize_t got = ::pread(fd_, out + done, n - done, static_cast<off_t>(offset + done));
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0) io_fail("cannot read", path_);
+    if (got == 0)
+      fail(Status::io_error, "cannot read '" + path_ + "': it ends at byte " +
+                                 std::to_string(offset + done) + ", shorter than the " +
+                                 std::to_string(size_) + " bytes it had when opened");
+    done += static_cast<size_t>(got);
+  }
 }
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {

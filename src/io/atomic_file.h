@@ -12,6 +12,27 @@ namespace coamd::io {
 // Throws Status::io_error naming the file.
 std::string read_file(const std::string& path);
 
+// A regular file read in pieces at any offset, so that a large file (a checkpoint) goes straight
+// into its parsed form, never whole into one string first. Throws Status::io_error naming the
+// file: when it cannot be opened or is not a regular file (read_file takes pipes), and when a
+// read fails or finds the file shorter than when it was opened.
+class FileReader {
+ public:
+  explicit FileReader(const std::string& path);
+  ~FileReader();
+  FileReader(const FileReader&) = delete;
+  FileReader& operator=(const FileReader&) = delete;
+
+  size_t size() const { return size_; }
+  // Exactly `n` bytes from `offset` into `dst`.
+  void read(size_t offset, size_t n, void* dst) const;
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  size_t size_ = 0;
+};
+
 // Replaces `path` with `bytes` atomically (POSIX rename within one directory); the directory is
 // fsync'ed too so the rename survives a power loss. Throws Status::io_error naming the file and
 // the system's reason; the previous file is then untouched and no temporary is left.

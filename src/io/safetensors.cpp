@@ -1,5 +1,7 @@
 #include "io/safetensors.h"
 
+#include <sys/stat.h>
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -209,17 +211,24 @@ std::string Safetensors::serialize() const {
 }
 
 Safetensors Safetensors::parse(const std::string& bytes, const std::string& source) {
+  return parse_pieces(
+      bytes.size(),
+      [&](size_t offset, size_t n, void* dst) { std::memcpy(dst, bytes.data() + offset, n); }, source);
+}
+
+Safetensors Safetensors::parse_pieces(size_t size, const ReadAt& read, const std::string& source) {
   Safetensors file(source);
-  if (bytes.size() < 8)
-    format_fail(source, "is truncated: " + std::to_string(bytes.size()) + " bytes, no header");
+  if (size < 8) format_fail(source, "is truncated: " + std::to_string(size) + " bytes, no header");
   uint64_t length = 0;
-  std::memcpy(&length, bytes.data(), 8);
-  if (length > bytes.size() - 8)
+  read(0, 8, &length);
+  if (length > size - 8)
     format_fail(source, "is truncated or corrupt: header of " + std::to_string(length) +
-                            " bytes but only " + std::to_string(bytes.size() - 8) + " follow");
+                            " bytes but only " + std::to_string(size - 8) + " follow");
   if (length > kMaxHeaderBytes)
     format_fail(source, "header of " + std::to_string(length) + " bytes is over the limit of " +
                             std::to_string(kMaxHeaderBytes));
+  std::string text(static_cast<size_t>(length), '\0');
+  read(8, text.size(), text.data());
   json header;
   try {
     // The header is an object of tensor entries (their shape and offsets arrays) and a string
@@ -229,15 +238,24 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
         format_fail(source, "header nests deeper than " + std::to_string(kMaxHeaderDepth) + " levels");
       return true;
     };
-    header = json::parse(bytes.begin() + 8, bytes.begin() + 8 + static_cast<int64_t>(length), shallow);
+    header = json::parse(text, shallow);
   } catch (const json::exception& e) {
     format_fail(source, std::string("header is not valid JSON: ") + e.what());
   }
   if (!header.is_object()) format_fail(source, "header is not a JSON object");
-  const size_t data_start = 8 + length;
-  const size_t data_size = bytes.size() - data_start;
+  const size_t data_start = 8 + text.size();
+  const size_t data_size = size - data_start;
 
-  // Every tensor's byte range, to check that they tile the data section without gaps or overlap.
+  // Every entry is checked, and their byte ranges must tile the data section without gaps or
+  // overlap, before any tensor is read: a corrupt header then never makes the reader allocate
+  // more than the file holds.
+  struct Entry {
+    std::string name;
+    HostTensor tensor;
+    StoredType stored;
+    size_t begin, elements;
+  };
+  std::vector<Entry> entries;
   std::map<size_t, std::pair<size_t, std::string>> ranges;
   for (auto it = header.begin(); it != header.end(); ++it) {
     const std::string& name = it.key();
@@ -287,29 +305,10 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
       format_fail(source, "is truncated: tensor '" + name + "' ends at byte " +
                               std::to_string(end) + " of a " + std::to_string(data_size) +
                               "-byte data section");
-    const char* src = bytes.data() + data_start + begin;
-    if (stored.to_float != nullptr) {
-      t.f32.resize(elements);
-      for (size_t i = 0; i < elements; ++i) {
-        uint16_t bits = 0;
-        std::memcpy(&bits, src + 2 * i, 2);
-        t.f32[i] = stored.to_float(bits);
-        // Another converter's overflow shows as inf: refused here, as writing refuses it.
-        if (!std::isfinite(t.f32[i]))
-          format_fail(source, "tensor '" + name + "' element " + std::to_string(i) + " is " +
-                                  element_string(t.f32[i]) + ": weights must be finite");
-      }
-    } else if (t.dtype == DType::f32) {
-      t.f32.resize(bytes_needed / 4);
-      if (bytes_needed > 0) std::memcpy(t.f32.data(), src, bytes_needed);
-    } else {
-      t.i32.resize(bytes_needed / 4);
-      if (bytes_needed > 0) std::memcpy(t.i32.data(), src, bytes_needed);
-    }
     if (bytes_needed > 0 && !ranges.emplace(begin, std::make_pair(end, name)).second)
       format_fail(source, "tensors '" + ranges[begin].second + "' and '" + name + "' overlap (both start at byte " +
                               std::to_string(begin) + ")");
-    file.tensors_[name] = std::move(t);
+    entries.push_back({name, std::move(t), stored, begin, elements});
   }
   size_t cursor = 0;
   for (const auto& [begin, range] : ranges) {
@@ -321,6 +320,36 @@ Safetensors Safetensors::parse(const std::string& bytes, const std::string& sour
   if (cursor != data_size)
     format_fail(source, "has " + std::to_string(data_size - cursor) +
                             " trailing bytes after the last tensor");
+
+  std::vector<uint16_t> halves;
+  for (Entry& e : entries) {
+    HostTensor& t = e.tensor;
+    const size_t at = data_start + e.begin;
+    if (e.stored.to_float != nullptr) {
+      // Converted a block at a time, as written: the whole tensor's halves would be one more copy.
+      t.f32.resize(e.elements);
+      constexpr size_t kBlock = size_t(1) << 16;
+      for (size_t i = 0; i < e.elements; i += kBlock) {
+        const size_t n = std::min(kBlock, e.elements - i);
+        halves.resize(n);
+        read(at + 2 * i, 2 * n, halves.data());
+        for (size_t k = 0; k < n; ++k) {
+          t.f32[i + k] = e.stored.to_float(halves[k]);
+          // Another converter's overflow shows as inf: refused here, as writing refuses it.
+          if (!std::isfinite(t.f32[i + k]))
+            format_fail(source, "tensor '" + e.name + "' element " + std::to_string(i + k) + " is " +
+                                    element_string(t.f32[i + k]) + ": weights must be finite");
+        }
+      }
+    } else if (t.dtype == DType::f32) {
+      t.f32.resize(e.elements);
+      if (e.elements > 0) read(at, 4 * e.elements, t.f32.data());
+    } else {
+      t.i32.resize(e.elements);
+      if (e.elements > 0) read(at, 4 * e.elements, t.i32.data());
+    }
+    file.tensors_[e.name] = std::move(t);
+  }
   return file;
 }
 
@@ -330,6 +359,14 @@ void write_safetensors(const std::string& path, const Safetensors& file) {
                     [&](const ByteSink& sink) { file.serialize_to(header, sink); });
 }
 
-Safetensors read_safetensors(const std::string& path) { return Safetensors::parse(read_file(path), path); }
+// A regular file is read tensor by tensor into the parsed vectors; anything else (a pipe) whole.
+Safetensors read_safetensors(const std::string& path) {
+  struct stat info {};
+  if (::stat(path.c_str(), &info) != 0 || !S_ISREG(info.st_mode))
+    return Safetensors::parse(read_file(path), path);
+  const FileReader reader(path);
+  return Safetensors::parse_pieces(
+      reader.size(), [&](size_t offset, size_t n, void* dst) { reader.read(offset, n, dst); }, path);
+}
 
 }  // namespace coamd::io

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -70,6 +71,12 @@ class Safetensors {
 
  private:
   friend void write_safetensors(const std::string& path, const Safetensors& file);
+  friend Safetensors read_safetensors(const std::string& path);
+  // Copies `n` bytes of the input at `offset` into `dst`.
+  using ReadAt = std::function<void(size_t offset, size_t n, void* dst)>;
+  // parse() of an input of `size` bytes taken in pieces: read_safetensors reads a file's tensors
+  // straight into their vectors, so a checkpoint is never in memory twice.
+  static Safetensors parse_pieces(size_t size, const ReadAt& read, const std::string& source);
   // serialize() in pieces, so that write_safetensors streams a checkpoint to disk rather than
   // holding its bytes whole beside the tensors: the padded JSON header, the file's size with that
   // header, and the file's bytes handed to a sink in order.
@@ -81,7 +88,7 @@ class Safetensors {
   std::string source_ = "<memory>";
 };
 
-// Atomic write (io/atomic_file.h) and whole-file read with format checks.
+// Atomic write (io/atomic_file.h) and read with format checks.
 void write_safetensors(const std::string& path, const Safetensors& file);
 Safetensors read_safetensors(const std::string& path);
 

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <stdexcept>
 
 #include "io/atomic_file.h"
 #include "op_test.h"
@@ -44,6 +45,48 @@ Safetensors sample(uint64_t seed) {
   return f;
 }
 
+// Metadata and every tensor's dtype, storage, shape and bits.
+void expect_same_contents(const Safetensors& got, const Safetensors& want) {
+  EXPECT_EQ(got.metadata, want.metadata);
+  ASSERT_EQ(got.tensors().size(), want.tensors().size());
+  for (const auto& [name, t] : want.tensors()) {
+    const HostTensor& u = got.tensor(name);
+    EXPECT_EQ(u.dtype, t.dtype) << name;
+    EXPECT_EQ(u.storage, t.storage) << name;
+    EXPECT_EQ(u.shape, t.shape) << name;
+    EXPECT_EQ(u.i32, t.i32) << name;
+    ASSERT_EQ(u.f32.size(), t.f32.size()) << name;
+    if (!t.f32.empty())  // memcmp of an empty vector's null data is undefined (UBSan)
+      EXPECT_EQ(0, std::memcmp(u.f32.data(), t.f32.data(), t.f32.size() * 4)) << name;
+  }
+}
+
+// n bytes that differ from their neighbours.
+std::string patterned(size_t n) {
+  std::string bytes(n, '\0');
+  for (size_t i = 0; i < n; ++i) bytes[i] = static_cast<char>(i * 131 + 7);
+  return bytes;
+}
+
+// A pipe holding `bytes` with its writer closed, read through its /proc/self/fd path: a file that
+// has no size. The pipe's buffer must hold them, since nothing reads while they are written.
+class PipeHolding {
+ public:
+  explicit PipeHolding(const std::string& bytes) {
+    int fds[2];
+    if (::pipe(fds) != 0) throw std::runtime_error("pipe() failed");
+    read_end_ = fds[0];
+    const bool whole = bytes.size() < 4096 &&
+                       ::write(fds[1], bytes.data(), bytes.size()) == static_cast<ssize_t>(bytes.size());
+    ::close(fds[1]);
+    if (!whole) throw std::runtime_error("the pipe did not take all of its bytes");
+  }
+  ~PipeHolding() { ::close(read_end_); }
+  std::string path() const { return "/proc/self/fd/" + std::to_string(read_end_); }
+
+ private:
+  int read_end_ = -1;
+};
 
 TEST(Safetensors, RoundTripKeepsEveryTensorAndMetadataBitExact) {
   const fs::path dir = scratch_dir("roundtrip");
@@ -51,17 +94,7 @@ TEST(Safetensors, RoundTripKeepsEveryTensorAndMetadataBitExact) {
   const Safetensors f = sample(::testing::UnitTest::GetInstance()->random_seed());
   write_safetensors(path, f);
   const Safetensors g = read_safetensors(path);
-  EXPECT_EQ(g.metadata, f.metadata);
-  ASSERT_EQ(g.tensors().size(), f.tensors().size());
-  for (const auto& [name, t] : f.tensors()) {
-    const HostTensor& u = g.tensor(name);
-    EXPECT_EQ(u.dtype, t.dtype) << name;
-    EXPECT_EQ(u.shape, t.shape) << name;
-    EXPECT_EQ(u.i32, t.i32) << name;
-    ASSERT_EQ(u.f32.size(), t.f32.size()) << name;
-    if (!t.f32.empty())  // memcmp of an empty vector's null data is undefined (UBSan)
-      EXPECT_EQ(0, std::memcmp(u.f32.data(), t.f32.data(), t.f32.size() * 4)) << name;
-  }
+  expect_same_contents(g, f);
   EXPECT_EQ(g.f32("encoder.weight", {2, 3, 5}).size(), 30u);
   EXPECT_EQ(g.source(), path);
 }
@@ -151,7 +184,8 @@ TEST(AtomicFile, ReplacesTheFileAndLeavesNoTemporaries) {
 }
 
 // write_safetensors streams the file to disk a piece at a time (F16 tensors in blocks of 65,536
-// halves): the bytes must be serialize()'s, at sizes around the block.
+// halves): the bytes must be serialize()'s, at sizes around the block. read_safetensors reads
+// them back a block at a time too.
 TEST(Safetensors, AStreamedWriteIsByteIdenticalToSerialize) {
   const fs::path dir = scratch_dir("streamed");
   const uint64_t seed = test::fresh_seed();
@@ -170,8 +204,38 @@ TEST(Safetensors, AStreamedWriteIsByteIdenticalToSerialize) {
     const std::string path = (dir / "f.safetensors").string();
     write_safetensors(path, f);
     EXPECT_EQ(read_file(path), f.serialize());
-    EXPECT_EQ(read_safetensors(path).f32("halves"), f.f32("halves"));
+    expect_same_contents(read_safetensors(path), f);
   }
+}
+
+// read_safetensors takes a regular file's tensors straight from the file, a piece at a time (the
+// tests above), and what has no size, a pipe, whole.
+TEST(Safetensors, APipeIsReadWhole) {
+  const Safetensors f = sample(test::fresh_seed());
+  const PipeHolding pipe(f.serialize());
+  expect_same_contents(read_safetensors(pipe.path()), f);
+}
+
+// FileReader: exact pieces at any offset; a file that shrank since it was opened, a missing file
+// and a pipe are io_errors naming the path.
+TEST(AtomicFile, AFileReaderReadsPiecesAndRefusesAFileThatShrank) {
+  const fs::path dir = scratch_dir("reader");
+  const std::string path = (dir / "f").string();
+  const std::string bytes = patterned(4097);
+  write_file_atomic(path, bytes);
+  const FileReader reader(path);
+  EXPECT_EQ(reader.size(), bytes.size());
+  std::string piece(100, '\0');
+  reader.read(3997, 100, piece.data());
+  EXPECT_EQ(piece, bytes.substr(3997));
+  reader.read(0, 0, piece.data());
+  fs::resize_file(path, 1000);
+  expect_error([&] { reader.read(950, 100, piece.data()); }, Status::io_error,
+               {path, "ends at byte 1000", "4097 bytes"});
+  expect_error([&] { FileReader missing((dir / "none").string()); }, Status::io_error,
+               {(dir / "none").string()});
+  const PipeHolding pipe("bytes");
+  expect_error([&] { FileReader from_pipe(pipe.path()); }, Status::io_error, {pipe.path(), "not a regular file"});
 }
 
 // A producer that gives other bytes than it announced, or throws, leaves the previous file and no
@@ -209,19 +273,13 @@ TEST(AtomicFile, AStreamedWriteOfTheWrongSizeOrThatThrowsLeavesThePreviousFile) 
 TEST(AtomicFile, ReadsRegularFilesPipesAndProcFiles) {
   const fs::path dir = scratch_dir("read");
   for (const size_t n : {size_t(0), size_t(1), size_t(4097), size_t(1) << 20}) {
-    std::string bytes(n, '\0');
-    for (size_t i = 0; i < n; ++i) bytes[i] = static_cast<char>(i * 131 + 7);
+    const std::string bytes = patterned(n);
     write_file_atomic((dir / "f").string(), bytes);
     EXPECT_EQ(read_file((dir / "f").string()), bytes) << n;
   }
   EXPECT_NE(read_file("/proc/self/status").find("Pid:"), std::string::npos);
-  int fds[2];
-  ASSERT_EQ(::pipe(fds), 0);
-  const std::string through_pipe = "bytes through a pipe";
-  ASSERT_EQ(::write(fds[1], through_pipe.data(), through_pipe.size()), static_cast<ssize_t>(through_pipe.size()));
-  ::close(fds[1]);
-  EXPECT_EQ(read_file("/proc/self/fd/" + std::to_string(fds[0])), through_pipe);
-  ::close(fds[0]);
+  const PipeHolding pipe("bytes through a pipe");
+  EXPECT_EQ(read_file(pipe.path()), "bytes through a pipe");
 }
 
 TEST(AtomicFile, FailuresAreIoErrorsNamingThePath) {
