@@ -1,5 +1,6 @@
 #include "models/flow_head.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "models/slots.h"
@@ -91,6 +92,11 @@ Tensor chunk(const Tensor& ada, int64_t width, int j) {
 // Rows as samples of one token each, the layout of per-row conditioning in ops/modulate.h.
 Tensor per_row(const Tensor& t) { return t.reshaped({t.dim(0), 1, t.dim(-1)}); }
 
+// The blocks whose activations have buffers of their own.
+int kept_blocks(const FlowHeadConfig& config, FlowHeadKeep keep) {
+  return keep == FlowHeadKeep::for_backward ? config.blocks : std::min(config.blocks, 2);
+}
+
 }  // namespace
 
 void flow_head_declare(ParamStore& store, const std::string& prefix, const FlowHeadConfig& config) {
@@ -134,10 +140,10 @@ void flow_head_init(Context& ctx, const ParamStore& store, const std::string& pr
   }
 }
 
-size_t flow_head_acts_size(const FlowHeadConfig& config, int64_t rows) {
+size_t flow_head_acts_size(const FlowHeadConfig& config, int64_t rows, FlowHeadKeep keep) {
   check_config(config);
   return slots_size(act_slots(config, rows)) +
-         static_cast<size_t>(config.blocks) * slots_size(block_act_slots(config, rows));
+         static_cast<size_t>(kept_blocks(config, keep)) * slots_size(block_act_slots(config, rows));
 }
 
 size_t flow_head_scratch_size(const FlowHeadConfig& config, int64_t rows) {
@@ -145,12 +151,16 @@ size_t flow_head_scratch_size(const FlowHeadConfig& config, int64_t rows) {
   return slots_size(scratch_slots(config, rows));
 }
 
-FlowHeadActs flow_head_acts(Arena& arena, const FlowHeadConfig& config, int64_t rows) {
+FlowHeadActs flow_head_acts(Arena& arena, const FlowHeadConfig& config, int64_t rows,
+                            FlowHeadKeep keep) {
   check_config(config);
   FlowHeadActs a = slots_alloc(arena, act_slots(config, rows), "flow_head");
-  for (int i = 0; i < config.blocks; ++i)
+  a.forward_only = keep == FlowHeadKeep::forward_only;
+  const int kept = kept_blocks(config, keep);
+  for (int i = 0; i < kept; ++i)
     a.blocks.push_back(slots_alloc(arena, block_act_slots(config, rows),
                                    "flow_head block" + std::to_string(i)));
+  for (int i = kept; i < config.blocks; ++i) a.blocks.push_back(a.blocks[i % 2]);
   return a;
 }
 
@@ -222,6 +232,9 @@ void flow_head_backward(Context& ctx, const FlowHeadConfig& config, const Tensor
   require(t.rank() == 1 && t.dim(0) == a.v.dim(0),
           "flow_head_backward: t '" + t.name + "' has shape " + shape_string(t.shape) +
               ", expected [" + std::to_string(a.v.dim(0)) + "] (a t shared by all rows is forward-only)");
+  require(!a.forward_only,
+          "flow_head_backward: the activations were kept forward-only (sampling's): they hold the "
+          "last two blocks' only");
   if (!d_z.empty()) require_shape(d_z, z.shape, "flow_head_backward");
   const auto block_input = [&](int i) -> const Tensor& { return i == 0 ? a.x0 : a.blocks[i - 1].out; };
   // Final layer; s.d_x carries the residual stream's gradient from here down.

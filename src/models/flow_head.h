@@ -56,14 +56,22 @@ struct FlowHeadBlockActs {
 struct FlowHeadActs {
   Tensor t_freq, t1, t1s, t_emb, shared_bias, y, sy, x0, final_ada, mean, rstd, hf, v;
   std::vector<FlowHeadBlockActs> blocks;
+  bool forward_only = false;  // FlowHeadKeep::forward_only: the blocks share two sets of buffers
 };
+// What the forward keeps. for_backward: every block's activations. forward_only (sampling): block
+// i writes the buffers of block i mod 2, so each block reads its input from the other set and the
+// activations no longer grow with the blocks (at `paper`, 16 blocks, and 3,136 rows of a batch of
+// 32, 3.2 GB against 0.4); the backward then refuses them.
+enum class FlowHeadKeep { for_backward, forward_only };
 struct FlowHeadScratch {
   Tensor d_x, d_tmp, d_h, d_f1, d_a1, d_ada, d_final_ada, d_hf, d_sy, d_sy_part, d_y, d_t1s, d_t1;
 };
 
-size_t flow_head_acts_size(const FlowHeadConfig& config, int64_t rows);
+size_t flow_head_acts_size(const FlowHeadConfig& config, int64_t rows,
+                           FlowHeadKeep keep = FlowHeadKeep::for_backward);
 size_t flow_head_scratch_size(const FlowHeadConfig& config, int64_t rows);
-FlowHeadActs flow_head_acts(Arena& arena, const FlowHeadConfig& config, int64_t rows);
+FlowHeadActs flow_head_acts(Arena& arena, const FlowHeadConfig& config, int64_t rows,
+                            FlowHeadKeep keep = FlowHeadKeep::for_backward);
 FlowHeadScratch flow_head_scratch(Arena& arena, const FlowHeadConfig& config, int64_t rows);
 
 // x_t [N, D], t [N] or [1], z [N, W] -> acts.v [N, D] (and what the backward reads). t [1] is one
@@ -72,8 +80,8 @@ void flow_head_forward(Context& ctx, const FlowHeadConfig& config, const FlowHea
                        const FlowHeadParams& params, const Tensor& x_t, const Tensor& t,
                        const Tensor& z);
 // d_v [N, D] -> d_z [N, W] (overwritten; empty skips it) and the parameter gradients (+=). x_t is
-// data: it gets no gradient. Inputs and acts as in the forward, which must have had t [N]: a
-// shared t [1] is forward-only (an Error here).
+// data: it gets no gradient. Inputs and acts as in the forward, which must have had t [N] and
+// acts kept for_backward: a shared t [1] and forward_only acts are forward-only (an Error here).
 void flow_head_backward(Context& ctx, const FlowHeadConfig& config, const Tensor& d_z,
                         const FlowHeadParams& grads, const FlowHeadScratch& scratch,
                         const Tensor& d_v, const FlowHeadActs& acts, const FlowHeadParams& params,

@@ -537,10 +537,11 @@ void prepare_sampling(Context& ctx, const GeneratorConfig& config, Generator::Im
   const bool guided = !z_uncond.empty();
   const int64_t R = guided ? 2 * M : M;
   if (M != m.sample_tokens || guided != m.sample_guided) {
-    const size_t elements = slots_size(sample_slots(config, M, R)) + flow_head_acts_size(config.head, R);
+    const size_t elements = slots_size(sample_slots(config, M, R)) +
+                            flow_head_acts_size(config.head, R, FlowHeadKeep::forward_only);
     Arena& arena = arena_for(ctx, m.sample_arena, elements, "generator.sampling");
     m.sb = slots_alloc(arena, sample_slots(config, M, R), "generator sampling");
-    m.f_acts = flow_head_acts(arena, config.head, R);
+    m.f_acts = flow_head_acts(arena, config.head, R, FlowHeadKeep::forward_only);
     m.sample_tokens = M;
     m.sample_guided = guided;
   }

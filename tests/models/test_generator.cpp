@@ -203,12 +203,14 @@ TEST(Generator, FlowHeadMatchesReference) {
   }
 }
 
-// One t shared by every row (t [1], as sampling passes it): the forward against the reference with
-// t repeated, and against the device's own per-row forward, at row counts around the GEMM tiles
-// (16, 64); every activation starts as NaN, so the rows the shared form skips are never read. The
-// backward needs per-row activations and refuses t [1].
+// One t shared by every row (t [1]) and activations kept forward-only, as sampling runs the head:
+// the forward against the reference with t repeated, and against the device's own per-row forward
+// with every activation kept, at row counts around the GEMM tiles (16, 64) and with three blocks,
+// so that the forward-only blocks' two sets of buffers alternate. Every activation starts as NaN,
+// so the rows the shared form skips are never read. The backward needs per-row activations kept
+// for it, and refuses t [1] and forward-only activations.
 TEST(Generator, FlowHeadSharedTimeMatchesReference) {
-  const models::FlowHeadConfig hc{15, 17, 33, 2, 32, 1e-6f};
+  const models::FlowHeadConfig hc{15, 17, 33, 3, 32, 1e-6f};
   for (const int rows : {1, 15, 16, 17, 63, 64, 65}) {
     const uint64_t seed = fresh_seed();
     SCOPED_TRACE("seed=" + std::to_string(seed) + " rows=" + std::to_string(rows));
@@ -222,11 +224,15 @@ TEST(Generator, FlowHeadSharedTimeMatchesReference) {
     Guarded gx({rows, hc.channels}, "x_t"), gt({1}, "t"), gt_rows({rows}, "t rows"), gz({rows, hc.condition}, "z");
     const ref::Vec t_rows = ref::Vec::Constant(rows, t);
     gx.set(x), gt.set(ref::Vec(t_rows.head(1))), gt_rows.set(t_rows), gz.set(z);
-    const size_t capacity = 2 * models::flow_head_acts_size(hc, rows) + models::flow_head_scratch_size(hc, rows);
+    const auto forward_only = models::FlowHeadKeep::forward_only;
+    ASSERT_LT(models::flow_head_acts_size(hc, rows, forward_only), models::flow_head_acts_size(hc, rows));
+    const size_t capacity = models::flow_head_acts_size(hc, rows, forward_only) +
+                            models::flow_head_acts_size(hc, rows) + models::flow_head_scratch_size(hc, rows);
     Arena arena(ctx(), capacity, "head test");
     fill(ctx(), arena.alloc({int64_t(capacity)}, "poison"), std::numeric_limits<float>::quiet_NaN());
     arena.reset();
-    const auto shared = models::flow_head_acts(arena, hc, rows), per_row = models::flow_head_acts(arena, hc, rows);
+    const auto shared = models::flow_head_acts(arena, hc, rows, forward_only);
+    const auto per_row = models::flow_head_acts(arena, hc, rows);
     const auto p = models::flow_head_params(store, "head.", hc, false);
     models::flow_head_forward(ctx(), hc, shared, p, gx, gt, gz);
     models::flow_head_forward(ctx(), hc, per_row, p, gx, gt_rows, gz);
@@ -234,10 +240,12 @@ TEST(Generator, FlowHeadSharedTimeMatchesReference) {
     const auto f = ref::flow_head_forward(hc, unpack_params(store, P), "head.", x, t_rows, z);
     expect_nmse(v, flat(f.v), 1e-10, "v with a shared t");
     expect_nmse(v, to_doubles(download(ctx(), per_row.v)), 1e-12, "shared t against t per row");
-    if (rows == 1) continue;  // t [1] is t per row
     const auto scratch = models::flow_head_scratch(arena, hc, rows);
     const auto g = models::flow_head_params(store, "head.", hc, true);
-    expect_error([&] { models::flow_head_backward(ctx(), hc, Tensor(), g, scratch, shared.v, shared, p, gx, gt, gz); },
+    expect_error([&] { models::flow_head_backward(ctx(), hc, Tensor(), g, scratch, shared.v, shared, p, gx, gt_rows, gz); },
+                 Status::invalid_argument, {"flow_head_backward", "kept forward-only"});
+    if (rows == 1) continue;  // t [1] is t per row
+    expect_error([&] { models::flow_head_backward(ctx(), hc, Tensor(), g, scratch, per_row.v, per_row, p, gx, gt, gz); },
                  Status::invalid_argument, {"flow_head_backward", "'t'", "forward-only"});
   }
 }
