@@ -7,8 +7,9 @@
 // dS/dx, paper preset) at batch 1 and 32, and whole generations of 196-frame motions (guided and
 // unguided, batch 1 and 32, per preset; the peer's "generate" entry runs the same loop; its "mar"
 // and "mar_guidance" entries the recognizer's two). Wall-clock time per step, each step ending with
-// a queue finish, as the peer sees it. Counters: OpenCL launches per step. With COAMD_PROFILE=1
-// the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
+// a queue finish, as the peer sees it. Counters: OpenCL launches per step, the GEMMs' GFLOP per step
+// (gemm_gflop) and their rate over the wall time (gemm_gflops); e2e_launch times launches alone.
+// With COAMD_PROFILE=1 the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
 // beside the peer's. A later network (flow head, recognizer, generator step) is one more step
 // function registered as e2e_<stage>/<preset>/coamd through add_e2e and timed by run_steps, the
 // same path, with the peer's matching entry in pytorch_peer.py's NETWORKS.
@@ -25,6 +26,7 @@
 #include "models/recognizer.h"
 #include "models/generator.h"
 #include "models/transformer_block.h"
+#include "ops/elementwise.h"
 #include "train/optimizer.h"
 
 namespace coamd::bench {
@@ -77,16 +79,22 @@ void run_steps(benchmark::State& state, const std::function<void()>& step, int w
   for (int i = 0; i < warmups; ++i) step();
   c.finish();
   if (c.profiling()) c.take_timings();
-  const uint64_t launches0 = c.launch_count();
+  const uint64_t launches0 = c.launch_count(), flops0 = c.gemm_flop_count();
+  double seconds = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
     step();
     c.finish();
-    state.SetIterationTime(
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    state.SetIterationTime(elapsed);
+    seconds += elapsed;
   }
-  state.counters["launches"] =
-      double(c.launch_count() - launches0) / static_cast<double>(state.iterations());
+  const double iterations = static_cast<double>(state.iterations());
+  const double flops = double(c.gemm_flop_count() - flops0);
+  state.counters["launches"] = double(c.launch_count() - launches0) / iterations;
+  state.counters["gemm_gflop"] = flops / iterations * 1e-9;
+  state.counters["gemm_gflops"] = seconds > 0 ? flops / seconds * 1e-9 : 0.0;
   if (c.profiling()) state.SetLabel(top_kernels(c.take_timings(), double(state.iterations())));
 }
 
@@ -242,10 +250,24 @@ void generation(benchmark::State& state, const std::string& preset, int batch, b
   options.flow = {32, models::OdeSolver::euler, 4.5f};
   options.guidance = guided;
   const std::vector<generate::Request> requests(batch, generate::Request{"a person walks forward", 49, {}, {}});
-  // One warm-up: a generation runs every kernel and arena size of the next (at batch 32 one takes
-  // minutes here).
-  run_steps(state, [&] { generate::generate(c, {ae, stats, mar, stats, gen}, requests, options); }, 1);
+  // One warm-up: a generation runs every kernel and arena size of the next. None at `paper` batch
+  // 32, as the peer at every batch > 1: there a generation takes some twenty minutes here, its
+  // one-off costs (arena growth, packing each weight once) well under a second.
+  const int warmups = preset == "paper" && batch > 1 ? 0 : 1;
+  run_steps(state, [&] { generate::generate(c, {ae, stats, mar, stats, gen}, requests, options); },
+            warmups);
   state.counters["launches_per_step"] = state.counters["launches"] / options.steps;
+}
+
+// What one launch costs with nothing to compute: 1,000 launches of a one-element axpy and a
+// finish, in the context generation runs in. With the launches of a generation it bounds how fast
+// a launch-bound generation can be (scripts/bench_e2e.sh's generation table).
+void launch_cost(benchmark::State& state) {
+  Context& c = e2e_ctx();
+  const Tensor x = uploaded(c, {1}, "x", 1), y = uploaded(c, {1}, "y", 2);
+  run_steps(state, [&] {
+    for (int i = 0; i < 1000; ++i) ops::axpy(c, y, x, 1e-6f);
+  });
 }
 
 void add_e2e(const std::string& name, int iterations, std::function<void(benchmark::State&)> body) {
@@ -295,6 +317,7 @@ const Registrar registrar([] {
   for (const auto& p : generators)
     add_e2e(std::string("e2e_generator_train_step/") + p.preset + "/coamd", p.iterations,
             [p](benchmark::State& state) { generator_step(state, p.preset, p.batch); });
+  add_e2e("e2e_launch/axpy_1/coamd", 0, launch_cost);
   for (const char* preset : {"tiny", "small", "paper"})
     for (const int batch : {1, 32})
       for (const bool guided : {false, true})

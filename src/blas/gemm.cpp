@@ -103,6 +103,7 @@ void gemm_on(GemmBackend backend, Context& ctx, const GemmShape& s, float alpha,
   check_operands(s, a, b, c, 1, 0, 0, 0);
   check_bias(s, beta, bias, c);
   if (s.m == 0 || s.n == 0) return;
+  ctx.count_gemm_flops(2 * s.m * s.n * s.k);
   if (backend == GemmBackend::packed) {
     gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, 0, b, 0, beta, c, 0, 1, bias);
     return;
@@ -130,6 +131,7 @@ void gemm_strided_batched_on(GemmBackend backend, Context& ctx, const GemmShape&
     fail(Status::invalid_argument, "gemm_strided_batched: stride of C must be non-zero");
   check_operands(s, a, b, c, batch, stride_a, stride_b, stride_c);
   if (s.m == 0 || s.n == 0 || batch == 0) return;
+  ctx.count_gemm_flops(2 * s.m * s.n * s.k * batch);
   if (backend == GemmBackend::packed) {
     gemm_cpu::gemm_strided_batched(ctx, s, alpha, a, stride_a, b, stride_b, beta, c, stride_c,
                                    batch, Tensor());

@@ -92,6 +92,10 @@ class Context {
 
   void finish();
   uint64_t launch_count() const { return launch_count_; }
+  // Floating-point operations of the GEMMs issued so far (2 m n k per product, either backend): what
+  // benchmarks divide by the wall time to set a rate beside the machine's FMA ceiling.
+  void count_gemm_flops(uint64_t flops) { gemm_flop_count_ += flops; }
+  uint64_t gemm_flop_count() const { return gemm_flop_count_; }
   const StartupStats& startup() const { return startup_; }
 
   // Profiling: each launch (and each GEMM) is recorded as an event when profiling is on.
@@ -123,6 +127,7 @@ class Context {
   bool profiling_ = false;
   std::vector<std::pair<std::string, cl::Event>> events_;
   uint64_t launch_count_ = 0;
+  uint64_t gemm_flop_count_ = 0;
   StartupStats startup_;
 };
 

@@ -299,6 +299,25 @@ TEST_P(GemmTest, SameInputsGiveBitIdenticalOutputs) {
   EXPECT_TRUE(c1.get() == c2.get());
 }
 
+// Benchmarks' GFLOP/s rest on this count: 2 m n k per product, times the batch; empty products
+// and refused calls count nothing.
+TEST_P(GemmTest, CountsTwoMNKFlopsPerProduct) {
+  Guarded a({17, 65}, "A"), b({65, 33}, "B"), c({3 * 17 * 33}, "C");
+  a.set(random_vec(17 * 65, fresh_seed()));
+  b.set(random_vec(65 * 33, fresh_seed()));
+  const uint64_t before = ctx().gemm_flop_count();
+  gemm_on(GetParam(), ctx(), dense_gemm(Trans::no, Trans::no, 17, 33, 65), 1.0f, a, b, 0.0f, c);
+  EXPECT_EQ(ctx().gemm_flop_count() - before, uint64_t{2 * 17 * 33 * 65});
+  gemm_strided_batched_on(GetParam(), ctx(), dense_gemm(Trans::no, Trans::no, 17, 33, 65), 1.0f, a,
+                          0, b, 0, 0.0f, c, 17 * 33, 3);
+  EXPECT_EQ(ctx().gemm_flop_count() - before, uint64_t{4 * 2 * 17 * 33 * 65});
+  gemm_on(GetParam(), ctx(), dense_gemm(Trans::no, Trans::no, 0, 33, 65), 1.0f, a, b, 0.0f, c);
+  EXPECT_THROW(gemm_on(GetParam(), ctx(), dense_gemm(Trans::no, Trans::no, 17, 33, 66), 1.0f, a, b,
+                       0.0f, c),
+               Error);
+  EXPECT_EQ(ctx().gemm_flop_count() - before, uint64_t{4 * 2 * 17 * 33 * 65});
+}
+
 TEST_P(GemmTest, UndersizedOperandIsAnError) {
   Guarded a({4, 4}, "A"), b({4, 4}, "B"), c({4, 3}, "C");
   try {
