@@ -9,14 +9,15 @@ Prints one JSON object per measurement, with the settings it ran with. scripts/b
 it at each thread count it tries and compares coamd against the fastest.
 
 And coamd's generation loop (issue 11, --only generate): whole generations of 196-frame motions,
-unguided and guided, at the batches of --generate-batches. And the recognizer (issue 9): one
-training step of the three motion towers and the text tower (both InfoNCE losses, backward, AdamW;
---only mar), and one guidance evaluation, S and dS/dx of the paper preset at the batches of
---guidance-batches (--only mar_guidance).
+unguided and guided (or the modes of --generate-guidance), at the batches of --generate-batches.
+And the recognizer (issue 9): one training step of the three motion towers and the text tower
+(both InfoNCE losses, backward, AdamW; --only mar), and one guidance evaluation, S and dS/dx of
+the paper preset at the batches of --guidance-batches (--only mar_guidance).
 
 Usage: /usr/bin/python3 benchmarks/peer/pytorch_peer.py [--quick]
        [--only ae|block|generator|generate|mar|mar_guidance] [--presets a,b]
-       [--torch-threads N] [--generate-batches 1,32] [--guidance-batches 1,32]
+       [--torch-threads N] [--generate-batches 1,32] [--generate-guidance none,guided]
+       [--guidance-batches 1,32]
 """
 import argparse
 import json
@@ -458,8 +459,8 @@ def generate(net, cfg, batch, guided, K=12, ode="euler", ode_steps=32, scale=4.5
             x = torch.randn(z.shape[0] // 2, D)
             dt = 1.0 / ode_steps
 
-            def velocity(x, t):
-                v = net.head(x.repeat(2, 1), torch.full((z.shape[0],), t), z)
+            def velocity(x, t):  # one t for every row: the time MLP runs once, as coamd's
+                v = net.head(x.repeat(2, 1), torch.full((1,), t), z)
                 v_c, v_u = v.chunk(2)
                 return v_u + scale * (v_c - v_u)
 
@@ -483,12 +484,12 @@ def generate(net, cfg, batch, guided, K=12, ode="euler", ode_steps=32, scale=4.5
         return net.ae.decoder(tokens.transpose(1, 2)).transpose(1, 2)
 
 
-def bench_generation(name, quick, batches=(1, 32)):
-    """Time per generation of 196-frame motions, unguided and guided, at each batch."""
+def bench_generation(name, quick, batches=(1, 32), modes=("none", "guided")):
+    """Time per generation of 196-frame motions, unguided ("none") and guided, at each batch."""
     net, cfg = build_generation(name)
     results = []
     for batch in batches:
-        for guided in (False, True):
+        for guided in [mode == "guided" for mode in modes]:
             repeats = 3 if batch == 1 and name == "tiny" and not quick else 1
             warmup = 1 if batch == 1 else 0
             median, best = time_steps(lambda: generate(net, cfg, batch, guided), warmup, repeats)
@@ -525,6 +526,8 @@ def main():
     parser.add_argument("--only", choices=sorted(NETWORKS))
     parser.add_argument("--presets", default="tiny,small,paper")
     parser.add_argument("--generate-batches", default="1,32", help="batches of the generation benchmark")
+    parser.add_argument("--generate-guidance", default="none,guided",
+                        help="generation benchmark's modes: none (unguided), guided")
     parser.add_argument("--guidance-batches", default="1,32", help="batches of the recognizer's guidance benchmark")
     parser.add_argument("--torch-threads", type=int, default=0,
                         help="torch.set_num_threads(N) first; 0 keeps PyTorch's default")
@@ -537,9 +540,13 @@ def main():
         for kind, (fn, presets) in NETWORKS.items():
             if (args.only and args.only != kind) or name not in presets:
                 continue
-            if kind in ("generate", "mar_guidance"):
-                batches = args.generate_batches if kind == "generate" else args.guidance_batches
-                results = fn(name, args.quick, [int(b) for b in batches.split(",")])
+            if kind == "generate":
+                modes = args.generate_guidance.split(",")
+                if not set(modes) <= {"none", "guided"}:
+                    parser.error("--generate-guidance takes none and guided, not %s" % args.generate_guidance)
+                results = fn(name, args.quick, [int(b) for b in args.generate_batches.split(",")], modes)
+            elif kind == "mar_guidance":
+                results = fn(name, args.quick, [int(b) for b in args.guidance_batches.split(",")])
             else:
                 results = [fn(name, args.quick)]
             for result in results:
