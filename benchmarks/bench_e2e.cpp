@@ -7,10 +7,10 @@
 // dS/dx, paper preset) at batch 1 and 32, and whole generations of 196-frame motions (guided and
 // unguided, batch 1 and 32, per preset; the peer's "generate" entry runs the same loop; its "mar"
 // and "mar_guidance" entries the recognizer's two). Wall-clock time per step, each step ending with
-// a queue finish, as the peer sees it. Counters: OpenCL launches per step, the GEMMs' GFLOP per step
-// (gemm_gflop) and their rate over the wall time (gemm_gflops); e2e_launch times launches alone.
-// With COAMD_PROFILE=1 the label lists the kernels taking the most device time. scripts/bench_e2e.sh puts the results
-// beside the peer's. A later network (flow head, recognizer, generator step) is one more step
+// a queue finish, as the peer sees it. Counters: OpenCL launches per step, the GEMMs' GFLOP per
+// step (gemm_gflop) and their rate over the wall time (gemm_gflops); e2e_launch times launches
+// alone. With COAMD_PROFILE=1 the label lists the kernels taking the most device time.
+// scripts/bench_e2e.sh puts the results beside the peer's. A later network (flow head, recognizer, generator step) is one more step
 // function registered as e2e_<stage>/<preset>/coamd through add_e2e and timed by run_steps, the
 // same path, with the peer's matching entry in pytorch_peer.py's NETWORKS.
 #include <algorithm>
@@ -95,7 +95,7 @@ void run_steps(benchmark::State& state, const std::function<void()>& step, int w
   state.counters["launches"] = double(c.launch_count() - launches0) / iterations;
   state.counters["gemm_gflop"] = flops / iterations * 1e-9;
   state.counters["gemm_gflops"] = seconds > 0 ? flops / seconds * 1e-9 : 0.0;
-  if (c.profiling()) state.SetLabel(top_kernels(c.take_timings(), double(state.iterations())));
+  if (c.profiling()) state.SetLabel(top_kernels(c.take_timings(), iterations));
 }
 
 void ae_step(benchmark::State& state, const std::string& preset, int batch) {

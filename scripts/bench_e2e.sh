@@ -134,20 +134,19 @@ for key in runs[0][0]:
 # No implementation making coamd's launches and GEMMs can take less than the longer of
 # launches x the cost of one launch (e2e_launch) and GEMM work / the FMA ceiling (ceiling/fma_peak,
 # measured in each round): the peer's time over that is the largest speed-up within reach.
-per_step, flops = {}, {}
+per_step, launches, flops = {}, {}, {}
 for r in range(1, rounds + 1):
     for b in json.load(open("%s/bench-e2e-%d.json" % (build, r)))["benchmarks"]:
         if b.get("run_type", "iteration") == "iteration" and "launches_per_step" in b:
             op, preset = b["run_name"].split("/")[:2]
-            per_step[(op[len("e2e_"):], preset)] = b["launches_per_step"]
-            flops[(op[len("e2e_"):], preset)] = b.get("gemm_gflop")
+            key = (op[len("e2e_"):], preset)
+            per_step[key], launches[key], flops[key] = b["launches_per_step"], b["launches"], b.get("gemm_gflop")
 ceiling_files = ["%s/bench-ceiling-%d-%s.json" % (build, r, w) for r in range(1, rounds + 1)
                  for w in ("before", "after")]
 ceilings = [b["GFLOPs"] for path in ceiling_files if os.path.exists(path)
             for b in json.load(open(path))["benchmarks"] if b.get("run_type", "iteration") == "iteration"]
 ceiling = max(ceilings) if ceilings else None  # the highest: the floors are then the lowest
 launch_us = min([c[launch_key][0] * 1e3 / c[launch_key][1] for c, _ in runs if launch_key in c] or [None])
-steps = 12  # K
 gen_rows = [("preset", "batch", "guidance", "coamd ms/motion", "peer ms/motion", "peer setting",
              "speed-up", "launches/step", "GEMM GFLOP/motion", "coamd GFLOP/s", "peer GFLOP/s",
              "launch floor ms", "GEMM floor ms", "bound")]
@@ -161,7 +160,7 @@ for key in runs[0][0]:
     best = min((m, c) for m, c in zip(medians, configs) if m is not None) if any(medians) else None
     theirs = best[0] / int(batch) if best else None
     work = flops[key] / int(batch) if flops.get(key) else None  # GFLOP per motion
-    launch_floor = per_step[key] * steps / int(batch) * launch_us * 1e-3 if launch_us and key in per_step else None
+    launch_floor = launches[key] / int(batch) * launch_us * 1e-3 if launch_us and key in launches else None
     gemm_floor = work / ceiling * 1e3 if work and ceiling else None
     floor = max(launch_floor or 0, gemm_floor or 0)
     gen_rows.append((preset, batch, "guided" if key[0] == "generate_guided" else "none", "%.1f" % ours,

@@ -27,6 +27,9 @@ static_assert(sizeof(float) == 4 && sizeof(int32_t) == 4, "4-byte elements");
 // The reference implementation's limit; checkpoints here have headers of a few KiB.
 constexpr uint64_t kMaxHeaderBytes = 100 << 20;
 constexpr int kMaxHeaderDepth = 3;
+// F16 and BF16 tensors are converted this many values at a time, writing and reading: a whole
+// tensor's halves would be one more copy of it.
+constexpr size_t kHalfBlock = size_t(1) << 16;
 
 // A JSON array of integers in [0, T's max].
 template <class T>
@@ -186,10 +189,8 @@ void Safetensors::serialize_to(const std::string& header, const ByteSink& sink) 
   for (const auto& entry : tensors_) {
     const HostTensor& t = entry.second;
     if (stored_as_f16(t)) {
-      // Converted a block at a time: a whole tensor's halves would be one more copy of it.
-      constexpr size_t kBlock = size_t(1) << 16;
-      for (size_t i = 0; i < t.f32.size(); i += kBlock) {
-        const size_t n = std::min(kBlock, t.f32.size() - i);
+      for (size_t i = 0; i < t.f32.size(); i += kHalfBlock) {
+        const size_t n = std::min(kHalfBlock, t.f32.size() - i);
         halves.resize(n);
         for (size_t k = 0; k < n; ++k) halves[k] = f16_from_float(t.f32[i + k]);
         sink(halves.data(), n * 2);
@@ -326,11 +327,9 @@ Safetensors Safetensors::parse_pieces(size_t size, const ReadAt& read, const std
     HostTensor& t = e.tensor;
     const size_t at = data_start + e.begin;
     if (e.stored.to_float != nullptr) {
-      // Converted a block at a time, as written: the whole tensor's halves would be one more copy.
       t.f32.resize(e.elements);
-      constexpr size_t kBlock = size_t(1) << 16;
-      for (size_t i = 0; i < e.elements; i += kBlock) {
-        const size_t n = std::min(kBlock, e.elements - i);
+      for (size_t i = 0; i < e.elements; i += kHalfBlock) {
+        const size_t n = std::min(kHalfBlock, e.elements - i);
         halves.resize(n);
         read(at + 2 * i, 2 * n, halves.data());
         for (size_t k = 0; k < n; ++k) {
